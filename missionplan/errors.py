@@ -1,0 +1,46 @@
+"""Errors raised by missionplan.
+
+Every error a user can cause (a bad scenario, a malformed mission file) is a
+:class:`UserInputError`: the CLI prints its one-line message and exits with
+status 2.  Everything else derives from :class:`MissionPlanError`.
+"""
+
+from __future__ import annotations
+
+
+class MissionPlanError(Exception):
+    """Base class of every error raised by missionplan."""
+
+
+class UserInputError(MissionPlanError, ValueError):
+    """Bad input from the user: the message names the file, the key and the problem.
+
+    ``file`` is the path of the offending file (or None for objects built in
+    Python), ``key`` the dotted key or ``line N`` inside it.
+    """
+
+    def __init__(self, problem: str, *, file: object = None, key: str | None = None):
+        self.problem = problem
+        self.file = None if file is None else str(file)
+        self.key = key
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        where = ": ".join(p for p in (self.file, self.key) if p)
+        return f"{where}: {self.problem}" if where else self.problem
+
+
+class ScenarioError(UserInputError):
+    """A scenario file or a scenario built in Python is invalid."""
+
+
+class MissionFileError(UserInputError):
+    """A .plan, .waypoints or .geojson file cannot be read."""
+
+
+class CoverageError(MissionPlanError):
+    """A layout does not cover all open water (and the user did not accept less)."""
+
+
+class InfeasiblePlanError(MissionPlanError):
+    """No plan satisfies the constraints (for example a vehicle's endurance)."""

@@ -1,0 +1,250 @@
+"""Mission objects shared by the planner, the file readers and writers, and dispatch.
+
+A :class:`Mission` is what one vehicle should hold: its mission items (without
+the ArduPilot home item), its planned home, and the geofence and rally points
+that go with it.  :func:`wire_items` turns it into the numbered
+MISSION_ITEM_INT payloads a vehicle of its firmware expects, one list per
+mission type.
+
+Conventions (../shared/reference/mavlink-missions.md §1.7, §3.4):
+- ArduPilot keeps home at seq 0, so a mission's first item goes out as seq 1
+  and seq 0 is a NAV_WAYPOINT at the planned home.
+- PX4 numbers the first real item seq 0 and has no home item.
+- A DO_JUMP item's param1 in a :class:`Mission` is the target's *item number*
+  counted from 1 (the ``doJumpId`` convention of .plan files); on the wire it
+  becomes the target's seq.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+
+class MavCmd(IntEnum):
+    """MAV_CMD values used here (names as in MAVLink's common.xml without the prefix)."""
+
+    NAV_WAYPOINT = 16
+    NAV_LOITER_UNLIM = 17
+    NAV_LOITER_TURNS = 18
+    NAV_LOITER_TIME = 19
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    CONDITION_YAW = 115
+    DO_JUMP = 177
+    DO_CHANGE_SPEED = 178
+    DO_SET_HOME = 179
+    DO_SET_MISSION_CURRENT = 224
+    MISSION_START = 300
+    NAV_FENCE_RETURN_POINT = 5000
+    NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
+    NAV_FENCE_CIRCLE_INCLUSION = 5003
+    NAV_FENCE_CIRCLE_EXCLUSION = 5004
+    NAV_RALLY_POINT = 5100
+
+
+class MavFrame(IntEnum):
+    GLOBAL = 0
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
+
+
+class Autopilot(IntEnum):
+    """MAV_AUTOPILOT values (the .plan ``firmwareType``)."""
+
+    GENERIC = 0
+    ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
+    PX4 = 12
+
+
+class MavType(IntEnum):
+    """MAV_TYPE values for the vehicles this toolkit plans for."""
+
+    GENERIC = 0
+    FIXED_WING = 1
+    QUADROTOR = 2
+    GROUND_ROVER = 10
+    SURFACE_BOAT = 11
+    SUBMARINE = 12
+
+
+class MissionType(IntEnum):
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+
+
+# Frames whose x/y are not coordinates: sent unscaled (MAVLink and QGC convention).
+NON_GLOBAL_FRAMES = frozenset({MavFrame.MISSION})
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItem:
+    """One mission item as in a .plan SimpleItem or a WPL line: float degrees, metres."""
+
+    command: int
+    frame: int = MavFrame.GLOBAL_RELATIVE_ALT
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: float = 0.0  # latitude in degrees (param5)
+    y: float = 0.0  # longitude in degrees (param6)
+    z: float = 0.0  # altitude in metres in the item's frame (param7); negative = depth
+    autocontinue: bool = True
+
+    @property
+    def params(self) -> tuple[float, float, float, float, float, float, float]:
+        return (self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z)
+
+    @property
+    def has_position(self) -> bool:
+        return int(self.frame) not in NON_GLOBAL_FRAMES and int(self.command) < 100
+
+
+@dataclass(frozen=True, slots=True)
+class FencePolygon:
+    inclusion: bool
+    vertices: tuple[tuple[float, float], ...]  # (lat, lon) degrees, not closed
+
+
+@dataclass(frozen=True, slots=True)
+class FenceCircle:
+    inclusion: bool
+    center: tuple[float, float]  # (lat, lon)
+    radius_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Mission:
+    """What one vehicle should hold."""
+
+    items: tuple[MissionItem, ...]
+    home: tuple[float, float, float] | None = None  # (lat, lon, alt AMSL m): .plan plannedHomePosition
+    autopilot: int = Autopilot.ARDUPILOT
+    vehicle_type: int = MavType.SUBMARINE
+    cruise_speed_mps: float | None = None
+    hover_speed_mps: float | None = None
+    fence_polygons: tuple[FencePolygon, ...] = ()
+    fence_circles: tuple[FenceCircle, ...] = ()
+    rally_points: tuple[tuple[float, float, float], ...] = ()  # (lat, lon, alt rel. home)
+
+    @property
+    def has_home_item(self) -> bool:
+        """ArduPilot vehicles keep home at seq 0; PX4 and generic ones do not."""
+        return int(self.autopilot) == Autopilot.ARDUPILOT
+
+
+@dataclass(frozen=True, slots=True)
+class WireItem:
+    """A MISSION_ITEM_INT payload: x/y are int degE7 for global frames."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int = MissionType.MISSION
+
+
+def degrees_to_wire(value: float, frame: int) -> int:
+    """A latitude/longitude in degrees as MISSION_ITEM_INT's int32 (round(deg * 1e7))."""
+    if not math.isfinite(value):
+        return 0
+    if int(frame) in NON_GLOBAL_FRAMES:
+        return int(round(value))
+    return int(round(value * 1e7))
+
+
+def wire_to_degrees(value: int, frame: int) -> float:
+    if int(frame) in NON_GLOBAL_FRAMES:
+        return float(value)
+    return value / 1e7
+
+
+def _to_wire(seq: int, item: MissionItem, mission_type: int, current: int = 0) -> WireItem:
+    return WireItem(
+        seq=seq,
+        frame=int(item.frame),
+        command=int(item.command),
+        current=current,
+        autocontinue=1 if item.autocontinue else 0,
+        param1=float(item.param1),
+        param2=float(item.param2),
+        param3=float(item.param3),
+        param4=float(item.param4),
+        x=degrees_to_wire(item.x, item.frame),
+        y=degrees_to_wire(item.y, item.frame),
+        z=float(item.z) if math.isfinite(item.z) else 0.0,
+        mission_type=int(mission_type),
+    )
+
+
+def home_item(mission: Mission) -> MissionItem:
+    """The seq-0 placeholder an ArduPilot vehicle expects (it replaces it with its own home)."""
+    lat, lon, alt = mission.home if mission.home is not None else (0.0, 0.0, 0.0)
+    return MissionItem(command=MavCmd.NAV_WAYPOINT, frame=MavFrame.GLOBAL, x=lat, y=lon, z=alt)
+
+
+def wire_items(mission: Mission, mission_type: int = MissionType.MISSION) -> list[WireItem]:
+    """The numbered items to upload for one mission type, following the firmware's conventions."""
+    mission_type = int(mission_type)
+    if mission_type == MissionType.MISSION:
+        offset = 1 if mission.has_home_item else 0
+        out: list[WireItem] = []
+        if offset:
+            out.append(_to_wire(0, home_item(mission), mission_type))
+        for i, item in enumerate(mission.items):
+            if int(item.command) == MavCmd.DO_JUMP:
+                # param1 is the 1-based item number; on the wire it is the target's seq.
+                target_seq = int(item.param1) - 1 + offset
+                item = _replace_param1(item, float(target_seq))
+            out.append(_to_wire(i + offset, item, mission_type, current=1 if i == 0 else 0))
+        return out
+    if mission_type == MissionType.FENCE:
+        return fence_wire_items(mission)
+    if mission_type == MissionType.RALLY:
+        return [
+            _to_wire(i, MissionItem(command=MavCmd.NAV_RALLY_POINT, frame=MavFrame.GLOBAL_RELATIVE_ALT,
+                                    x=lat, y=lon, z=alt), MissionType.RALLY)
+            for i, (lat, lon, alt) in enumerate(mission.rally_points)
+        ]
+    raise ValueError(f"unknown mission type {mission_type}")
+
+
+def fence_items(mission: Mission) -> list[MissionItem]:
+    """Geofence as mission items: one vertex item per polygon vertex (param1 = vertex count)."""
+    out: list[MissionItem] = []
+    for poly in mission.fence_polygons:
+        cmd = MavCmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly.inclusion else MavCmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        for lat, lon in poly.vertices:
+            out.append(MissionItem(command=cmd, frame=MavFrame.GLOBAL, param1=float(len(poly.vertices)), x=lat, y=lon))
+    for circle in mission.fence_circles:
+        cmd = MavCmd.NAV_FENCE_CIRCLE_INCLUSION if circle.inclusion else MavCmd.NAV_FENCE_CIRCLE_EXCLUSION
+        out.append(MissionItem(command=cmd, frame=MavFrame.GLOBAL, param1=float(circle.radius_m),
+                               x=circle.center[0], y=circle.center[1]))
+    return out
+
+
+def fence_wire_items(mission: Mission) -> list[WireItem]:
+    return [_to_wire(i, item, MissionType.FENCE) for i, item in enumerate(fence_items(mission))]
+
+
+def _replace_param1(item: MissionItem, value: float) -> MissionItem:
+    from dataclasses import replace
+
+    return replace(item, param1=value)
