@@ -21,6 +21,23 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_plan(args: argparse.Namespace) -> int:
+    from .pipeline import plan
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    result = plan(scenario, seed=args.seed, quiet=args.quiet)
+    out = result.write(args.output, plots=not args.no_plots)
+    if not args.quiet:
+        print(f"{'vehicle':<12} {'class':<10} {'points':>6} {'path nmi':>9} {'time h':>7}  files")
+        for v in result.vehicles:
+            print(f"{v.name:<12} {v.vehicle.vehicle_class.name:<10} {v.detection_points:>6} {v.path_nmi:>9.1f} "
+                  f"{v.mission_time_h:>7.2f}  {out / (v.name + '.plan')}")
+        print(f"longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi; "
+              f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="missionplan",
@@ -31,6 +48,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="check a scenario file and summarise it")
     p.add_argument("scenario", help="scenario TOML file")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("plan", help="plan a scenario and write mission files for every vehicle")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("-o", "--output", required=True, help="output folder (replaced atomically)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--no-plots", action="store_true", help="skip plan.png and convergence.png")
+    p.set_defaults(func=cmd_plan)
 
     return parser
 

@@ -1,0 +1,251 @@
+"""The whole planning pipeline: scenario -> layout -> routes -> missions, and its outputs.
+
+:func:`plan` runs the stages and returns a :class:`Plan`; :meth:`Plan.write`
+writes the output folder atomically (a failed run leaves nothing behind and an
+existing folder is replaced whole, never half-overwritten).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .atomic import atomic_output_dir, safe_child
+from .frame import geodesic_length_nmi
+from .mission import Mission
+from .progress import Progress, note
+from .scenario import Scenario, Vehicle
+
+
+@dataclass(frozen=True)
+class VehiclePlan:
+    """One vehicle's share of the plan: its route and the mission built from it."""
+
+    vehicle: Vehicle
+    route: object  # missionplan.routing.VehicleRoute
+    mission: Mission
+
+    @property
+    def name(self) -> str:
+        return self.vehicle.name
+
+    @property
+    def detection_points(self) -> int:
+        return len(self.route.order)
+
+    @property
+    def path_nmi(self) -> float:
+        return float(self.route.length_nmi)
+
+    @property
+    def mission_time_h(self) -> float:
+        return float(self.route.time_h)
+
+    @property
+    def feasible(self) -> bool:
+        return bool(self.route.feasible)
+
+
+@dataclass(frozen=True)
+class Plan:
+    scenario: Scenario
+    layout: object  # missionplan.layout.Layout
+    routing: object  # missionplan.routing.RoutingResult
+    vehicles: tuple[VehiclePlan, ...]
+    seed: int
+    seconds: dict = field(default_factory=dict)
+
+    def vehicle(self, name: str) -> VehiclePlan:
+        for v in self.vehicles:
+            if v.name == name:
+                return v
+        raise KeyError(name)
+
+    @property
+    def longest_path_nmi(self) -> float:
+        return max(v.path_nmi for v in self.vehicles)
+
+    @property
+    def total_path_nmi(self) -> float:
+        return sum(v.path_nmi for v in self.vehicles)
+
+    @property
+    def path_std_nmi(self) -> float:
+        return float(np.std([v.path_nmi for v in self.vehicles]))
+
+    @property
+    def longest_mission_time_h(self) -> float:
+        return max(v.mission_time_h for v in self.vehicles)
+
+    def summary(self) -> dict:
+        cov = self.layout.coverage
+        return {
+            "scenario": self.scenario.name,
+            "detection_points": int(len(self.layout.points)),
+            "layout_method": self.layout.method,
+            "routing_method": self.scenario.planner.routing,
+            "vehicles": [
+                {
+                    "name": v.name,
+                    "class": v.vehicle.vehicle_class.name,
+                    "detection_radius_nmi": v.vehicle.vehicle_class.detection_radius_nmi,
+                    "firmware": v.vehicle.vehicle_class.firmware,
+                    "detection_points": v.detection_points,
+                    "mission_items": len(v.mission.items),
+                    "path_nmi": round(v.path_nmi, 3),
+                    "mission_time_h": round(v.mission_time_h, 4),
+                    "endurance_nmi": _json_number(v.vehicle.vehicle_class.endurance_nmi),
+                    "feasible": v.feasible,
+                    "files": {"plan": f"{v.name}.plan", "waypoints": f"{v.name}.waypoints"},
+                }
+                for v in self.vehicles
+            ],
+            "longest_path_nmi": round(self.longest_path_nmi, 3),
+            "total_path_nmi": round(self.total_path_nmi, 3),
+            "path_std_nmi": round(self.path_std_nmi, 3),
+            "longest_mission_time_h": round(self.longest_mission_time_h, 4),
+            "coverage": {"fraction": cov.fraction, "verified": bool(cov.verified), "samples": int(cov.samples)},
+            "seed": self.seed,
+            "seconds": {k: round(v, 3) for k, v in self.seconds.items()},
+        }
+
+    def write(self, out_dir: str | Path, *, plots: bool = True) -> Path:
+        """Writes every output file into ``out_dir`` (atomically) and returns its path."""
+        from . import files
+        from .files.geojson import feature, feature_collection
+
+        out_dir = Path(out_dir)
+        t0 = time.perf_counter()
+        with atomic_output_dir(out_dir) as tmp:
+            for v in self.vehicles:
+                files.write_plan(v.mission, safe_child(tmp, f"{v.name}.plan"))
+                files.write_wpl(v.mission, safe_child(tmp, f"{v.name}.waypoints"))
+            (tmp / "plan.geojson").write_text(json.dumps(self.geojson(feature, feature_collection), indent=1))
+            if plots:
+                from . import plotting
+
+                plotting.plot_plan(self, tmp / "plan.png")
+                plotting.plot_convergence(self.routing.history, tmp / "convergence.png", title=self.scenario.name)
+            seconds = dict(self.seconds)
+            seconds["write"] = time.perf_counter() - t0
+            summary = self.summary()
+            summary["seconds"] = {k: round(v, 3) for k, v in seconds.items()}
+            (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        return out_dir
+
+    def geojson(self, feature, feature_collection) -> dict:
+        frame = self.scenario.frame
+        sc = self.scenario
+
+        def ring(poly):
+            return frame.xy_to_lonlat_array(np.asarray(poly.exterior.coords)).tolist()
+
+        feats = [feature({"type": "Polygon", "coordinates": [ring(sc.area.polygon)]}, kind="area", name=sc.name)]
+        for obs in sc.obstacles:
+            feats.append(feature({"type": "Polygon", "coordinates": [ring(obs.polygon)]}, kind="obstacle", name=obs.name))
+        for cell in self.layout.regions.cells:
+            for poly in _polygons(cell.water):
+                rings = [ring(poly)] + [frame.xy_to_lonlat_array(np.asarray(r.coords)).tolist() for r in poly.interiors]
+                feats.append(feature({"type": "Polygon", "coordinates": rings}, kind="region",
+                                     value_class=cell.value_class, mean_value=round(cell.mean_value, 6),
+                                     ix=cell.ix, iy=cell.iy))
+        owner = {}
+        for v in self.vehicles:
+            for i in v.route.order:
+                owner[int(i)] = v
+        lonlat = frame.xy_to_lonlat_array(self.layout.points)
+        for i, (lon, lat) in enumerate(lonlat):
+            v = owner.get(i)
+            feats.append(feature({"type": "Point", "coordinates": [lon, lat]}, kind="detection", index=i,
+                                 vehicle=v.name if v else None,
+                                 **{"class": v.vehicle.vehicle_class.name if v else None},
+                                 value_class=self.layout.value_class[i],
+                                 radius_nmi=float(self.layout.radius[i])))
+        for v in self.vehicles:
+            path = frame.xy_to_lonlat_array(v.route.path_xy)
+            feats.append(feature({"type": "LineString", "coordinates": path.tolist()}, kind="route", vehicle=v.name,
+                                 path_nmi=round(v.path_nmi, 3)))
+            for (lon, lat), kind in zip(path, v.route.kinds):
+                if kind == "detour":
+                    feats.append(feature({"type": "Point", "coordinates": [lon, lat]}, kind="detour", vehicle=v.name))
+            feats.append(feature({"type": "Point", "coordinates": path[0].tolist()}, kind="start", vehicle=v.name))
+        return feature_collection(feats)
+
+
+def _polygons(geom):
+    if geom.is_empty:
+        return []
+    if geom.geom_type == "Polygon":
+        return [geom]
+    return [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon"]
+
+
+def _json_number(x: float):
+    return None if not math.isfinite(x) else x
+
+
+def plan(
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    quiet: bool = True,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> Plan:
+    """Runs layout -> routing -> missions.  ``seed`` overrides the scenario's seed."""
+    from .layout import make_layout
+    from .missions import build_mission
+    from .routing import route_scenario
+
+    seed = scenario.seed if seed is None else int(seed)
+    seconds: dict[str, float] = {}
+    t = time.perf_counter()
+    layout = make_layout(scenario, seed=seed)
+    seconds["layout"] = time.perf_counter() - t
+    note(f"layout: {len(layout.points)} detection points ({layout.method}), coverage "
+         f"{100 * layout.coverage.fraction:.2f}% verified in {seconds['layout']:.1f}s", quiet=quiet)
+
+    if progress is None and not quiet:
+        bar = Progress("routing", 1)
+
+        def progress(done, total, text=""):
+            bar.total = max(1, total)
+            bar.update(done, text)
+
+    t = time.perf_counter()
+    routing = route_scenario(scenario, layout, seed=seed, progress=progress)
+    seconds["routing"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    by_name = {r.name: r for r in routing.routes}
+    vehicles = []
+    for v in scenario.vehicles:
+        route = by_name[v.name]
+        vehicles.append(VehiclePlan(v, route, build_mission(scenario, v, route.path_xy, route.kinds)))
+    seconds["missions"] = time.perf_counter() - t
+    result = Plan(scenario, layout, routing, tuple(vehicles), seed, seconds)
+    note(f"routing: longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi, "
+         f"longest mission {result.longest_mission_time_h:.2f} h ({seconds['routing']:.1f}s)", quiet=quiet)
+    for v in vehicles:
+        if not v.feasible:
+            note(f"warning: {v.name}'s route ({v.path_nmi:.1f} nmi) exceeds its endurance "
+                 f"({v.vehicle.vehicle_class.endurance_nmi:g} nmi)", quiet=False)
+    return result
+
+
+def exported_path_nmi(mission: Mission, start_lonlat: tuple[float, float] | None = None) -> float:
+    """Geodesic length of a mission's positional waypoints (from the home/start), in nmi."""
+    pts = []
+    if mission.home is not None:
+        pts.append((mission.home[1], mission.home[0]))
+    elif start_lonlat is not None:
+        pts.append(start_lonlat)
+    for item in mission.items:
+        if item.has_position and (item.x or item.y):
+            pts.append((item.y, item.x))
+    return geodesic_length_nmi(pts)
