@@ -38,6 +38,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_convert(args: argparse.Namespace) -> int:
+    from .files import read_mission, write_mission
+
+    mission = read_mission(args.input)
+    write_mission(mission, args.output)  # atomic: a failure leaves no file behind
+    if not args.quiet:
+        print(f"{args.input} -> {args.output}: {len(mission.items)} mission items")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="missionplan",
@@ -56,6 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--no-plots", action="store_true", help="skip plan.png and convergence.png")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("convert", help="convert a mission file between .plan, .waypoints/.txt and .geojson")
+    p.add_argument("input", help="mission file to read (.plan, .waypoints or .txt)")
+    p.add_argument("output", help="file to write (.plan, .waypoints, .txt or .geojson), by extension")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=cmd_convert)
 
     return parser
 

@@ -1,0 +1,155 @@
+"""Turn one vehicle's route into the MAVLink mission it should hold.
+
+:func:`build_mission` is the only entry point.  The route is a polyline in the
+scenario's local frame (nautical miles) whose vertices are tagged ``start``,
+``detection``, ``detour`` or ``return``; every vertex becomes a NAV_WAYPOINT.
+
+Choices made here (see ../shared/reference/mavlink-missions.md §1, §4):
+
+- Item 1 is DO_CHANGE_SPEED (speed type 1 = ground speed, the only type a
+  vehicle in water can hold; param2 = cruise speed in m/s; throttle -1 = no
+  change), frame MISSION, as QGC writes it.
+- The start vertex is a waypoint too (hold 0): a submarine dives to its depth
+  at the start instead of drifting down along the first leg, and a PX4
+  mission, which has no home item, still begins where the route begins.
+- Detection points hold for the class's ``dwell_s`` (param1); detours hold 0.
+  param4 (yaw) is NaN, "keep the heading mode", as QGC writes it.
+- Depth: frame GLOBAL_RELATIVE_ALT (3) with z = -depth_m (ArduSub: home is the
+  surface; frames 0/5 are rejected as "Bad alt frame").  Surface craft take
+  z = altitude_m (normally 0).
+- End action ``return``: NAV_RETURN_TO_LAUNCH (frame MISSION, all zeros).  It
+  flies straight home; a route that must go round obstacles on the way back
+  already ends with ``return`` vertices, which are flown first.
+- End action ``surface``: a submarine on ArduPilot gets NAV_LAND at the last
+  point (ArduSub: "surface"; z = 0).  PX4 has no surfacing command for a UUV,
+  so there it is a last waypoint at z = 0 over the last point.  A surface craft
+  is already at the surface: nothing is added.
+- End action ``hold``: nothing for ArduSub (it holds position when the mission
+  ends, and a mission that ends reports MISSION_STATE COMPLETE, which
+  dispatch can watch); every other vehicle gets NAV_LOITER_UNLIM at the last
+  point, so a boat or rover keeps station instead of drifting or stopping
+  wherever its firmware's mission-end behaviour says.
+- Geofence: the sea area is the inclusion fence, every obstacle an exclusion
+  polygon.  A circular area goes out as one inclusion *circle*: exact, one
+  fence item instead of 256 vertices (ArduPilot's fence storage is small),
+  and QGC, ArduPilot (AC_PolyFence_loader) and PX4 all support circles.
+  Polygons are written clockwise (the winding QGC documents).
+- Rally point: the start, at altitude 0 (the surface) relative to home.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from .mission import Autopilot, FenceCircle, FencePolygon, MavCmd, MavFrame, MavType, Mission, MissionItem
+from .scenario import Scenario, Vehicle
+from .units import METERS_PER_NMI, knots_to_mps
+
+ROUTE_KINDS = ("start", "detection", "detour", "return")
+SPEED_TYPE_GROUND = 1.0  # SPEED_TYPE_GROUND_SPEED in common.xml
+THROTTLE_NO_CHANGE = -1.0
+# How far the route's first vertex may lie from the vehicle's start (nmi): rounding only.
+START_TOLERANCE_NMI = 1e-6
+
+FIRMWARE_AUTOPILOT = {"ardupilot": Autopilot.ARDUPILOT, "px4": Autopilot.PX4}
+
+
+def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence[str]) -> Mission:
+    """The mission for ``vehicle`` flying ``path_xy`` (an (n, 2) array of local nmi vertices).
+
+    ``kinds[i]`` tags vertex i: ``start`` (only the first), ``detection``,
+    ``detour`` or ``return``.  Raises ValueError if the route does not fit the
+    vehicle (a programming error upstream, not a user's mistake).
+    """
+    path = np.asarray(path_xy, dtype=float)
+    if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1:
+        raise ValueError(f"path_xy must be an (n, 2) array, got shape {path.shape}")
+    kinds = tuple(str(k) for k in kinds)
+    if len(kinds) != len(path):
+        raise ValueError(f"{len(kinds)} kinds for {len(path)} vertices")
+    bad = sorted(set(kinds) - set(ROUTE_KINDS))
+    if bad:
+        raise ValueError(f"unknown vertex kind {bad[0]!r} (known: {ROUTE_KINDS})")
+    if kinds[0] != "start" or "start" in kinds[1:]:
+        raise ValueError("the first vertex, and only the first, must be the start")
+    if not np.all(np.isfinite(path)):
+        raise ValueError("path_xy holds NaN or infinite coordinates")
+    if math.dist(path[0], vehicle.start) > START_TOLERANCE_NMI:
+        raise ValueError(f"the route starts at {tuple(path[0])}, not at {vehicle.name}'s start {vehicle.start}")
+
+    cls = vehicle.vehicle_class
+    frame = scenario.frame
+    lonlat = frame.xy_to_lonlat_array(path)
+    z = -float(cls.depth_m) if cls.depth_m else float(cls.altitude_m)
+    autopilot = FIRMWARE_AUTOPILOT[cls.firmware]
+    is_submarine = cls.mav_type == MavType.SUBMARINE
+    speed = knots_to_mps(cls.speed_kn)
+
+    items = [MissionItem(command=MavCmd.DO_CHANGE_SPEED, frame=MavFrame.MISSION,
+                         param1=SPEED_TYPE_GROUND, param2=speed, param3=THROTTLE_NO_CHANGE)]
+    for (lon, lat), kind in zip(lonlat, kinds):
+        hold = float(cls.dwell_s) if kind == "detection" else 0.0
+        items.append(_waypoint(lat, lon, z, hold))
+
+    last_lon, last_lat = lonlat[-1]
+    end = scenario.end_action
+    if end == "return":
+        items.append(MissionItem(command=MavCmd.NAV_RETURN_TO_LAUNCH, frame=MavFrame.MISSION))
+    elif end == "surface" and is_submarine and z != 0.0:
+        if autopilot == Autopilot.ARDUPILOT:
+            items.append(MissionItem(command=MavCmd.NAV_LAND, frame=MavFrame.GLOBAL_RELATIVE_ALT,
+                                     x=float(last_lat), y=float(last_lon), z=0.0))
+        else:
+            items.append(_waypoint(last_lat, last_lon, 0.0, 0.0))
+    elif end == "hold" and not (is_submarine and autopilot == Autopilot.ARDUPILOT):
+        items.append(MissionItem(command=MavCmd.NAV_LOITER_UNLIM, frame=MavFrame.GLOBAL_RELATIVE_ALT,
+                                 param4=math.nan, x=float(last_lat), y=float(last_lon), z=z))
+
+    start_lon, start_lat = lonlat[0]
+    polygons, circles = mission_fence(scenario)
+    return Mission(
+        items=tuple(items),
+        home=(float(start_lat), float(start_lon), 0.0),
+        autopilot=autopilot,
+        vehicle_type=cls.mav_type,
+        cruise_speed_mps=speed,
+        hover_speed_mps=speed,
+        fence_polygons=polygons,
+        fence_circles=circles,
+        rally_points=((float(start_lat), float(start_lon), 0.0),),
+    )
+
+
+def _waypoint(lat: float, lon: float, z: float, hold_s: float) -> MissionItem:
+    return MissionItem(command=MavCmd.NAV_WAYPOINT, frame=MavFrame.GLOBAL_RELATIVE_ALT,
+                       param1=hold_s, param4=math.nan, x=float(lat), y=float(lon), z=z)
+
+
+def mission_fence(scenario: Scenario) -> tuple[tuple[FencePolygon, ...], tuple[FenceCircle, ...]]:
+    """The scenario's geofence: sea area included (a circle if it is one), obstacles excluded."""
+    frame = scenario.frame
+    polygons: list[FencePolygon] = []
+    circles: list[FenceCircle] = []
+    circle = scenario.area.circle
+    if circle is not None:
+        lon, lat = frame.to_lonlat(circle.center[0], circle.center[1])
+        circles.append(FenceCircle(True, (float(lat), float(lon)), float(circle.radius) * METERS_PER_NMI))
+    else:
+        polygons.append(FencePolygon(True, _clockwise_latlon(scenario.area.polygon, frame)))
+    for obstacle in scenario.obstacles:
+        polygons.append(FencePolygon(False, _clockwise_latlon(obstacle.polygon, frame)))
+    return tuple(polygons), tuple(circles)
+
+
+def _clockwise_latlon(polygon: Polygon, frame) -> tuple[tuple[float, float], ...]:
+    ring = shapely.LinearRing(polygon.exterior.coords)
+    coords = np.asarray(ring.coords)[:-1]  # fence polygons are not closed
+    if ring.is_ccw:
+        coords = coords[::-1]
+    lonlat = frame.xy_to_lonlat_array(coords)
+    return tuple((float(lat), float(lon)) for lon, lat in lonlat)
