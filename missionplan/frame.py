@@ -2,12 +2,20 @@
 
 An azimuthal equidistant projection centred on the origin keeps distances from
 the origin exact and distorts others very little over a search area of a few
-hundred nautical miles.  PROJ's unit ``kmi`` is the international nautical mile
-(1852 m), so the projection works in nautical miles directly.
+hundred nautical miles (distances across the frame stretch by about rho^2 / 6R^2
+at rho from the origin: 0.04% at 170 nmi).  PROJ's unit ``kmi`` is the
+international nautical mile (1852 m), so the projection works in nautical miles
+directly.
+
+Any origin works, the poles and the antimeridian included: longitudes come back
+in [-180, 180] and an area may straddle 180 degrees.  At a pole itself "north"
+has no meaning; there PROJ's polar aspect puts +x along the meridian lon + 90 and
++y along lon + 180 (north pole) or lon (south pole), so state such areas in lat/lon.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,10 +34,14 @@ class GeoPoint:
     lon: float
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.lat) and -90.0 <= self.lat <= 90.0):
-            raise ScenarioError(f"latitude {self.lat!r} is outside [-90, 90]", key="lat")
-        if not (np.isfinite(self.lon) and -180.0 <= self.lon <= 180.0):
-            raise ScenarioError(f"longitude {self.lon!r} is outside [-180, 180]", key="lon")
+        for name, limit in (("lat", 90.0), ("lon", 180.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ScenarioError(f"expected a number of degrees, got {value!r}", key=f"origin.{name}")
+            if not (math.isfinite(value) and -limit <= value <= limit):
+                what = "latitude" if name == "lat" else "longitude"
+                raise ScenarioError(f"{what} {value!r} is outside [-{limit:g}, {limit:g}]", key=f"origin.{name}")
+            object.__setattr__(self, name, float(value))
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry import MultiPolygon, Polygon
 
 from .scenario import Scenario
 
@@ -39,6 +40,14 @@ class ValueRegions:
         return self.high if value_class == "high" else self.low
 
 
+def _polygonal(geom):
+    """The polygons of a geometry: clipping can leave stray lines or points where boundaries touch."""
+    if isinstance(geom, (Polygon, MultiPolygon)):
+        return geom
+    parts = [g for g in getattr(geom, "geoms", ()) if isinstance(g, (Polygon, MultiPolygon)) and not g.is_empty]
+    return shapely.union_all(parts) if parts else Polygon()
+
+
 def classify_regions(scenario: Scenario) -> ValueRegions:
     water = scenario.water
     vm = scenario.value_map
@@ -56,18 +65,20 @@ def classify_regions(scenario: Scenario) -> ValueRegions:
     for iy in range(ny):
         for ix in range(nx):
             box = shapely.box(xs[ix], ys[iy], xs[ix + 1], ys[iy + 1])
-            w = water.intersection(box)
+            w = _polygonal(water.intersection(box))
             if w.is_empty or w.area <= 1e-9:
                 continue
-            mask = inside & (gx >= xs[ix]) & (gx < xs[ix + 1]) & (gy >= ys[iy]) & (gy < ys[iy + 1])
-            if ix == nx - 1:
-                mask |= inside & (gx == xs[-1]) & (gy >= ys[iy]) & (gy < ys[iy + 1])
+            # Boxes are half-open [x0, x1) x [y0, y1); the last column and row also take their far edge,
+            # so every cell centre falls in exactly one box.
+            in_x = (gx >= xs[ix]) & ((gx < xs[ix + 1]) | ((ix == nx - 1) & (gx <= xs[-1])))
+            in_y = (gy >= ys[iy]) & ((gy < ys[iy + 1]) | ((iy == ny - 1) & (gy <= ys[-1])))
+            mask = inside & in_x & in_y
             if mask.any():
                 mean = float(vals[mask].mean())
             else:
                 p = w.representative_point()
                 mean = float(vm.sample(p.x, p.y))
             cells.append(SubRegion(ix, iy, w, mean, "high" if mean >= global_mean - 1e-12 else "low"))
-    high = shapely.union_all([c.water for c in cells if c.value_class == "high"])
-    low = shapely.union_all([c.water for c in cells if c.value_class == "low"])
+    high = _polygonal(shapely.union_all([c.water for c in cells if c.value_class == "high"]))
+    low = _polygonal(shapely.union_all([c.water for c in cells if c.value_class == "low"]))
     return ValueRegions(tuple(cells), global_mean, high, low)

@@ -9,6 +9,7 @@ Local coordinates are nautical miles, x east and y north of ``origin``.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import tomllib
@@ -24,8 +25,25 @@ from shapely.validation import explain_validity
 from .errors import ScenarioError
 from .frame import GeoPoint, LocalFrame
 
-SAFE_NAME = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+# Names become file names: a letter or digit first (so a name never reads as a command-line
+# option), then letters, digits, '-' and '_'.  fullmatch: '$' alone would accept a trailing newline.
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+# Device names Windows will not create as files, whatever the extension.
+RESERVED_NAMES = frozenset(
+    ["con", "prn", "aux", "nul"] + [f"com{i}" for i in range(10)] + [f"lpt{i}" for i in range(10)]
+)
 CIRCLE_SEGMENTS = 256
+
+# Everything must lie within this distance of the origin.  The azimuthal equidistant frame
+# stretches distances across the frame by about rho^2 / (6 R^2): 0.5% at 600 nmi from the origin.
+MAX_FRAME_RADIUS_NMI = 600.0
+# A value map larger than this is a mistake (a cell size in metres, say), not a plan.
+MAX_VALUE_CELLS = 4_000_000
+# Every vehicle needs its own MAVLink system id (1..254; 255 is the ground station's by convention).
+MAX_VEHICLES = 254
+MAX_DEPTH_M = 11_000.0  # deeper than any ocean
+MAX_ALTITUDE_M = 10_000.0
+MAX_DWELL_S = 86_400.0
 
 FIRMWARES = ("ardupilot", "px4")
 VEHICLE_TYPES = {"submarine": 12, "surface_boat": 11, "ground_rover": 10, "generic": 0}
@@ -38,16 +56,19 @@ OBJECTIVES = ("time", "distance")
 
 
 def check_name(name: object, key: str) -> str:
-    """Names become file names: letters, digits, '-' and '_' only."""
-    if not isinstance(name, str) or not SAFE_NAME.match(name):
+    """Names become file names: letters, digits, '-' and '_' only (a letter or digit first)."""
+    if not isinstance(name, str) or not SAFE_NAME.fullmatch(name):
         raise ScenarioError(
-            f"{name!r} is not a safe name (use 1-64 letters, digits, '-' or '_')", key=key
+            f"{name!r} is not a safe name (use 1-64 letters, digits, '-' or '_', starting with a letter or digit)",
+            key=key,
         )
+    if name.lower() in RESERVED_NAMES:
+        raise ScenarioError(f"{name!r} is a reserved device name on Windows; choose another", key=key)
     return name
 
 
 def _finite(value: float, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ScenarioError(f"expected a number, got {type(value).__name__}", key=key)
     if not math.isfinite(value):
         raise ScenarioError(f"{value!r} is not a finite number", key=key)
@@ -61,17 +82,48 @@ def _positive(value: float, key: str) -> float:
     return v
 
 
+def _in_range(value: float, key: str, low: float, high: float) -> float:
+    v = _finite(value, key)
+    if not low <= v <= high:
+        raise ScenarioError(f"must lie in [{low:g}, {high:g}], got {value!r}", key=key)
+    return v
+
+
+_set = object.__setattr__  # normalises a field of a frozen dataclass in __post_init__
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _xy(value: object, key: str) -> tuple[float, float]:
+    """A pair of finite numbers (from Python: any 2-sequence)."""
+    try:
+        n = len(value)  # type: ignore[arg-type]
+    except TypeError:
+        n = -1
+    if isinstance(value, (str, bytes)) or n != 2:
+        raise ScenarioError(f"expected a pair of numbers (x, y), got {value!r}", key=key)
+    return (_finite(value[0], f"{key}[0]"), _finite(value[1], f"{key}[1]"))  # type: ignore[index]
+
+
 def _polygon(vertices: Iterable[Iterable[float]], key: str) -> Polygon:
-    pts = [tuple(p) for p in vertices]
+    try:
+        raw = list(vertices)
+    except TypeError:
+        raise ScenarioError("expected a sequence of (x, y) vertices", key=key) from None
+    pts = [_xy(p, f"{key}[{i}]") for i, p in enumerate(raw)]
     if len(pts) >= 2 and pts[0] == pts[-1]:
         pts = pts[:-1]
     if len(pts) < 3:
         raise ScenarioError(f"a polygon needs at least 3 vertices, got {len(pts)}", key=key)
-    for i, p in enumerate(pts):
-        if len(p) != 2:
-            raise ScenarioError(f"vertex {i} must be a pair of numbers", key=key)
-        _finite(p[0], f"{key}[{i}][0]")
-        _finite(p[1], f"{key}[{i}][1]")
+    far = max(math.hypot(x, y) for x, y in pts)
+    if far > MAX_FRAME_RADIUS_NMI:
+        raise ScenarioError(
+            f"a vertex lies {far:.4g} nmi from the origin; keep everything within {MAX_FRAME_RADIUS_NMI:g} nmi "
+            "(put the origin near the area)",
+            key=key,
+        )
     poly = Polygon(pts)
     if not poly.is_valid:
         raise ScenarioError(f"invalid polygon ({explain_validity(poly)})", key=key)
@@ -86,9 +138,15 @@ class Circle:
     radius: float
 
     def __post_init__(self) -> None:
-        _finite(self.center[0], "area.circle.center[0]")
-        _finite(self.center[1], "area.circle.center[1]")
-        _positive(self.radius, "area.circle.radius")
+        object.__setattr__(self, "center", _xy(self.center, "area.circle.center"))
+        object.__setattr__(self, "radius", _positive(self.radius, "area.circle.radius"))
+        far = math.hypot(*self.center) + self.radius
+        if far > MAX_FRAME_RADIUS_NMI:
+            raise ScenarioError(
+                f"the circle reaches {far:.4g} nmi from the origin; keep everything within "
+                f"{MAX_FRAME_RADIUS_NMI:g} nmi (put the origin near the area)",
+                key="area.circle",
+            )
 
     def polygon(self) -> Polygon:
         """A polygon that contains the circle (vertices on the circumscribed radius)."""
@@ -107,13 +165,19 @@ class SeaArea:
     polygon: Polygon
     circle: Circle | None = None
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.polygon, Polygon) or self.polygon.is_empty:
+            raise ScenarioError("the sea area must be a non-empty shapely Polygon", key="area")
+        if self.circle is not None and not isinstance(self.circle, Circle):
+            raise ScenarioError("circle must be a Circle or None", key="area.circle")
+
     @staticmethod
     def from_vertices(vertices: Iterable[Iterable[float]], key: str = "area.polygon") -> "SeaArea":
         return SeaArea(_polygon(vertices, key))
 
     @staticmethod
     def from_circle(center: tuple[float, float], radius: float) -> "SeaArea":
-        c = Circle((float(center[0]), float(center[1])), float(radius))
+        c = Circle(center, radius)
         return SeaArea(c.polygon(), c)
 
 
@@ -124,6 +188,27 @@ class Obstacle:
 
     def __post_init__(self) -> None:
         check_name(self.name, "obstacles.name")
+        if not isinstance(self.polygon, Polygon) or self.polygon.is_empty:
+            raise ScenarioError("an obstacle must be a non-empty shapely Polygon", key=f"obstacles.{self.name}")
+
+    @staticmethod
+    def from_vertices(name: str, vertices: Iterable[Iterable[float]], key: str = "obstacles.polygon") -> "Obstacle":
+        return Obstacle(name, _polygon(vertices, key))
+
+
+def _grid_shape(bounds: tuple[float, float, float, float], cell_size: float) -> tuple[int, int]:
+    """(rows, cols) of a grid of ``cell_size`` cells from (x0, y0) that reaches (x1, y1)."""
+    x0, y0, x1, y1 = (_finite(b, "value_map") for b in bounds)
+    cell = _positive(cell_size, "value_map.cell_size")
+    cols_f = max(1.0, (x1 - x0) / cell)  # floats first: the ratio can overflow to inf
+    rows_f = max(1.0, (y1 - y0) / cell)
+    if not rows_f * cols_f <= MAX_VALUE_CELLS * (1 + 1e-9):
+        raise ScenarioError(
+            f"a {cell:g}-nmi grid over this area has about {rows_f:.3g} x {cols_f:.3g} cells, more than "
+            f"{MAX_VALUE_CELLS}; use a larger cell_size",
+            key="value_map.cell_size",
+        )
+    return math.ceil(rows_f), math.ceil(cols_f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,7 +216,7 @@ class ValueMap:
     """Search values in [0, 1] on a grid: ``values[row, col]``, row 0 at the south edge.
 
     Cell (row, col) covers x in [x0 + col*cell, x0 + (col+1)*cell) and
-    y in [y0 + row*cell, y0 + (row+1)*cell).
+    y in [y0 + row*cell, y0 + (row+1)*cell).  Two maps are equal when their grids and values are.
     """
 
     values: np.ndarray
@@ -140,9 +225,14 @@ class ValueMap:
     y0: float
 
     def __post_init__(self) -> None:
-        v = np.array(self.values, dtype=float)
+        try:
+            v = np.array(self.values, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"the value map must be a 2-D grid of numbers ({exc})", key="value_map") from None
         if v.ndim != 2 or v.shape[0] < 1 or v.shape[1] < 1:
             raise ScenarioError(f"the value map must be a 2-D grid, got shape {v.shape}", key="value_map")
+        if v.size > MAX_VALUE_CELLS:
+            raise ScenarioError(f"the value map has {v.size} cells, more than {MAX_VALUE_CELLS}", key="value_map")
         if not np.all(np.isfinite(v)):
             raise ScenarioError("the value map holds NaN or infinite values", key="value_map")
         if v.min() < 0 or v.max() > 1:
@@ -151,9 +241,19 @@ class ValueMap:
             )
         v.setflags(write=False)
         object.__setattr__(self, "values", v)
-        _positive(self.cell_size, "value_map.cell_size")
-        _finite(self.x0, "value_map.origin[0]")
-        _finite(self.y0, "value_map.origin[1]")
+        object.__setattr__(self, "cell_size", _positive(self.cell_size, "value_map.cell_size"))
+        object.__setattr__(self, "x0", _finite(self.x0, "value_map.origin[0]"))
+        object.__setattr__(self, "y0", _finite(self.y0, "value_map.origin[1]"))
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, ValueMap):
+            return NotImplemented
+        return (self.cell_size, self.x0, self.y0) == (other.cell_size, other.x0, other.y0) and bool(
+            np.array_equal(self.values, other.values)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.shape, self.cell_size, self.x0, self.y0, self.values.tobytes()))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -179,10 +279,9 @@ class ValueMap:
 
     @staticmethod
     def uniform(bounds: tuple[float, float, float, float], value: float = 1.0, cell_size: float = 1.0) -> "ValueMap":
-        x0, y0, x1, y1 = bounds
-        cols = max(1, math.ceil((x1 - x0) / cell_size))
-        rows = max(1, math.ceil((y1 - y0) / cell_size))
-        return ValueMap(np.full((rows, cols), float(value)), cell_size, x0, y0)
+        rows, cols = _grid_shape(bounds, cell_size)
+        return ValueMap(np.full((rows, cols), _in_range(value, "value_map.uniform", 0.0, 1.0)), cell_size,
+                        bounds[0], bounds[1])
 
     @staticmethod
     def gaussian_hotspots(
@@ -193,18 +292,40 @@ class ValueMap:
         noise: float = 0.0,
         seed: int = 0,
     ) -> "ValueMap":
-        """Sum of Gaussian bumps (centre, sigma, weight) over ``background``, clipped to [0, 1]."""
-        x0, y0, x1, y1 = bounds
-        cols = max(1, math.ceil((x1 - x0) / cell_size))
-        rows = max(1, math.ceil((y1 - y0) / cell_size))
+        """Sum of Gaussian bumps (centre, sigma, weight) over ``background``, clipped to [0, 1].
+
+        ``noise`` adds uniform noise in [-noise, noise] drawn from a generator seeded with ``seed``.
+        """
+        key = "value_map.generator"
+        rows, cols = _grid_shape(bounds, cell_size)
+        x0, y0 = float(bounds[0]), float(bounds[1])
+        background = _finite(background, f"{key}.background")
+        if _finite(noise, f"{key}.noise") < 0:
+            raise ScenarioError(f"must be >= 0, got {noise!r}", key=f"{key}.noise")
+        if not _is_int(seed) or seed < 0:
+            raise ScenarioError(f"must be an integer >= 0, got {seed!r}", key=f"{key}.seed")
         xs = x0 + (np.arange(cols) + 0.5) * cell_size
         ys = y0 + (np.arange(rows) + 0.5) * cell_size
         gx, gy = np.meshgrid(xs, ys)
-        v = np.full_like(gx, float(background))
-        for (cx, cy), sigma, weight in hotspots:
-            v += weight * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2.0 * sigma**2))
+        v = np.full_like(gx, background)
+        for i, spot in enumerate(hotspots):
+            hkey = f"{key}.hotspots[{i}]"
+            try:
+                centre, sigma, weight = spot
+            except (TypeError, ValueError):
+                raise ScenarioError("expected (center, sigma, weight)", key=hkey) from None
+            cx, cy = _xy(centre, f"{hkey}.center")
+            sigma = _positive(sigma, f"{hkey}.sigma")
+            weight = _finite(weight, f"{hkey}.weight")
+            two_var = 2.0 * sigma * sigma  # float product: overflows to inf, never raises
+            if two_var == 0.0:
+                raise ScenarioError(f"sigma {sigma!r} is too small", key=f"{hkey}.sigma")
+            with np.errstate(over="ignore", under="ignore"):
+                v += weight * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / two_var)
         if noise:
             v += np.random.default_rng(seed).uniform(-noise, noise, size=v.shape)
+        if not np.all(np.isfinite(v)):
+            raise ScenarioError("the hotspots' weights overflow (use weights in [-1, 1])", key=key)
         return ValueMap(np.clip(v, 0.0, 1.0), cell_size, x0, y0)
 
 
@@ -226,32 +347,36 @@ class VehicleClass:
     names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        key = f"vehicle_classes.{self.name}"
         check_name(self.name, "vehicle_classes.name")
-        if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 1:
-            raise ScenarioError(f"count must be an integer >= 1, got {self.count!r}", key=f"{key}.count")
-        _positive(self.detection_radius_nmi, f"{key}.detection_radius_nmi")
-        _positive(self.speed_kn, f"{key}.speed_kn")
-        if _finite(self.depth_m, f"{key}.depth_m") < 0:
-            raise ScenarioError("depth_m must be >= 0 (metres below the surface)", key=f"{key}.depth_m")
-        _finite(self.altitude_m, f"{key}.altitude_m")
+        key = f"vehicle_classes.{self.name}"
+        if not _is_int(self.count) or not 1 <= self.count <= MAX_VEHICLES:
+            raise ScenarioError(
+                f"count must be an integer in [1, {MAX_VEHICLES}], got {self.count!r}", key=f"{key}.count"
+            )
+        _set(self, "count", int(self.count))
+        _set(self, "detection_radius_nmi", _positive(self.detection_radius_nmi, f"{key}.detection_radius_nmi"))
+        _set(self, "speed_kn", _positive(self.speed_kn, f"{key}.speed_kn"))
+        _set(self, "depth_m", _in_range(self.depth_m, f"{key}.depth_m", 0.0, MAX_DEPTH_M))
+        _set(self, "altitude_m", _in_range(self.altitude_m, f"{key}.altitude_m", -MAX_ALTITUDE_M, MAX_ALTITUDE_M))
         if self.depth_m and self.altitude_m:
             raise ScenarioError("give depth_m or altitude_m, not both", key=key)
-        if not (isinstance(self.endurance_nmi, (int, float)) and not isinstance(self.endurance_nmi, bool)) or not (
+        # Endurance may be infinite (no limit); NaN and values <= 0 are refused.
+        if isinstance(self.endurance_nmi, bool) or not isinstance(self.endurance_nmi, (int, float, np.number)) or not (
             self.endurance_nmi > 0
         ):
             raise ScenarioError(f"endurance_nmi must be > 0, got {self.endurance_nmi!r}", key=f"{key}.endurance_nmi")
-        if _finite(self.dwell_s, f"{key}.dwell_s") < 0:
-            raise ScenarioError("dwell_s must be >= 0", key=f"{key}.dwell_s")
-        if self.firmware not in FIRMWARES:
-            raise ScenarioError(f"firmware must be one of {FIRMWARES}, got {self.firmware!r}", key=f"{key}.firmware")
-        if self.vehicle_type not in VEHICLE_TYPES:
-            raise ScenarioError(
-                f"vehicle_type must be one of {tuple(VEHICLE_TYPES)}, got {self.vehicle_type!r}",
-                key=f"{key}.vehicle_type",
-            )
-        if self.serves not in VALUE_CLASSES:
-            raise ScenarioError(f"serves must be one of {VALUE_CLASSES}, got {self.serves!r}", key=f"{key}.serves")
+        _set(self, "endurance_nmi", float(self.endurance_nmi))
+        _set(self, "dwell_s", _in_range(self.dwell_s, f"{key}.dwell_s", 0.0, MAX_DWELL_S))
+        for name, allowed in (("firmware", FIRMWARES), ("vehicle_type", tuple(VEHICLE_TYPES)), ("serves", VALUE_CLASSES)):
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in allowed:
+                raise ScenarioError(f"{name} must be one of {allowed}, got {value!r}", key=f"{key}.{name}")
+        if isinstance(self.names, str):
+            raise ScenarioError("names must be a sequence of names, not one string", key=f"{key}.names")
+        try:
+            _set(self, "names", tuple(self.names))
+        except TypeError:
+            raise ScenarioError(f"names must be a sequence of names, got {self.names!r}", key=f"{key}.names") from None
         if self.names:
             if len(self.names) != self.count:
                 raise ScenarioError(
@@ -316,9 +441,9 @@ class PlannerParams:
                 raise ScenarioError(f"must be one of {allowed}, got {getattr(self, name)!r}", key=f"planner.{name}")
         for name in ("poisson_candidates", "voronoi_fill_max_iterations", "population", "generations"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not _is_int(v) or v < 1:
                 raise ScenarioError(f"must be an integer >= 1, got {v!r}", key=f"planner.{name}")
-        if isinstance(self.elite, bool) or not isinstance(self.elite, int) or not (0 <= self.elite < self.population):
+        if not _is_int(self.elite) or not (0 <= self.elite < self.population):
             raise ScenarioError(f"must be an integer in [0, population), got {self.elite!r}", key="planner.elite")
         for name in ("crossover_probability", "mutation_probability"):
             v = _finite(getattr(self, name), f"planner.{name}")
@@ -340,6 +465,20 @@ class PlannerParams:
             raise ScenarioError(f"must lie in (0, 1], got {v!r}", key="planner.min_coverage")
         if self.time_limit_s is not None:
             _positive(self.time_limit_s, "planner.time_limit_s")
+        if not isinstance(self.local_search, bool):
+            raise ScenarioError(f"must be true or false, got {self.local_search!r}", key="planner.local_search")
+
+
+def _check_reach(geom, key: str) -> None:
+    """Refuses geometry farther from the origin than the local frame is good for."""
+    xy = shapely.get_coordinates(geom)
+    far = float(np.max(np.hypot(xy[:, 0], xy[:, 1]))) if len(xy) else 0.0
+    if not far <= MAX_FRAME_RADIUS_NMI * (1 + 1e-3):  # a little slack: a circle's polygon is circumscribed
+        raise ScenarioError(
+            f"reaches {far:.4g} nmi from the origin; keep everything within {MAX_FRAME_RADIUS_NMI:g} nmi "
+            "(put the origin near the area)",
+            key=key,
+        )
 
 
 @dataclass(frozen=True)
@@ -372,28 +511,48 @@ class Scenario:
 
     def _validate(self) -> None:
         check_name(self.name, "name")
-        nx, ny = self.subregions
+        for name, kind in (("origin", GeoPoint), ("area", SeaArea), ("value_map", ValueMap),
+                           ("planner", PlannerParams)):
+            if not isinstance(getattr(self, name), kind):
+                raise ScenarioError(f"must be a {kind.__name__}, got {type(getattr(self, name)).__name__}", key=name)
+        try:
+            _set(self, "obstacles", tuple(self.obstacles))
+            _set(self, "vehicle_classes", tuple(self.vehicle_classes))
+            nx, ny = self.subregions
+        except (TypeError, ValueError):
+            raise ScenarioError("obstacles and vehicle_classes must be sequences, subregions a pair (nx, ny)") from None
         for k, v in (("nx", nx), ("ny", ny)):
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 1000:
+            if not _is_int(v) or not 1 <= v <= 1000:
                 raise ScenarioError(f"must be an integer in [1, 1000], got {v!r}", key=f"subregions.{k}")
-        if self.end_action not in END_ACTIONS:
-            raise ScenarioError(f"must be one of {END_ACTIONS}, got {self.end_action!r}", key="end_action")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+        _set(self, "subregions", (int(nx), int(ny)))
+        if not isinstance(self.return_to_start, bool):
+            raise ScenarioError(f"must be true or false, got {self.return_to_start!r}", key="start.return")
+        if not isinstance(self.end_action, str) or self.end_action not in END_ACTIONS:
+            raise ScenarioError(f"must be one of {END_ACTIONS}, got {self.end_action!r}", key="start.end_action")
+        if not _is_int(self.seed) or self.seed < 0:
             raise ScenarioError(f"seed must be an integer >= 0, got {self.seed!r}", key="seed")
         area = self.area.polygon
+        _check_reach(area, "area")
         names = set()
         for i, obs in enumerate(self.obstacles):
             key = f"obstacles[{i}]"
+            if not isinstance(obs, Obstacle):
+                raise ScenarioError(f"must be an Obstacle, got {type(obs).__name__}", key=key)
             if obs.name in names:
                 raise ScenarioError(f"two obstacles are named {obs.name!r}", key=key)
             names.add(obs.name)
+            _check_reach(obs.polygon, key)
             if not obs.polygon.intersects(area) or obs.polygon.intersection(area).area <= 1e-9:
                 raise ScenarioError("the obstacle lies outside the sea area", key=key)
         water = self.water
         if water.is_empty or water.area <= 1e-6:
             raise ScenarioError("the obstacles cover the whole sea area: no open water is left", key="obstacles")
+        self._check_value_map_covers(area)
         if not self.vehicle_classes:
             raise ScenarioError("at least one vehicle class is needed", key="vehicle_classes")
+        for i, c in enumerate(self.vehicle_classes):
+            if not isinstance(c, VehicleClass):
+                raise ScenarioError(f"must be a VehicleClass, got {type(c).__name__}", key=f"vehicle_classes[{i}]")
         class_names = [c.name for c in self.vehicle_classes]
         if len(set(class_names)) != len(class_names):
             raise ScenarioError("two vehicle classes share a name", key="vehicle_classes")
@@ -405,42 +564,64 @@ class Scenario:
                 "with several classes, each value class (high, low) needs a class that serves it",
                 key="vehicle_classes",
             )
+        total = sum(c.count for c in self.vehicle_classes)
+        if total > MAX_VEHICLES:
+            raise ScenarioError(f"{total} vehicles in all, more than {MAX_VEHICLES}", key="vehicle_classes")
+        if isinstance(self.starts, Mapping):
+            _set(self, "starts", dict(self.starts))  # a copy: the caller's dict may change later
+        else:
+            _set(self, "starts", _xy(self.starts, "start.position"))
         vehicles: list[Vehicle] = []
-        seen: set[str] = set()
-        for cls in self.vehicle_classes:
+        seen: dict[str, str] = {}  # casefolded -> as written: names become file names, and some
+        for cls in self.vehicle_classes:  # file systems (macOS, Windows) ignore case
             for vname in cls.vehicle_names():
-                if vname in seen:
-                    raise ScenarioError(f"two vehicles are named {vname!r}", key=f"vehicle_classes.{cls.name}")
-                seen.add(vname)
+                if vname.casefold() in seen:
+                    other = seen[vname.casefold()]
+                    same = f"{vname!r}" if other == vname else f"{other!r} and {vname!r} (file names ignore case)"
+                    raise ScenarioError(f"two vehicles are named {same}", key=f"vehicle_classes.{cls.name}")
+                seen[vname.casefold()] = vname
                 vehicles.append(Vehicle(vname, cls, self._start_of(vname)))
         if isinstance(self.starts, Mapping):
-            unknown = sorted(set(self.starts) - seen)
+            unknown = sorted(set(map(str, self.starts)) - set(seen.values()))
             if unknown:
                 raise ScenarioError(f"no vehicle is named {unknown[0]!r}", key=f"start.vehicles.{unknown[0]}")
+        obstacles = [o.polygon for o in self.obstacles]
         for v in vehicles:
             p = shapely.Point(v.start)
             key = "start.position" if not isinstance(self.starts, Mapping) else f"start.vehicles.{v.name}"
             if not area.buffer(1e-9).covers(p):
                 raise ScenarioError(f"the start {v.start} lies outside the sea area", key=key)
-            for obs in self.obstacles:
-                if obs.polygon.contains(p):
+            for obs, poly in zip(self.obstacles, obstacles):
+                if poly.contains(p):
                     raise ScenarioError(f"the start {v.start} lies inside obstacle {obs.name!r}", key=key)
-        object.__setattr__(self, "vehicles", tuple(vehicles))
+        _set(self, "vehicles", tuple(vehicles))
+
+    def _check_value_map_covers(self, area: Polygon) -> None:
+        ax0, ay0, ax1, ay1 = area.bounds
+        vm = self.value_map
+        bx0, by0, bx1, by1 = vm.bounds
+        tol = 1e-6
+        if bx0 > ax0 + tol or by0 > ay0 + tol or bx1 < ax1 - tol or by1 < ay1 - tol:
+            raise ScenarioError(
+                f"the value map (shape {vm.shape}, cell {vm.cell_size:g} nmi) spans x {bx0:g}..{bx1:g}, "
+                f"y {by0:g}..{by1:g} but the area spans x {ax0:g}..{ax1:g}, y {ay0:g}..{ay1:g}",
+                key="value_map",
+            )
 
     def _start_of(self, vehicle_name: str) -> tuple[float, float]:
         if isinstance(self.starts, Mapping):
             if vehicle_name not in self.starts:
                 raise ScenarioError(f"no start is given for vehicle {vehicle_name!r}", key="start.vehicles")
-            s = self.starts[vehicle_name]
-        else:
-            s = self.starts
-        return (_finite(s[0], "start"), _finite(s[1], "start"))
+            start = _xy(self.starts[vehicle_name], f"start.vehicles.{vehicle_name}")
+            self.starts[vehicle_name] = start  # type: ignore[index]  # our own copy, normalised
+            return start
+        return self.starts  # type: ignore[return-value]
 
-    @property
+    @functools.cached_property
     def frame(self) -> LocalFrame:
         return LocalFrame(self.origin)
 
-    @property
+    @functools.cached_property
     def water(self):
         """Open water: the sea area minus every obstacle (a shapely geometry)."""
         geom = self.area.polygon
@@ -463,24 +644,54 @@ class Scenario:
         return replace(self, vehicle_classes=classes, starts=self.starts if starts is None else starts)
 
     def summary(self) -> str:
+        """A few lines for ``missionplan validate``: area, obstacles, value classes, fleet, starts."""
         from .regions import classify_regions  # local import: regions depends on this module
 
-        lines = [f"scenario {self.name}: origin {self.origin.lat:.6f}, {self.origin.lon:.6f}"]
+        o = self.origin
+        water = self.water
+        vm = self.value_map
+        lines = [f"scenario {self.name}: origin {o.lat:.6f}, {o.lon:.6f}"]
+        land = self.area.polygon.area - water.area
+        obstacles = f"{len(self.obstacles)} obstacle(s) covering {land:.1f} nmi^2" if self.obstacles else "no obstacles"
         lines.append(
             f"  area {self.area.polygon.area:.1f} nmi^2 ({'circle' if self.area.circle else 'polygon'}), "
-            f"open water {self.water.area:.1f} nmi^2, {len(self.obstacles)} obstacle(s)"
+            f"{obstacles}, open water {water.area:.1f} nmi^2"
         )
-        regions = classify_regions(self)
-        for vc in ("high", "low"):
-            geom = regions.water_of(vc)
-            if not geom.is_empty:
+        lines.append(
+            f"  value map {vm.shape[0]} x {vm.shape[1]} cells of {vm.cell_size:g} nmi, "
+            f"values {vm.values.min():.3g}..{vm.values.max():.3g}"
+        )
+        serves = {c.serves: c.name for c in self.vehicle_classes}
+        if "all" in serves:
+            lines.append(f"  one value class: class {serves['all']} serves all {water.area:.1f} nmi^2 of open water")
+        else:
+            regions = classify_regions(self)
+            nx, ny = self.subregions
+            parts = []
+            for vc in ("high", "low"):
+                geom = regions.water_of(vc)
                 n = sum(1 for r in regions.cells if r.value_class == vc)
-                lines.append(f"  {vc}-value water: {geom.area:.1f} nmi^2 in {n} sub-region(s)")
+                area = 0.0 if geom.is_empty else geom.area
+                parts.append(f"{vc}-value {area:.1f} nmi^2 in {n} (class {serves[vc]})")
+            lines.append(f"  sub-regions {nx} x {ny}, mean value {regions.global_mean:.3g}: " + ", ".join(parts))
+            for vc in ("high", "low"):
+                if regions.water_of(vc).is_empty:
+                    lines.append(f"  note: no {vc}-value water, so class {serves[vc]} has nothing to search")
         for c in self.vehicle_classes:
+            level = f"depth {c.depth_m:g} m" if c.depth_m else f"altitude {c.altitude_m:g} m"
+            endurance = "unlimited" if math.isinf(c.endurance_nmi) else f"{c.endurance_nmi:g} nmi"
             lines.append(
-                f"  class {c.name}: {c.count} x r={c.detection_radius_nmi:g} nmi, {c.speed_kn:g} kn, "
-                f"serves {c.serves}, {c.firmware}/{c.vehicle_type}: {', '.join(c.vehicle_names())}"
+                f"  class {c.name}: {c.count} x r={c.detection_radius_nmi:g} nmi, {c.speed_kn:g} kn, {level}, "
+                f"endurance {endurance}, dwell {c.dwell_s:g} s, serves {c.serves}, "
+                f"{c.firmware}/{c.vehicle_type}: {', '.join(c.vehicle_names())}"
             )
+        ending = f"{'return to start' if self.return_to_start else 'open paths'}, then {self.end_action}"
+        if isinstance(self.starts, Mapping):
+            lines.append(f"  starts: one per vehicle; {ending}")
+        else:
+            lon, lat = self.frame.to_lonlat(*self.starts)
+            x, y = self.starts
+            lines.append(f"  start: all at ({x:g}, {y:g}) nmi = {float(lat):.6f}, {float(lon):.6f}; {ending}")
         return "\n".join(lines)
 
 
@@ -493,8 +704,8 @@ class _Reader:
     """Takes keys out of one TOML table and complains about wrong, missing or unknown ones."""
 
     def __init__(self, table: Any, key: str, file: Path):
-        if not isinstance(table, dict):
-            raise ScenarioError(f"expected a table, got {type(table).__name__}", file=file, key=key or None)
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"expected a table, got {_type_name(table)}", file=file, key=key or None)
         self.table = dict(table)
         self.key = key
         self.file = file
@@ -516,7 +727,11 @@ class _Reader:
         value = self.table.pop(name)
         kinds = kind if isinstance(kind, tuple) else (kind,)
         if float in kinds and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
+            value = _number(value, self, name)
+        if list in kinds and isinstance(value, tuple):  # scenario_from_dict: Python sequences
+            value = list(value)
+        if dict in kinds and isinstance(value, Mapping):
+            value = dict(value)
         if isinstance(value, bool) and bool not in kinds:
             raise self.err(name, f"expected {what or _kind_name(kinds)}, got a boolean")
         if not isinstance(value, kinds):
@@ -554,29 +769,37 @@ def _kind_name(kinds) -> str:
 
 def _type_name(value: Any) -> str:
     return {str: "a string", int: "an integer", float: "a number", bool: "a boolean", list: "an array",
-            dict: "a table"}.get(type(value), type(value).__name__)
+            tuple: "an array", dict: "a table"}.get(type(value), type(value).__name__)
+
+
+def _number(value: Any, reader: _Reader, name: str) -> float:
+    """A finite float from a TOML number (TOML integers may be too large for a float)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise reader.err(name, f"expected a number, got {_type_name(value)}")
+    try:
+        v = float(value)
+    except OverflowError:
+        raise reader.err(name, "the number is too large") from None
+    if not math.isfinite(v):
+        raise reader.err(name, f"{value!r} is not a finite number")
+    return v
 
 
 def _pair(value: Any, reader: _Reader, name: str) -> tuple[float, float]:
-    if not isinstance(value, list) or len(value) != 2:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise reader.err(name, "expected a pair of numbers [x, y]")
-    out = []
-    for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise reader.err(f"{name}[{i}]", f"expected a number, got {_type_name(v)}")
-        if not math.isfinite(v):
-            raise reader.err(f"{name}[{i}]", f"{v!r} is not a finite number")
-        out.append(float(v))
-    return (out[0], out[1])
+    return (_number(value[0], reader, f"{name}[0]"), _number(value[1], reader, f"{name}[1]"))
 
 
 def _vertices(value: Any, reader: _Reader, name: str) -> list[tuple[float, float]]:
-    if not isinstance(value, list):
+    if not isinstance(value, (list, tuple)):
         raise reader.err(name, "expected an array of [x, y] pairs")
     return [_pair(v, reader, f"{name}[{i}]") for i, v in enumerate(value)]
 
 
 def _latlon_to_local(pairs, frame: LocalFrame, reader: _Reader, name: str) -> list[tuple[float, float]]:
+    if not pairs:
+        return []
     for i, (lat, lon) in enumerate(pairs):
         if not -90 <= lat <= 90:
             raise reader.err(f"{name}[{i}][0]", f"latitude {lat!r} is outside [-90, 90]")
@@ -604,7 +827,7 @@ def _shape(reader: _Reader, frame: LocalFrame, allow_circle: bool) -> tuple[list
         c.done()
         if radius <= 0:
             raise c.err("radius", f"must be > 0, got {radius!r}")
-        return None, Circle(center, radius), f"{reader._k('circle')}"
+        return None, Circle(center, radius), reader._k("circle")
     raw = reader.take(kind, list, what="an array of pairs")
     pts = _vertices(raw, reader, kind)
     if kind == "polygon_latlon":
@@ -625,43 +848,29 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
     if cell is not None and cell <= 0:
         raise r.err("cell_size", f"must be > 0, got {cell!r}")
     x0, y0 = origin if origin is not None else (bounds[0], bounds[1])
+    # A grid that starts beyond the area's far corner could never cover it (and would have < 1 cell).
+    span = (x0, y0, max(bounds[2], x0), max(bounds[3], y0))
     if kind == "uniform":
         value = r.number("uniform")
         if not 0 <= value <= 1:
             raise r.err("uniform", f"must lie in [0, 1], got {value!r}")
-        vm = ValueMap.uniform((x0, y0, bounds[2], bounds[3]), value, cell)
+        vm = ValueMap.uniform(span, value, cell)
     elif kind == "values":
         rows = r.take("values", list, what="an array of rows")
-        if not rows or not all(isinstance(row, list) for row in rows):
-            raise r.err("values", "expected a non-empty array of rows (row 0 at the south edge)")
+        if not rows or not all(isinstance(row, (list, tuple)) for row in rows) or not rows[0]:
+            raise r.err("values", "expected a non-empty array of non-empty rows (row 0 at the south edge)")
         width = len(rows[0])
+        if len(rows) * width > MAX_VALUE_CELLS:
+            raise r.err("values", f"more than {MAX_VALUE_CELLS} values")
+        grid = np.empty((len(rows), width))
         for i, row in enumerate(rows):
             if len(row) != width:
                 raise r.err(f"values[{i}]", f"row has {len(row)} values, row 0 has {width}")
             for j, v in enumerate(row):
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise r.err(f"values[{i}][{j}]", f"expected a number, got {_type_name(v)}")
-        arr = np.array(rows, dtype=float)
-        vm = _value_map(arr, cell, x0, y0, r, "values")
+                grid[i, j] = _number(v, r, f"values[{i}][{j}]")
+        vm = _value_map(grid, cell, x0, y0, r, "values")
     elif kind == "file":
-        name = r.take("file", str)
-        path = (base / name).resolve()
-        if not path.is_file():
-            raise r.err("file", f"value-map file {str(base / name)!r} does not exist")
-        try:
-            if path.suffix == ".npy":
-                arr = np.load(path, allow_pickle=False)
-            elif path.suffix == ".csv":
-                arr = np.loadtxt(path, delimiter=",", ndmin=2)
-            else:
-                raise r.err("file", "the value-map file must be .npy or .csv")
-        except ScenarioError:
-            raise
-        except Exception as exc:  # numpy's own parse errors: report them as the user's
-            raise r.err("file", f"cannot read {str(base / name)!r}: {exc}") from None
-        if arr.ndim != 2:
-            raise r.err("file", f"the value map must be a 2-D grid, got shape {arr.shape}")
-        vm = _value_map(np.asarray(arr, dtype=float), cell, x0, y0, r, "file")
+        vm = _value_map(_read_value_file(r, base), cell, x0, y0, r, "file")
     else:
         g = r.sub("generator")
         kind_name = g.take("kind", str)
@@ -670,7 +879,11 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
         gcell = cell if cell is not None else 1.0
         background = g.number("background", 0.0)
         noise = g.number("noise", 0.0)
+        if noise < 0:
+            raise g.err("noise", f"must be >= 0, got {noise!r}")
         gseed = g.take("seed", int, seed)
+        if gseed < 0:
+            raise g.err("seed", f"must be >= 0, got {gseed}")
         spots_raw = g.take("hotspots", list, what="an array of tables")
         spots = []
         for i, s in enumerate(spots_raw):
@@ -683,23 +896,43 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
                 raise sr.err("sigma", f"must be > 0, got {sigma!r}")
             spots.append((center, sigma, weight))
         g.done()
-        vm = ValueMap.gaussian_hotspots((x0, y0, bounds[2], bounds[3]), gcell, spots, background, noise, gseed)
+        vm = ValueMap.gaussian_hotspots(span, gcell, spots, background, noise, gseed)
     r.done()
-    bx0, by0, bx1, by1 = vm.bounds
-    tol = 1e-6
-    if bx0 > bounds[0] + tol or by0 > bounds[1] + tol or bx1 < bounds[2] - tol or by1 < bounds[3] - tol:
-        raise r.err(
-            None,
-            f"the value map (shape {vm.shape}, cell {vm.cell_size:g} nmi) spans x {bx0:g}..{bx1:g}, "
-            f"y {by0:g}..{by1:g} but the area spans x {bounds[0]:g}..{bounds[2]:g}, y {bounds[1]:g}..{bounds[3]:g}",
-        )
     return vm
 
 
+def _read_value_file(r: _Reader, base: Path) -> np.ndarray:
+    """A value grid from a .npy or .csv file; the path is relative to the scenario's folder."""
+    name = r.take("file", str)
+    shown = repr(str(base / name))
+    suffix = Path(name).suffix.lower()
+    if suffix not in (".npy", ".csv"):
+        raise r.err("file", f"the value-map file must be .npy or .csv, got {shown}")
+    try:
+        path = base / name
+        if not path.is_file():
+            raise r.err("file", f"value-map file {shown} does not exist")
+        if suffix == ".npy":
+            arr = np.load(path, allow_pickle=False)
+        else:
+            arr = np.loadtxt(path, delimiter=",", ndmin=2)
+        if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "biuf":
+            raise r.err("file", f"{shown} does not hold a grid of real numbers")
+        return np.asarray(arr, dtype=float)
+    except ScenarioError:
+        raise
+    except Exception as exc:  # numpy's parse errors, an unreadable file, a NUL in the name: the user's to fix
+        raise r.err("file", f"cannot read {shown}: {exc}") from None
+
+
 def _value_map(arr: np.ndarray, cell: float, x0: float, y0: float, r: _Reader, key: str) -> ValueMap:
+    if arr.ndim != 2 or arr.size == 0:
+        raise r.err(key, f"the value map must be a non-empty 2-D grid, got shape {arr.shape}")
+    if arr.size > MAX_VALUE_CELLS:
+        raise r.err(key, f"the value map has {arr.size} cells, more than {MAX_VALUE_CELLS}")
     if not np.all(np.isfinite(arr)):
         raise r.err(key, "the value map holds NaN or infinite values")
-    if arr.size and (arr.min() < 0 or arr.max() > 1):
+    if arr.min() < 0 or arr.max() > 1:
         raise r.err(key, f"values must lie in [0, 1], found [{arr.min():g}, {arr.max():g}]")
     return ValueMap(arr, cell, x0, y0)
 
@@ -779,18 +1012,38 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=path) from None
     except OSError as exc:
         raise ScenarioError(f"cannot read: {exc.strerror}", file=path) from None
+    except ValueError as exc:  # a NUL in the path
+        raise ScenarioError(f"cannot read: {exc}", file=path) from None
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer too long for int()
         raise ScenarioError(f"TOML syntax error: {exc}", file=path) from None
+    except RecursionError:
+        raise ScenarioError("TOML syntax error: arrays or tables nested too deeply", file=path) from None
     return scenario_from_dict(data, path)
 
 
 def scenario_from_dict(data: Mapping[str, Any], path: str | Path = "<scenario>") -> Scenario:
-    """Builds a scenario from the parsed TOML tables (the same keys as the file)."""
+    """Builds a scenario from the parsed TOML tables (the same keys as the file).
+
+    ``path`` names the file in error messages; relative value-map files are read beside it.
+    """
     file = Path(path)
-    r = _Reader(dict(data), "", file)
-    name = r.take("name", str, file.stem if file.suffix else "scenario")
+    try:
+        return _scenario_from_dict(data, file)
+    except ScenarioError as exc:
+        if exc.file is None:  # raised by a data class, which knows no file: name it
+            raise ScenarioError(exc.problem, file=file, key=exc.key) from None
+        raise
+
+
+def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
+    r = _Reader(data, "", file)
+    # Without a name the file's stem names the scenario, made safe ("my area.toml" -> "my_area").
+    default_name = re.sub(r"[^A-Za-z0-9_-]", "_", file.stem if file.suffix else "")[:64]
+    if not SAFE_NAME.fullmatch(default_name) or default_name.lower() in RESERVED_NAMES:
+        default_name = "scenario"
+    name = r.take("name", str, default_name)
     try:
         check_name(name, "name")
     except ScenarioError as exc:
@@ -846,6 +1099,7 @@ def scenario_from_dict(data: Mapping[str, Any], path: str | Path = "<scenario>")
 
     st = r.sub("start", None)
     starts: Any = (0.0, 0.0)
+    start_key = "start"  # where the user wrote a common start, for error messages
     return_to_start = False
     end_action = "hold"
     if st is not None:
@@ -854,6 +1108,7 @@ def scenario_from_dict(data: Mapping[str, Any], path: str | Path = "<scenario>")
         given = [k for k in ("position", "latlon", "vehicles") if st.has(k)]
         if len(given) != 1:
             raise st.err(None, "give exactly one of position, latlon or vehicles")
+        start_key = f"start.{given[0]}"
         if given[0] == "position":
             starts = st.point("position")
         elif given[0] == "latlon":
@@ -886,6 +1141,7 @@ def scenario_from_dict(data: Mapping[str, Any], path: str | Path = "<scenario>")
             source=file,
         )
     except ScenarioError as exc:
-        if exc.file is None:
-            raise ScenarioError(exc.problem, file=file, key=exc.key) from None
+        if exc.key == "start.position" and start_key != "start.position":
+            problem = exc.problem if st is not None else f"{exc.problem} (no [start] table: the default is (0, 0))"
+            raise ScenarioError(problem, file=file, key=start_key) from None
         raise
