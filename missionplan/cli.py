@@ -73,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=cmd_convert)
 
+    from .bench.cli import add_parser as add_bench_parser  # the bench's options live with the bench
+
+    add_bench_parser(sub)
+
     return parser
 
 

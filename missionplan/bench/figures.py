@@ -1,0 +1,46 @@
+"""The bench's figures, drawn like the paper's Figures 3-11 for the median runs.
+
+Per area: the one-vehicle scheme (Figures 3, 6, 9), the four-vehicle scheme (4, 7, 10) and
+the four-vehicle GA's convergence (5, 8, 11), for the paper's mode and for the default.
+Maps and curves come from missionplan.plotting (the same drawings as ``missionplan plan``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .report import AREA_FIGURES
+from .runner import BenchResults
+
+
+def draw_figures(res: BenchResults, summary: dict, folder: Path) -> list[Path]:
+    from .. import plotting
+
+    folder.mkdir(parents=True, exist_ok=True)
+    drawn: list[Path] = []
+    for group, offset, what in (("single", 0, "one_vehicle"), ("four", 1, "four_vehicles")):
+        for area, entry in summary[group].items():
+            for mode, m in entry["modes"].items():
+                if mode == "baseline":
+                    continue
+                result = _run(res, group, area, mode, m["median_run"])
+                if result is None or result.plan is None:
+                    continue
+                number = AREA_FIGURES[area][offset]
+                path = folder / f"fig{number:02d}_{area}_{what}_{mode}.png"
+                plotting.plot_plan(result.plan, path)
+                drawn.append(path)
+                if group == "four":
+                    number = AREA_FIGURES[area][2]
+                    path = folder / f"fig{number:02d}_{area}_convergence_{mode}.png"
+                    title = f"{area}, four vehicles, {mode} mode (run {result.case.run}, seed {result.case.seed})"
+                    plotting.plot_convergence(result.plan.routing.history, path, title=title)
+                    drawn.append(path)
+    return drawn
+
+
+def _run(res: BenchResults, group: str, instance: str, mode: str, run: int):
+    for r in res.of(group, instance, mode):
+        if r.case.run == run:
+            return r
+    return None
