@@ -1,0 +1,106 @@
+"""The default backend: our own protocol engine over pymavlink's MAVLink 2 codec."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from .fleet import Fleet, VehicleLink
+from .protocol import MissionClient
+from .transport import Hub
+
+
+@dataclass(frozen=True, slots=True)
+class Heartbeat:
+    autopilot: int
+    vehicle_type: int
+    component_id: int
+
+
+class PymavlinkVehicle:
+    """One vehicle's transfers (the interface both backends implement)."""
+
+    def __init__(self, hub: Hub, link: VehicleLink, *, timeout: float, retries: int, adaptive: bool):
+        self.link = link
+        self.channel = hub.channel(link)
+        self.client = MissionClient(self.channel, timeout=timeout, retries=retries, adaptive=adaptive)
+
+    @property
+    def link_error(self) -> str | None:
+        return self.channel.link.error
+
+    def wait_heartbeat(self, timeout: float) -> Heartbeat | None:
+        seen = self.channel.wait_heartbeat(timeout)
+        if seen is None:
+            return None
+        return Heartbeat(seen.autopilot, seen.vehicle_type, seen.compid)
+
+    def heard_systems(self) -> list[int]:
+        return self.channel.other_systems()
+
+    def clash(self) -> str | None:
+        """Two senders answering as this vehicle's system id on its link, if heard."""
+        seen = self.channel.heartbeat()
+        if seen is None:
+            return None
+        addrs = seen.clash_addresses(time.monotonic())
+        if len(addrs) > 1:
+            shown = ", ".join(f"{a[0]}:{a[1]}" if isinstance(a, tuple) else str(a) for a in addrs)
+            return (f"system id clash: {len(addrs)} vehicles answer as system {self.link.system_id} on "
+                    f"{self.link.connection} (from {shown}); cannot tell which one holds the mission")
+        return None
+
+    def upload(self, items, mission_type, progress=None):
+        return self.client.upload(items, mission_type, progress)
+
+    def download(self, mission_type, progress=None):
+        return self.client.download(mission_type, progress)
+
+    def clear(self, mission_type):
+        self.client.clear(mission_type)
+
+    def set_current(self, seq: int):
+        self.client.set_current(seq)
+
+    def start(self, first: int, last: int):
+        self.client.start(first, last)
+
+    @property
+    def retries(self) -> int:
+        return self.client.stats.retries
+
+    @property
+    def bytes_sent(self) -> int:
+        return self.channel.bytes_sent
+
+    @property
+    def bytes_received(self) -> int:
+        return self.channel.bytes_received
+
+
+class PymavlinkSession:
+    """All links of one fleet, read by one hub thread."""
+
+    name = "pymavlink"
+
+    def __init__(self, fleet: Fleet, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
+        self.fleet = fleet
+        self.opts = dict(timeout=timeout, retries=retries, adaptive=adaptive)
+        self.hub = Hub(fleet.gcs_system_id)
+
+    def __enter__(self) -> "PymavlinkSession":
+        self.hub.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.hub.close()
+
+    def vehicle(self, link: VehicleLink) -> PymavlinkVehicle:
+        return PymavlinkVehicle(self.hub, link, **self.opts)
+
+    def systems_by_link(self) -> dict[str, dict[int, tuple]]:
+        """Every system heard, by connection: sysid -> (addresses...)."""
+        out = {}
+        for ep, link in self.hub.links.items():
+            out[str(ep)] = {s: tuple(seen.addresses) for s, seen in link.seen.items()}
+        return out

@@ -1,0 +1,228 @@
+"""The fleet file: which vehicle is reached over which MAVLink link, as which system id.
+
+```toml
+[gcs]
+system_id = 255                          # optional: the ground-station identity we send as
+[vehicles.uuv1]
+connection = "udpout:127.0.0.1:14560"    # udpin:, udpout:, tcp:, tcpin:
+system_id = 1
+component_id = 1                         # optional
+signing_key = "00ff…"                    # optional, 32 bytes as 64 hex digits
+```
+
+Several vehicles may share one ``udpin``/``tcpin`` listening port; they are
+told apart by system id, so two vehicles on one link with one system id are
+rejected here.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from missionplan.errors import UserInputError
+
+
+class FleetFileError(UserInputError):
+    """A fleet file (or a fleet built in Python) is invalid."""
+
+
+GCS_DEFAULT_SYSID = 255
+GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+SCHEMES = ("udpin", "udpout", "tcp", "tcpin")
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoint:
+    """A parsed connection string: ``scheme:host:port``."""
+
+    scheme: str
+    host: str
+    port: int
+
+    @property
+    def listens(self) -> bool:
+        return self.scheme in ("udpin", "tcpin")
+
+    def __str__(self) -> str:
+        return f"{self.scheme}:{self.host}:{self.port}"
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleLink:
+    """How to reach one vehicle."""
+
+    name: str
+    connection: str
+    system_id: int
+    component_id: int = 1
+    signing_key: bytes | None = None
+
+    @property
+    def endpoint(self) -> Endpoint:
+        return parse_connection(self.connection)
+
+
+@dataclass(frozen=True, slots=True)
+class Fleet:
+    vehicles: tuple[VehicleLink, ...]
+    gcs_system_id: int = GCS_DEFAULT_SYSID
+    source: str | None = None  # the file it came from, for messages
+
+    def __post_init__(self) -> None:
+        check_fleet(self)
+
+    def by_name(self) -> dict[str, VehicleLink]:
+        return {v.name: v for v in self.vehicles}
+
+    def names(self) -> list[str]:
+        return [v.name for v in self.vehicles]
+
+    def only(self, names: list[str] | None) -> "Fleet":
+        """The sub-fleet of ``names`` (all when None), rejecting unknown names."""
+        if not names:
+            return self
+        known = self.by_name()
+        missing = [n for n in names if n not in known]
+        if missing:
+            raise FleetFileError(f"no vehicle named {', '.join(missing)} (the fleet has {', '.join(known)})",
+                                 file=self.source, key="--only")
+        return Fleet(tuple(known[n] for n in names), self.gcs_system_id, self.source)
+
+
+def parse_connection(text: str, *, file: object = None, key: str | None = None) -> Endpoint:
+    """``udpin:HOST:PORT`` and friends, as pymavlink spells them; ``udp:`` is refused as ambiguous."""
+    if not isinstance(text, str):
+        raise FleetFileError("connection must be a string like \"udpout:127.0.0.1:14560\"", file=file, key=key)
+    parts = text.split(":")
+    scheme = parts[0].lower() if parts else ""
+    if scheme == "udp":
+        raise FleetFileError(f"'{text}': the legacy 'udp:' prefix is ambiguous (it listens in pymavlink but "
+                             "sends in other tools); write 'udpin:' to listen or 'udpout:' to send",
+                             file=file, key=key)
+    if scheme not in SCHEMES:
+        raise FleetFileError(f"'{text}': unknown connection type '{scheme}' (use one of "
+                             f"{', '.join(s + ':' for s in SCHEMES)})", file=file, key=key)
+    if len(parts) != 3 or not parts[1]:
+        raise FleetFileError(f"'{text}': expected {scheme}:HOST:PORT", file=file, key=key)
+    try:
+        port = int(parts[2])
+    except ValueError:
+        port = -1
+    if not 0 < port < 65536:
+        raise FleetFileError(f"'{text}': port must be a number 1..65535", file=file, key=key)
+    return Endpoint(scheme, parts[1], port)
+
+
+def _int_in(value: object, lo: int, hi: int, *, file: object, key: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise FleetFileError(f"must be an integer {lo}..{hi}, got {value!r}", file=file, key=key)
+    return value
+
+
+def parse_signing_key(value: object, *, file: object = None, key: str | None = None) -> bytes:
+    if not isinstance(value, str):
+        raise FleetFileError("signing_key must be a string of 64 hex digits", file=file, key=key)
+    try:
+        raw = bytes.fromhex(value)
+    except ValueError:
+        raise FleetFileError("signing_key must be 64 hex digits (32 bytes)", file=file, key=key) from None
+    if len(raw) != 32:
+        raise FleetFileError(f"signing_key must be 32 bytes (64 hex digits), got {len(raw)} bytes",
+                             file=file, key=key)
+    return raw
+
+
+_TOP_KEYS = {"gcs", "vehicles"}
+_GCS_KEYS = {"system_id"}
+_VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key"}
+
+
+def _unknown(keys, allowed, *, file, prefix) -> None:
+    extra = sorted(set(keys) - allowed)
+    if extra:
+        raise FleetFileError(f"unknown key (allowed: {', '.join(sorted(allowed))})", file=file,
+                             key=f"{prefix}{extra[0]}")
+
+
+def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
+    file = None if source is None else str(source)
+    _unknown(data, _TOP_KEYS, file=file, prefix="")
+    gcs = data.get("gcs", {})
+    if not isinstance(gcs, dict):
+        raise FleetFileError("must be a table", file=file, key="gcs")
+    _unknown(gcs, _GCS_KEYS, file=file, prefix="gcs.")
+    gcs_sysid = _int_in(gcs.get("system_id", GCS_DEFAULT_SYSID), 1, 255, file=file, key="gcs.system_id")
+    vehicles = data.get("vehicles")
+    if not isinstance(vehicles, dict) or not vehicles:
+        raise FleetFileError("the fleet file names no vehicles (add a [vehicles.NAME] table)", file=file,
+                             key="vehicles")
+    links: list[VehicleLink] = []
+    for name, table in vehicles.items():
+        prefix = f"vehicles.{name}."
+        if not isinstance(table, dict):
+            raise FleetFileError("must be a table", file=file, key=f"vehicles.{name}")
+        _unknown(table, _VEHICLE_KEYS, file=file, prefix=prefix)
+        for required in ("connection", "system_id"):
+            if required not in table:
+                raise FleetFileError("is required", file=file, key=prefix + required)
+        parse_connection(table["connection"], file=file, key=prefix + "connection")
+        sysid = _int_in(table["system_id"], 1, 255, file=file, key=prefix + "system_id")
+        compid = _int_in(table.get("component_id", 1), 0, 255, file=file, key=prefix + "component_id")
+        key = table.get("signing_key")
+        key_bytes = None if key is None else parse_signing_key(key, file=file, key=prefix + "signing_key")
+        links.append(VehicleLink(str(name), table["connection"], sysid, compid, key_bytes))
+    return Fleet(tuple(links), gcs_sysid, file)
+
+
+def check_fleet(fleet: Fleet) -> None:
+    """Rules that hold however the fleet was built: unique names, unambiguous (link, sysid) pairs."""
+    file = fleet.source
+    seen_names: set[str] = set()
+    by_link: dict[Endpoint, dict[int, str]] = {}
+    keys_by_link: dict[Endpoint, bytes | None] = {}
+    for v in fleet.vehicles:
+        key = f"vehicles.{v.name}"
+        if v.name in seen_names:
+            raise FleetFileError("vehicle listed twice", file=file, key=key)
+        seen_names.add(v.name)
+        ep = parse_connection(v.connection, file=file, key=key + ".connection")
+        if v.system_id == fleet.gcs_system_id:
+            raise FleetFileError(f"system id {v.system_id} is the ground station's own (gcs.system_id)",
+                                 file=file, key=key + ".system_id")
+        on_link = by_link.setdefault(ep, {})
+        if v.system_id in on_link:
+            raise FleetFileError(f"system id {v.system_id} is already used by {on_link[v.system_id]} on "
+                                 f"{ep}: vehicles sharing a link must have distinct system ids",
+                                 file=file, key=key + ".system_id")
+        on_link[v.system_id] = v.name
+        if ep in keys_by_link and keys_by_link[ep] != v.signing_key:
+            raise FleetFileError(f"vehicles sharing {ep} must use the same signing_key (one link, one key)",
+                                 file=file, key=key + ".signing_key")
+        keys_by_link[ep] = v.signing_key
+
+
+def load_fleet(path: str | Path) -> Fleet:
+    """Read and check a fleet TOML file (raises :class:`FleetFileError`)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FleetFileError("file not found", file=path) from None
+    except OSError as exc:
+        raise FleetFileError(f"cannot read: {exc.strerror}", file=path) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise FleetFileError(f"not valid TOML: {exc}", file=path) from None
+    return fleet_from_dict(data, source=path)
+
+
+def check_fleet_matches_plan(fleet: Fleet, plan_names: list[str], *, plan_source: object = None) -> None:
+    """Every vehicle of the fleet file must be a vehicle of the plan."""
+    unknown = [v.name for v in fleet.vehicles if v.name not in plan_names]
+    if unknown:
+        where = f" in {plan_source}" if plan_source else ""
+        raise FleetFileError(f"the plan{where} has no vehicle {unknown[0]} (it has {', '.join(plan_names)})",
+                             file=fleet.source, key=f"vehicles.{unknown[0]}")

@@ -1,0 +1,345 @@
+"""The MAVLink mission protocol, ground-station side, for one vehicle over one :class:`Channel`.
+
+Upload (devguide "Upload a Mission"): MISSION_COUNT, resent until the first
+request arrives; every MISSION_REQUEST or MISSION_REQUEST_INT is answered with
+MISSION_ITEM_INT (duplicates too); an ArduPilot INVALID_SEQUENCE ack is noise
+from a duplicated request; any other error ack ends the upload with its
+MAV_MISSION_RESULT name.  When the vehicle goes quiet mid-upload the item it
+was last sent is resent together with the next one (the vehicle's request for
+it may be what was lost), up to ``retries`` times in a row.
+
+Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT one item at a time,
+re-requested on timeout, then the final MISSION_ACK.
+
+Timeouts: fixed (QGroundControl's 1.5 s by default) or adaptive, where the
+wait is derived from measured round trips like TCP's retransmission timer
+(srtt + 4 rttvar), which is what a slow radio link needs and what keeps a
+lossy fast link from idling.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from missionplan.mission import MissionType, WireItem
+
+from .transport import Channel
+
+MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_INVALID_SEQUENCE = 13
+MAV_MISSION_NO_SPACE = 4
+MAV_MISSION_UNSUPPORTED = 3
+MAV_MISSION_OPERATION_CANCELLED = 15
+MAV_CMD_DO_SET_MISSION_CURRENT = 224
+MAV_CMD_MISSION_START = 300
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_IN_PROGRESS = 5
+MAV_RESULT_UNSUPPORTED = 3
+
+ADAPTIVE_FLOOR_S = 0.1
+ADAPTIVE_CEILING_S = 30.0
+
+ProgressFn = Callable[[str, int, int], None]  # (phase, done, total)
+
+
+def mission_result_name(code: int) -> str:
+    entry = mavlink2.enums["MAV_MISSION_RESULT"].get(int(code))
+    return entry.name if entry is not None else f"MAV_MISSION_RESULT {code}"
+
+
+def command_result_name(code: int) -> str:
+    entry = mavlink2.enums["MAV_RESULT"].get(int(code))
+    return entry.name if entry is not None else f"MAV_RESULT {code}"
+
+
+def mission_type_name(mission_type: int) -> str:
+    return {0: "mission", 1: "fence", 2: "rally"}.get(int(mission_type), f"type {mission_type}")
+
+
+class TransferError(Exception):
+    """A transfer failed; ``kind`` is one of timeout, nack, no_space, unsupported, partial, protocol."""
+
+    def __init__(self, reason: str, kind: str, *, result: int | None = None, at_item: int | None = None):
+        super().__init__(reason)
+        self.reason = reason
+        self.kind = kind
+        self.result = result
+        self.at_item = at_item
+
+
+class RetryTimer:
+    """How long to wait for the vehicle's next message."""
+
+    def __init__(self, timeout: float, adaptive: bool):
+        self.base = float(timeout)
+        self.adaptive = adaptive
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+
+    def sample(self, rtt: float) -> None:
+        if rtt < 0:
+            return
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt, rtt / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt
+
+    def backoff(self) -> None:
+        """After a timeout: widen the estimate so a link that slowed down is not flooded."""
+        if self.srtt is not None:
+            self.rttvar = max(self.rttvar * 2, self.srtt)
+
+    @property
+    def value(self) -> float:
+        if not self.adaptive or self.srtt is None:
+            return self.base
+        return min(ADAPTIVE_CEILING_S, max(ADAPTIVE_FLOOR_S, self.srtt + 4 * self.rttvar, 2 * self.srtt))
+
+
+@dataclass
+class TransferStats:
+    retries: int = 0
+    duplicates: int = 0
+    opaque_id: int | None = None
+
+
+def _wire_from_msg(msg) -> WireItem:
+    x, y = msg.x, msg.y
+    if msg.get_type() == "MISSION_ITEM":  # legacy float item: degrees as float32
+        x = int(round(msg.x * 1e7)) if msg.frame != 2 else int(round(msg.x))
+        y = int(round(msg.y * 1e7)) if msg.frame != 2 else int(round(msg.y))
+    return WireItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
+                    autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
+                    param4=msg.param4, x=int(x), y=int(y), z=msg.z,
+                    mission_type=getattr(msg, "mission_type", 0))
+
+
+def _f32(value: float) -> float:
+    return value if math.isfinite(value) else float("nan")
+
+
+class MissionClient:
+    """Mission transfers with one vehicle.  Not thread-safe: one client per vehicle thread."""
+
+    def __init__(self, channel: Channel, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
+        self.ch = channel
+        self.sysid = channel.vehicle.system_id
+        self.compid = channel.vehicle.component_id
+        self.timer = RetryTimer(timeout, adaptive)
+        self.retries = int(retries)
+        self.stats = TransferStats()
+
+    # --- helpers -------------------------------------------------------------------------------
+    def _is_from_vehicle(self, msg) -> bool:
+        return self.compid == 0 or msg.get_srcComponent() == self.compid
+
+    def _item_msg(self, item: WireItem):
+        return mavlink2.MAVLink_mission_item_int_message(
+            self.sysid, self.compid, item.seq, item.frame, item.command, item.current, item.autocontinue,
+            _f32(item.param1), _f32(item.param2), _f32(item.param3), _f32(item.param4),
+            int(item.x), int(item.y), _f32(item.z), int(item.mission_type))
+
+    # --- upload -------------------------------------------------------------------------------
+    def upload(self, items: list[WireItem], mission_type: int = MissionType.MISSION,
+               progress: ProgressFn | None = None) -> int:
+        """Upload ``items``; returns how many the vehicle requested.  Raises :class:`TransferError`.
+
+        Success means the vehicle requested every item and then acknowledged ACCEPTED.  An
+        ACCEPTED ack that comes before the last item was requested raises kind ``partial``.
+        """
+        mission_type = int(mission_type)
+        count = len(items)
+        name = mission_type_name(mission_type)
+        self.ch.drain()
+        count_msg = mavlink2.MAVLink_mission_count_message(self.sysid, self.compid, count, mission_type)
+        self.ch.send(count_msg)
+        sent_at: dict[int, float] = {}
+        highest_requested = -1  # highest seq the vehicle has asked for
+        last_sent = -1
+        timeouts_in_row = 0
+        deadline = time.monotonic() + self.timer.value
+        while True:
+            msg = self.ch.recv(deadline - time.monotonic())
+            now = time.monotonic()
+            if msg is None:
+                timeouts_in_row += 1
+                self.timer.backoff()
+                if timeouts_in_row > self.retries:
+                    if highest_requested < 0:
+                        raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
+                                            f"{self.retries + 1} tries", "timeout", at_item=0)
+                    if last_sent == count - 1:
+                        raise TransferError(f"{name} upload: no MISSION_ACK after the last item "
+                                            f"({count} items sent)", "timeout", at_item=count)
+                    raise TransferError(f"{name} upload: timeout at item {highest_requested + 1} of {count} "
+                                        f"(vehicle stopped requesting after {self.retries} retries)",
+                                        "timeout", at_item=highest_requested + 1)
+                self.stats.retries += 1
+                if highest_requested < 0:
+                    self.ch.send(count_msg)
+                else:
+                    # Resend the last item and the one after it: either our item or its next
+                    # request was lost; a vehicle ignores (or INVALID_SEQUENCE-acks) the other one.
+                    self.ch.send(self._item_msg(items[last_sent]))
+                    if last_sent + 1 < count:
+                        self.ch.send(self._item_msg(items[last_sent + 1]))
+                        sent_at.setdefault(last_sent + 1, now)
+                deadline = now + self.timer.value
+                continue
+            if not self._is_from_vehicle(msg):
+                continue
+            mtype = msg.get_type()
+            if getattr(msg, "mission_type", 0) != mission_type:
+                continue
+            if mtype in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
+                seq = msg.seq
+                if not 0 <= seq < count:
+                    raise TransferError(f"{name} upload: vehicle requested item {seq} of a {count}-item "
+                                        f"upload", "protocol", at_item=seq)
+                if seq > highest_requested:
+                    if seq - 1 in sent_at and seq - 1 >= 0:
+                        self.timer.sample(now - sent_at[seq - 1])
+                    elif seq == 0 and -1 in sent_at:
+                        self.timer.sample(now - sent_at[-1])
+                    highest_requested = seq
+                    timeouts_in_row = 0
+                    if progress is not None:
+                        progress(f"{name} upload", seq, count)
+                else:
+                    self.stats.duplicates += 1
+                self.ch.send(self._item_msg(items[seq]))
+                sent_at[seq] = now
+                last_sent = seq
+                deadline = now + self.timer.value
+            elif mtype == "MISSION_ACK":
+                result = msg.type
+                if result == MAV_MISSION_ACCEPTED:
+                    if count == 0 or highest_requested == count - 1:
+                        if progress is not None:
+                            progress(f"{name} upload", count, count)
+                        return highest_requested + 1
+                    if highest_requested < 0 and timeouts_in_row == 0 and count > 0:
+                        raise TransferError(f"{name} upload: vehicle acknowledged ACCEPTED without requesting "
+                                            f"any of {count} items", "partial", result=result, at_item=0)
+                    raise TransferError(f"{name} upload: vehicle acknowledged ACCEPTED after only "
+                                        f"{highest_requested + 1} of {count} items", "partial",
+                                        result=result, at_item=highest_requested + 1)
+                if result == MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # ArduPilot's answer to a duplicate item; the upload goes on
+                at = max(0, highest_requested)
+                rname = mission_result_name(result)
+                if result == MAV_MISSION_NO_SPACE and highest_requested < 0:
+                    raise TransferError(
+                        f"{name} upload: vehicle refused MISSION_COUNT {count} with MAV_MISSION_NO_SPACE: "
+                        "either it cannot hold that many items, or it has just booted and its mission "
+                        "storage is not ready yet (ArduPilot refuses uploads for several seconds after "
+                        "start-up) - wait and upload again", "no_space", result=result, at_item=0)
+                kind = "unsupported" if result == MAV_MISSION_UNSUPPORTED else "nack"
+                raise TransferError(f"{name} upload: vehicle answered {rname} at item {at} of {count}", kind,
+                                    result=result, at_item=at)
+
+    # --- download -----------------------------------------------------------------------------
+    def download(self, mission_type: int = MissionType.MISSION,
+                 progress: ProgressFn | None = None) -> list[WireItem]:
+        """Everything the vehicle holds for ``mission_type``.  Raises :class:`TransferError`."""
+        mission_type = int(mission_type)
+        name = mission_type_name(mission_type)
+        self.ch.drain()
+        list_msg = mavlink2.MAVLink_mission_request_list_message(self.sysid, self.compid, mission_type)
+        count = self._exchange(list_msg, lambda m: m.get_type() == "MISSION_COUNT", mission_type,
+                               f"{name} download: no MISSION_COUNT in answer to MISSION_REQUEST_LIST").count
+        out: list[WireItem] = []
+        for seq in range(count):
+            req = mavlink2.MAVLink_mission_request_int_message(self.sysid, self.compid, seq, mission_type)
+            msg = self._exchange(
+                req, lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s,
+                mission_type, f"{name} download: timeout at item {seq} of {count}", at_item=seq)
+            out.append(_wire_from_msg(msg))
+            if progress is not None:
+                progress(f"{name} verify", seq + 1, count)
+        self.ch.send(mavlink2.MAVLink_mission_ack_message(self.sysid, self.compid, MAV_MISSION_ACCEPTED,
+                                                          mission_type))
+        return out
+
+    def _exchange(self, request, matches, mission_type: int, timeout_reason: str, at_item: int | None = None):
+        """Send ``request`` until a matching answer arrives (or an error ack, or too many tries)."""
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.stats.retries += 1
+            sent = time.monotonic()
+            self.ch.send(request)
+            deadline = sent + self.timer.value
+            while True:
+                msg = self.ch.recv(deadline - time.monotonic())
+                if msg is None:
+                    self.timer.backoff()
+                    break
+                if not self._is_from_vehicle(msg) or getattr(msg, "mission_type", 0) != mission_type:
+                    continue
+                if matches(msg):
+                    self.timer.sample(time.monotonic() - sent)
+                    return msg
+                if msg.get_type() == "MISSION_ACK" and msg.type not in (MAV_MISSION_ACCEPTED,
+                                                                          MAV_MISSION_INVALID_SEQUENCE):
+                    kind = "unsupported" if msg.type == MAV_MISSION_UNSUPPORTED else "nack"
+                    raise TransferError(f"{timeout_reason.split(':')[0]}: vehicle answered "
+                                        f"{mission_result_name(msg.type)}", kind, result=msg.type,
+                                        at_item=at_item)
+        raise TransferError(timeout_reason + f" ({self.retries + 1} tries)", "timeout", at_item=at_item)
+
+    # --- clear, set current, start ------------------------------------------------------------
+    def clear(self, mission_type: int = MissionType.MISSION) -> None:
+        mission_type = int(mission_type)
+        self.ch.drain()
+        msg = mavlink2.MAVLink_mission_clear_all_message(self.sysid, self.compid, mission_type)
+        ack = self._exchange(msg, lambda m: m.get_type() == "MISSION_ACK", mission_type,
+                             f"{mission_type_name(mission_type)} clear: no MISSION_ACK")
+        if ack.type != MAV_MISSION_ACCEPTED:
+            kind = "unsupported" if ack.type == MAV_MISSION_UNSUPPORTED else "nack"
+            raise TransferError(f"{mission_type_name(mission_type)} clear: vehicle answered "
+                                f"{mission_result_name(ack.type)}", kind, result=ack.type)
+
+    def command(self, command: int, *params: float) -> int:
+        """COMMAND_LONG with retries (confirmation counts up); returns the MAV_RESULT."""
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.stats.retries += 1
+            msg = mavlink2.MAVLink_command_long_message(self.sysid, self.compid, command, min(attempt, 255), *p)
+            sent = time.monotonic()
+            self.ch.send(msg)
+            deadline = sent + self.timer.value
+            while True:
+                ack = self.ch.recv(deadline - time.monotonic())
+                if ack is None:
+                    break
+                if ack.get_type() == "COMMAND_ACK" and ack.command == command and self._is_from_vehicle(ack):
+                    if ack.result == MAV_RESULT_IN_PROGRESS:
+                        deadline = time.monotonic() + self.timer.value
+                        continue
+                    return ack.result
+        raise TransferError(f"no COMMAND_ACK for command {command} after {self.retries + 1} tries", "timeout")
+
+    def set_current(self, seq: int) -> None:
+        result = self.command(MAV_CMD_DO_SET_MISSION_CURRENT, float(seq), 0.0)
+        if result == MAV_RESULT_ACCEPTED:
+            return
+        if result != MAV_RESULT_UNSUPPORTED:
+            raise TransferError(f"set current item {seq}: vehicle answered {command_result_name(result)}", "nack",
+                                result=result)
+        # Older firmware: the MISSION_SET_CURRENT message, confirmed by a MISSION_CURRENT broadcast.
+        msg = mavlink2.MAVLink_mission_set_current_message(self.sysid, self.compid, seq)
+        self._exchange(msg, lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == seq, 0,
+                       f"set current item {seq}: no MISSION_CURRENT")
+
+    def start(self, first: int, last: int) -> None:
+        result = self.command(MAV_CMD_MISSION_START, float(first), float(last))
+        if result != MAV_RESULT_ACCEPTED:
+            raise TransferError(f"mission start: vehicle answered {command_result_name(result)}", "nack",
+                                result=result)

@@ -1,0 +1,408 @@
+"""Fleet operations: every vehicle at once, each in its own thread, each with its own verdict.
+
+``upload_fleet`` is the whole job for one vehicle: wait for its heartbeat,
+check its firmware and system id, upload the mission, read it back and
+compare, then the geofence and rally points, then (optionally) start it.  A
+vehicle's failure never stops the others.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable, Mapping
+
+from missionplan.atomic import atomic_output_dir, safe_child
+from missionplan.mission import Autopilot, Mission, MissionType, wire_items
+
+from .compare import mission_difference
+from .convert import mission_from_wire
+from .fleet import Fleet, FleetFileError, check_fleet_matches_plan, load_fleet
+from .protocol import TransferError, mission_type_name
+from .report import FleetReport, PingReport, PingResult, VehicleReport
+
+ProgressFn = Callable[[str, str, int, int], None]  # (vehicle, phase, done, total)
+BACKENDS = ("pymavlink", "mavsdk")
+
+
+def _autopilot_name(code: int | None) -> str:
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    entry = mavlink2.enums["MAV_AUTOPILOT"].get(code)
+    return f"{entry.name} ({code})" if entry is not None else str(code)
+
+
+def open_session(fleet: Fleet, backend: str, *, timeout: float, retries: int, adaptive: bool):
+    if backend == "pymavlink":
+        from .backend_pymavlink import PymavlinkSession
+
+        return PymavlinkSession(fleet, timeout=timeout, retries=retries, adaptive=adaptive)
+    if backend == "mavsdk":
+        from .backend_mavsdk import MavsdkSession
+
+        return MavsdkSession(fleet, timeout=timeout, retries=retries, adaptive=adaptive)
+    raise FleetFileError(f"unknown backend {backend!r} (use {' or '.join(BACKENDS)})", key="--backend")
+
+
+def _as_fleet(fleet: Fleet | str | Path) -> Fleet:
+    return fleet if isinstance(fleet, Fleet) else load_fleet(fleet)
+
+
+# --- plan folders ---------------------------------------------------------------------------------
+def load_plan_dir(plan_dir: str | Path) -> dict[str, Mission]:
+    """The missions of a ``missionplan plan -o OUT`` folder, by vehicle name (from summary.json)."""
+    from missionplan.errors import MissionFileError
+    from missionplan.files import read_mission
+
+    plan_dir = Path(plan_dir)
+    if not plan_dir.is_dir():
+        raise MissionFileError("plan folder not found", file=plan_dir)
+    summary_path = plan_dir / "summary.json"
+    files: dict[str, Path] = {}
+    if summary_path.exists():
+        try:
+            summary = json.loads(summary_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise MissionFileError(f"cannot read: {exc}", file=summary_path) from None
+        vehicles = summary.get("vehicles") if isinstance(summary, dict) else None
+        if not isinstance(vehicles, list):
+            raise MissionFileError("no 'vehicles' list", file=summary_path, key="vehicles")
+        for i, v in enumerate(vehicles):
+            try:
+                name = v["name"]
+                rel = (v.get("files") or {}).get("plan") or (v.get("files") or {}).get("waypoints")
+            except (TypeError, KeyError, AttributeError):
+                raise MissionFileError("needs name and files.plan", file=summary_path,
+                                       key=f"vehicles[{i}]") from None
+            if not rel:
+                raise MissionFileError("names no plan or waypoints file", file=summary_path,
+                                       key=f"vehicles[{i}].files")
+            files[str(name)] = plan_dir / rel
+    else:
+        files = {p.stem: p for p in sorted(plan_dir.glob("*.plan"))}
+        if not files:
+            raise MissionFileError("no summary.json and no .plan files", file=plan_dir)
+    return {name: read_mission(path) for name, path in files.items()}
+
+
+# --- upload ---------------------------------------------------------------------------------------
+class _Acc:
+    """Mutable bookkeeping for one vehicle while its thread runs; frozen into a VehicleReport at the end."""
+
+    def __init__(self, name: str, sysid: int):
+        self.name, self.sysid = name, sysid
+        self.items = 0
+        self.fence_items = self.rally_items = 0
+        self.fence = self.rally = "none"
+        self.verified = False
+        self.started = False
+        self.autopilot = self.vehicle_type = None
+        self.notes: list[str] = []
+
+    def report(self, vehicle, ok: bool, reason: str, seconds: float) -> VehicleReport:
+        return VehicleReport(
+            name=self.name, sysid=self.sysid, ok=ok, reason=reason, items=self.items,
+            retries=vehicle.retries if vehicle else 0, bytes_sent=vehicle.bytes_sent if vehicle else 0,
+            bytes_received=vehicle.bytes_received if vehicle else 0, seconds=seconds, verified=self.verified,
+            fence_items=self.fence_items, rally_items=self.rally_items, fence=self.fence, rally=self.rally,
+            started=self.started, autopilot=self.autopilot, vehicle_type=self.vehicle_type,
+            notes=tuple(self.notes))
+
+
+class _Failed(Exception):
+    pass
+
+
+def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verify: bool, progress) -> str:
+    """Fence or rally: returns its status; a vehicle without support is reported, not failed."""
+    items = wire_items(mission, mission_type)
+    label = mission_type_name(mission_type)
+    try:
+        vehicle.upload(items, mission_type, progress)
+    except TransferError as exc:
+        if exc.kind in ("unsupported", "partial"):
+            acc.notes.append(f"{label} not supported by the vehicle ({exc.reason}); not uploaded")
+            return "unsupported"
+        raise _Failed(exc.reason) from None
+    if not verify:
+        return "uploaded"
+    try:
+        got = vehicle.download(mission_type, progress)
+    except TransferError as exc:
+        if exc.kind == "unsupported":
+            acc.notes.append(f"{label} not supported by the vehicle ({exc.reason})")
+            return "unsupported"
+        raise _Failed(f"{label} verify: {exc.reason}") from None
+    if not got and items:
+        acc.notes.append(f"{label} not supported by the vehicle (it reports 0 {label} items after the upload)")
+        return "unsupported"
+    diff = mission_difference(items, got, autopilot=mission.autopilot, mission_type=mission_type)
+    if diff is not None:
+        raise _Failed(f"{label} verification failed: {diff}")
+    return "verified"
+
+
+def _upload_one(session, link, mission: Mission, *, verify: bool, start: bool, heartbeat_timeout: float,
+                progress: ProgressFn | None) -> VehicleReport:
+    t0 = time.perf_counter()
+    acc = _Acc(link.name, link.system_id)
+    vehicle = None
+
+    def prog(phase: str, done: int, total: int) -> None:
+        if progress is not None:
+            progress(link.name, phase, done, total)
+
+    try:
+        vehicle = session.vehicle(link)
+        if vehicle.link_error:
+            raise _Failed(vehicle.link_error)
+        prog("waiting for heartbeat", 0, 1)
+        hb = vehicle.wait_heartbeat(heartbeat_timeout)
+        if hb is None:
+            others = vehicle.heard_systems()
+            heard = f" (heard system ids {', '.join(map(str, others))} instead)" if others else ""
+            raise _Failed(f"no heartbeat from system {link.system_id} on {link.connection} within "
+                          f"{heartbeat_timeout:g} s{heard}")
+        acc.autopilot, acc.vehicle_type = hb.autopilot, hb.vehicle_type
+        if int(mission.autopilot) != Autopilot.GENERIC and hb.autopilot != int(mission.autopilot):
+            raise _Failed(f"wrong firmware: the vehicle's heartbeat says autopilot {_autopilot_name(hb.autopilot)}, "
+                          f"the plan is for {_autopilot_name(int(mission.autopilot))} (firmwareType)")
+        clash = vehicle.clash()
+        if clash:
+            raise _Failed(clash)
+        items = wire_items(mission, MissionType.MISSION)
+        acc.items = len(items)
+        ack_missing = False
+        try:
+            vehicle.upload(items, MissionType.MISSION, prog)
+        except TransferError as exc:
+            # A lost final ACK after every item went out: only the read-back can tell.
+            if exc.kind == "timeout" and exc.at_item == len(items) and verify:
+                ack_missing = True
+                acc.notes.append("no MISSION_ACK after the last item; judged by read-back")
+            else:
+                raise _Failed(exc.reason) from None
+        if verify:
+            try:
+                got = vehicle.download(MissionType.MISSION, prog)
+            except TransferError as exc:
+                raise _Failed(f"mission verify: {exc.reason}") from None
+            diff = mission_difference(items, got, autopilot=mission.autopilot)
+            if diff is not None:
+                raise _Failed(f"mission verification failed: {diff}")
+            acc.verified = True
+        elif ack_missing:
+            raise _Failed("mission upload: no MISSION_ACK after the last item")
+        if mission.fence_polygons or mission.fence_circles:
+            acc.fence_items = len(wire_items(mission, MissionType.FENCE))
+            acc.fence = _upload_extra(vehicle, acc, mission, MissionType.FENCE, verify, prog)
+        if mission.rally_points:
+            acc.rally_items = len(mission.rally_points)
+            acc.rally = _upload_extra(vehicle, acc, mission, MissionType.RALLY, verify, prog)
+        if start:
+            first = 1 if mission.has_home_item else 0
+            try:
+                vehicle.set_current(first)
+                vehicle.start(first, max(first, len(items) - 1))
+            except TransferError as exc:
+                raise _Failed(f"start: {exc.reason}") from None
+            acc.started = True
+        clash = vehicle.clash()  # a second vehicle with this id may only have been heard by now
+        if clash:
+            raise _Failed(clash)
+        prog("done", 1, 1)
+        return acc.report(vehicle, True, "", time.perf_counter() - t0)
+    except _Failed as exc:
+        prog("failed", 1, 1)
+        return acc.report(vehicle, False, str(exc), time.perf_counter() - t0)
+    except Exception as exc:  # a bug or an OS error for one vehicle must not take the fleet down
+        prog("failed", 1, 1)
+        return acc.report(vehicle, False, f"internal error: {type(exc).__name__}: {exc}", time.perf_counter() - t0)
+
+
+def _cross_link_warnings(fleet: Fleet, session) -> list[str]:
+    """The same system id answering on two links used by this fleet: legal for us, confusing for QGC."""
+    systems = getattr(session, "systems_by_link", lambda: {})()
+    by_sysid: dict[int, list[str]] = {}
+    for conn, seen in systems.items():
+        for sysid in seen:
+            by_sysid.setdefault(sysid, []).append(conn)
+    out = []
+    for sysid, conns in sorted(by_sysid.items()):
+        if len(conns) > 1:
+            out.append(f"system id {sysid} answers on {len(conns)} links ({', '.join(conns)}): other ground "
+                       "stations will merge these vehicles; give each vehicle its own system id")
+    return out
+
+
+def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | str | Path, *,
+                 timeout: float = 1.5, retries: int = 5, adaptive: bool = False, verify: bool = True,
+                 start: bool = False, backend: str = "pymavlink", progress: ProgressFn | None = None,
+                 only: list[str] | None = None, heartbeat_timeout: float = 5.0) -> FleetReport:
+    """Upload every vehicle's mission (and fence and rally points) concurrently; verify each by read-back.
+
+    ``missions`` is ``{vehicle name: Mission}`` or a plan output folder.  Vehicles of the
+    plan without a fleet entry are listed in ``FleetReport.skipped``; fleet vehicles the
+    plan does not have raise :class:`~dispatch.fleet.FleetFileError`.
+    """
+    fleet = _as_fleet(fleet).only(only)
+    source = None
+    if not isinstance(missions, Mapping):
+        source = missions
+        missions = load_plan_dir(missions)
+    check_fleet_matches_plan(fleet, list(missions), plan_source=source)
+    if timeout <= 0:
+        raise FleetFileError("must be positive", key="--timeout")
+    if retries < 0:
+        raise FleetFileError("must be 0 or more", key="--retries")
+    skipped = tuple(n for n in missions if n not in fleet.by_name()) if not only else ()
+    t0 = time.perf_counter()
+    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
+        with ThreadPoolExecutor(max_workers=max(1, len(fleet.vehicles)), thread_name_prefix="dispatch") as pool:
+            futures = [pool.submit(_upload_one, session, link, missions[link.name], verify=verify, start=start,
+                                   heartbeat_timeout=heartbeat_timeout, progress=progress)
+                       for link in fleet.vehicles]
+            reports = tuple(f.result() for f in futures)
+        warnings = _cross_link_warnings(fleet, session)
+    return FleetReport(reports, time.perf_counter() - t0, backend, tuple(warnings), skipped)
+
+
+# --- download, clear, ping ------------------------------------------------------------------------
+def _download_one(session, link, heartbeat_timeout: float, progress):
+    vehicle = session.vehicle(link)
+    if vehicle.link_error:
+        return link.name, None, vehicle.link_error, []
+    hb = vehicle.wait_heartbeat(heartbeat_timeout)
+    if hb is None:
+        return link.name, None, f"no heartbeat from system {link.system_id} on {link.connection}", []
+    notes = []
+
+    def prog(phase, done, total):
+        if progress is not None:
+            progress(link.name, phase.replace("verify", "download"), done, total)
+
+    try:
+        items = vehicle.download(MissionType.MISSION, prog)
+    except TransferError as exc:
+        return link.name, None, exc.reason, []
+    extra = {}
+    for mt in (MissionType.FENCE, MissionType.RALLY):
+        try:
+            extra[mt] = vehicle.download(mt, prog)
+        except TransferError as exc:
+            extra[mt] = []
+            notes.append(f"{mission_type_name(mt)}: {exc.reason}")
+    mission = mission_from_wire(items, extra[MissionType.FENCE], extra[MissionType.RALLY],
+                                autopilot=hb.autopilot, vehicle_type=hb.vehicle_type)
+    return link.name, mission, "", notes
+
+
+def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = None, *, timeout: float = 1.5,
+                   retries: int = 5, adaptive: bool = False, backend: str = "pymavlink", only=None,
+                   heartbeat_timeout: float = 5.0, progress: ProgressFn | None = None):
+    """Each vehicle's current mission, fence and rally points as a Mission.
+
+    Returns ``(missions, failures)``: ``{name: Mission}`` and ``{name: reason}``.  With
+    ``output_dir``, writes ``NAME.plan`` and ``NAME.waypoints`` for every vehicle that
+    answered (the folder is replaced atomically).
+    """
+    fleet = _as_fleet(fleet).only(only)
+    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
+        with ThreadPoolExecutor(max_workers=max(1, len(fleet.vehicles))) as pool:
+            results = list(pool.map(lambda l: _download_one(session, l, heartbeat_timeout, progress),
+                                    fleet.vehicles))
+    missions = {name: m for name, m, _, _ in results if m is not None}
+    failures = {name: reason for name, m, reason, _ in results if m is None}
+    if output_dir is not None and missions:
+        from missionplan.files import write_plan, write_wpl
+
+        with atomic_output_dir(output_dir) as tmp:
+            for name, mission in missions.items():
+                write_plan(mission, safe_child(tmp, f"{name}.plan"))
+                write_wpl(mission, safe_child(tmp, f"{name}.waypoints"))
+    return missions, failures
+
+
+def clear_fleet(fleet: Fleet | str | Path, *, timeout: float = 1.5, retries: int = 5, backend: str = "pymavlink",
+                only=None, heartbeat_timeout: float = 5.0) -> dict[str, str]:
+    """MISSION_CLEAR_ALL for mission, fence and rally on every vehicle; ``{name: ""}`` or the reason it failed."""
+    fleet = _as_fleet(fleet).only(only)
+
+    def one(link):
+        vehicle = session.vehicle(link)
+        if vehicle.link_error:
+            return vehicle.link_error
+        if vehicle.wait_heartbeat(heartbeat_timeout) is None:
+            return f"no heartbeat from system {link.system_id} on {link.connection}"
+        try:
+            vehicle.clear(MissionType.MISSION)
+        except TransferError as exc:
+            return exc.reason
+        for mt in (MissionType.FENCE, MissionType.RALLY):
+            try:
+                vehicle.clear(mt)
+            except TransferError as exc:
+                if exc.kind not in ("unsupported", "timeout"):
+                    return exc.reason
+        return ""
+
+    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=False) as session:
+        with ThreadPoolExecutor(max_workers=max(1, len(fleet.vehicles))) as pool:
+            return dict(zip(fleet.names(), pool.map(one, fleet.vehicles)))
+
+
+def ping_fleet(fleet: Fleet | str | Path, *, wait: float = 3.0, only=None) -> PingReport:
+    """Which fleet vehicles send a heartbeat within ``wait`` seconds, and what they say they are."""
+    from .backend_pymavlink import PymavlinkSession
+
+    fleet = _as_fleet(fleet).only(only)
+    with PymavlinkSession(fleet) as session:
+        vehicles = [session.vehicle(link) for link in fleet.vehicles]
+        deadline = time.monotonic() + wait
+        results = []
+        for link, vehicle in zip(fleet.vehicles, vehicles):
+            hb = vehicle.wait_heartbeat(max(0.0, deadline - time.monotonic())) if not vehicle.link_error else None
+            if hb is None:
+                others = vehicle.heard_systems()
+                reason = vehicle.link_error or (f"nothing from system {link.system_id} on {link.connection} in "
+                                                f"{wait:g} s" + (f" (heard {others})" if others else ""))
+                results.append(PingResult(link.name, link.system_id, False, reason=reason))
+            else:
+                results.append(PingResult(link.name, link.system_id, True, hb.autopilot, hb.vehicle_type,
+                                          hb.component_id))
+        time.sleep(min(1.2, max(0.0, deadline - time.monotonic())))  # let a second sender with one id show
+        final = []
+        for r, vehicle in zip(results, vehicles):
+            clash = vehicle.clash() if r.answered else None
+            final.append(PingResult(r.name, r.sysid, r.answered, r.autopilot, r.vehicle_type, r.component_id,
+                                    clash or r.reason))
+        named = {(str(l.endpoint), l.system_id) for l in fleet.vehicles}
+        others = tuple(f"system {s} on {conn}" for conn, seen in session.systems_by_link().items()
+                       for s in seen if (conn, s) not in named)
+        warnings = tuple(_cross_link_warnings(fleet, session)) + tuple(r.reason for r in final if r.answered
+                                                                         and r.reason)
+    return PingReport(tuple(final), warnings, others)
+
+
+def _stderr_progress(quiet: bool) -> ProgressFn | None:
+    """Per-vehicle progress lines on stderr, at most one per vehicle every half second."""
+    if quiet:
+        return None
+    last: dict[str, tuple[float, str]] = {}
+    lock = threading.Lock()
+
+    def show(name: str, phase: str, done: int, total: int) -> None:
+        now = time.monotonic()
+        with lock:
+            t, p = last.get(name, (-1e9, ""))
+            if phase == p and now - t < 0.5 and done < total:
+                return
+            last[name] = (now, phase)
+            tail = f" {done}/{total}" if total > 1 else ""
+            print(f"{name}: {phase}{tail}", file=sys.stderr, flush=True)
+
+    return show

@@ -1,0 +1,374 @@
+"""MAVLink links for many vehicles at once: one selector thread, one queue per vehicle.
+
+A :class:`Hub` opens one socket per distinct connection string (so several
+vehicles may share one ``udpin`` port), parses what arrives with pymavlink's
+MAVLink 2 parser, and routes each message by its source system id to the
+:class:`Channel` of the vehicle that has that id on that link.  Vehicle
+threads send through their channel; the hub sends the ground-station
+HEARTBEAT once a second on every link, so a vehicle behind ``udpout`` learns
+where we are.
+
+pymavlink's ``mavutil`` connections are not used because a ``udpin``
+connection replies to whoever spoke last; here each system id's address is
+remembered and every message goes to its own vehicle.
+"""
+
+from __future__ import annotations
+
+import queue
+import selectors
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
+
+# What a vehicle thread needs to see; everything else (telemetry) is dropped at the hub.
+ROUTED_TYPES = frozenset({
+    "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT",
+    "MISSION_ITEM", "MISSION_CURRENT", "COMMAND_ACK", "STATUSTEXT",
+})
+MAV_TYPE_GCS = 6
+CLASH_WINDOW_S = 3.0  # two addresses heard within this window for one sysid = two vehicles
+
+
+@dataclass
+class SeenSystem:
+    """What the hub knows about one system id on one link, from its heartbeats."""
+
+    sysid: int
+    compid: int
+    autopilot: int
+    vehicle_type: int
+    last_heard: float
+    address: object = None
+    addresses: dict = field(default_factory=dict)  # address -> last heartbeat time
+
+    def clash_addresses(self, now: float) -> list:
+        return [a for a, t in self.addresses.items() if now - t <= CLASH_WINDOW_S]
+
+
+class _Peer:
+    """One remote end of a link: its parser (and, for TCP, its socket)."""
+
+    def __init__(self, address, sock: socket.socket | None, signing_key: bytes | None):
+        self.address = address
+        self.sock = sock
+        self.parser = mavlink2.MAVLink(None, 0, 0)
+        self.parser.robust_parsing = True
+        if signing_key is not None:
+            self.parser.signing.secret_key = signing_key
+            self.parser.signing.sign_outgoing = False
+
+
+class Link:
+    """One connection string: its socket(s), its peers and the systems heard on it."""
+
+    def __init__(self, hub: "Hub", endpoint: Endpoint, signing_key: bytes | None):
+        self.hub = hub
+        self.endpoint = endpoint
+        self.signing_key = signing_key
+        self.lock = threading.Lock()
+        self.packer = mavlink2.MAVLink(None, hub.gcs_sysid, hub.gcs_compid)
+        if signing_key is not None:
+            self.packer.signing.secret_key = signing_key
+            self.packer.signing.sign_outgoing = True
+            self.packer.signing.link_id = hub.next_link_id()
+            # Signing timestamps count 10 µs units since 2015-01-01 and must never go backwards.
+            self.packer.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+        self.peers: dict[object, _Peer] = {}
+        self.seen: dict[int, SeenSystem] = {}
+        self.channels: dict[int, "Channel"] = {}
+        self.sock: socket.socket | None = None
+        self.listener: socket.socket | None = None
+        self.error: str | None = None
+        self._open()
+
+    def _open(self) -> None:
+        ep = self.endpoint
+        try:
+            if ep.scheme == "udpout":
+                self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self.sock.bind(("0.0.0.0" if ep.host not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+                addr = (socket.gethostbyname(ep.host), ep.port)
+                self.peers[addr] = _Peer(addr, None, self.signing_key)
+                self.sock.setblocking(False)
+                self.hub.selector.register(self.sock, selectors.EVENT_READ, (self, "udp"))
+            elif ep.scheme == "udpin":
+                self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                self.sock.bind((ep.host, ep.port))
+                self.sock.setblocking(False)
+                self.hub.selector.register(self.sock, selectors.EVENT_READ, (self, "udp"))
+            elif ep.scheme == "tcp":
+                s = socket.create_connection((ep.host, ep.port), timeout=3.0)
+                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                s.setblocking(False)
+                addr = s.getpeername()
+                self.peers[addr] = _Peer(addr, s, self.signing_key)
+                self.hub.selector.register(s, selectors.EVENT_READ, (self, "tcp"))
+            elif ep.scheme == "tcpin":
+                self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                self.listener.bind((ep.host, ep.port))
+                self.listener.listen(16)
+                self.listener.setblocking(False)
+                self.hub.selector.register(self.listener, selectors.EVENT_READ, (self, "accept"))
+        except OSError as exc:
+            self.error = f"cannot open {ep}: {exc.strerror or exc}"
+
+    # --- sending -----------------------------------------------------------------------------
+    def pack(self, msg) -> bytes:
+        with self.lock:
+            buf = msg.pack(self.packer)
+            self.packer.seq = (self.packer.seq + 1) % 256
+        return buf
+
+    def send_to(self, address, buf: bytes) -> bool:
+        peer = self.peers.get(address)
+        try:
+            if peer is not None and peer.sock is not None:
+                with self.lock:
+                    peer.sock.sendall(buf)
+            elif self.sock is not None and address is not None:
+                self.sock.sendto(buf, address)
+            else:
+                return False
+        except OSError:
+            return False
+        return True
+
+    def broadcast(self, buf: bytes) -> None:
+        for address in list(self.peers):
+            self.send_to(address, buf)
+
+    def address_of(self, sysid: int):
+        seen = self.seen.get(sysid)
+        if seen is not None and seen.address is not None:
+            return seen.address
+        if self.endpoint.scheme in ("udpout", "tcp") and self.peers:
+            return next(iter(self.peers))
+        return None
+
+    # --- receiving (hub thread) --------------------------------------------------------------
+    def feed(self, address, data: bytes, sock: socket.socket | None = None) -> None:
+        peer = self.peers.get(address)
+        if peer is None:
+            peer = self.peers[address] = _Peer(address, sock, self.signing_key)
+        try:
+            msgs = peer.parser.parse_buffer(data)
+        except Exception:  # a corrupt frame must not kill the hub thread
+            msgs = None
+        if not msgs:
+            return
+        now = time.monotonic()
+        for msg in msgs:
+            mtype = msg.get_type()
+            if mtype == "BAD_DATA":
+                continue
+            sysid = msg.get_srcSystem()
+            if mtype == "HEARTBEAT" and msg.type != MAV_TYPE_GCS:
+                self._note_heartbeat(msg, address, now)
+            elif sysid in self.seen and self.seen[sysid].address is None:
+                self.seen[sysid].address = address
+            channel = self.channels.get(sysid)
+            if channel is not None:
+                channel.deliver(msg, mtype, address, now)
+
+    def _note_heartbeat(self, msg, address, now: float) -> None:
+        sysid = msg.get_srcSystem()
+        seen = self.seen.get(sysid)
+        if seen is None:
+            seen = self.seen[sysid] = SeenSystem(sysid, msg.get_srcComponent(), msg.autopilot, msg.type, now)
+        # Only the autopilot component's heartbeat says what the vehicle is.
+        channel = self.channels.get(sysid)
+        wanted_comp = channel.vehicle.component_id if channel is not None else 1
+        if msg.get_srcComponent() == wanted_comp or wanted_comp == 0:
+            seen.compid = msg.get_srcComponent()
+            seen.autopilot = msg.autopilot
+            seen.vehicle_type = msg.type
+            seen.address = address
+            seen.addresses[address] = now
+        seen.last_heard = now
+
+    def close(self) -> None:
+        for s in [self.sock, self.listener] + [p.sock for p in self.peers.values()]:
+            if s is None:
+                continue
+            try:
+                self.hub.selector.unregister(s)
+            except (KeyError, ValueError):
+                pass
+            s.close()
+
+
+class Channel:
+    """One vehicle's view of its link: a queue of its messages and a way to send to it."""
+
+    def __init__(self, link: Link, vehicle: VehicleLink):
+        self.link = link
+        self.vehicle = vehicle
+        self.queue: queue.Queue = queue.Queue()
+        self.bytes_sent = 0
+        self.bytes_received = 0
+        self.messages_sent = 0
+        self.messages_received = 0
+        self.statustext: list[str] = []
+
+    def deliver(self, msg, mtype: str, address, now: float) -> None:
+        self.bytes_received += len(msg.get_msgbuf())
+        self.messages_received += 1
+        if mtype not in ROUTED_TYPES:
+            return
+        target = getattr(msg, "target_system", 0)
+        if target not in (0, self.link.hub.gcs_sysid):
+            return  # meant for another ground station on a shared link
+        if mtype == "STATUSTEXT":
+            self.statustext.append(msg.text)
+            del self.statustext[:-20]
+        self.queue.put((now, msg))
+
+    def send(self, msg) -> bool:
+        buf = self.link.pack(msg)
+        address = self.link.address_of(self.vehicle.system_id)
+        ok = self.link.send_to(address, buf)
+        if ok:
+            self.bytes_sent += len(buf)
+            self.messages_sent += 1
+        return ok
+
+    def recv(self, timeout: float):
+        """The next routed message, or None after ``timeout`` seconds."""
+        try:
+            return self.queue.get(timeout=max(0.0, timeout))[1]
+        except queue.Empty:
+            return None
+
+    def drain(self) -> None:
+        while True:
+            try:
+                self.queue.get_nowait()
+            except queue.Empty:
+                return
+
+    def heartbeat(self) -> SeenSystem | None:
+        return self.link.seen.get(self.vehicle.system_id)
+
+    def wait_heartbeat(self, timeout: float) -> SeenSystem | None:
+        deadline = time.monotonic() + timeout
+        while True:
+            seen = self.heartbeat()
+            if seen is not None and seen.addresses:
+                return seen
+            if time.monotonic() >= deadline:
+                return None
+            self.link.hub.poke_heartbeat(self.link)
+            time.sleep(0.02)
+
+    def other_systems(self) -> list[int]:
+        return sorted(s for s in self.link.seen if s != self.vehicle.system_id)
+
+
+class Hub:
+    """Owns every link and the one thread that reads them all.  Use as a context manager."""
+
+    def __init__(self, gcs_sysid: int = 255, gcs_compid: int = GCS_COMPONENT_ID, heartbeat_interval: float = 1.0):
+        self.gcs_sysid = gcs_sysid
+        self.gcs_compid = gcs_compid
+        self.heartbeat_interval = heartbeat_interval
+        self.selector = selectors.DefaultSelector()
+        self.links: dict[Endpoint, Link] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._link_ids = 0
+        self._last_beat: dict[Endpoint, float] = {}
+        self._heartbeat_msg = mavlink2.MAVLink_heartbeat_message(MAV_TYPE_GCS, 8, 0, 0, 4, 3)  # autopilot INVALID, ACTIVE
+
+    def next_link_id(self) -> int:
+        self._link_ids = (self._link_ids + 1) % 256
+        return self._link_ids
+
+    def channel(self, vehicle: VehicleLink) -> Channel:
+        endpoint = parse_connection(vehicle.connection)
+        with self._lock:
+            link = self.links.get(endpoint)
+            if link is None:
+                link = self.links[endpoint] = Link(self, endpoint, vehicle.signing_key)
+            ch = link.channels.get(vehicle.system_id)
+            if ch is None:
+                ch = link.channels[vehicle.system_id] = Channel(link, vehicle)
+        self.poke_heartbeat(link)
+        return ch
+
+    def poke_heartbeat(self, link: Link, *, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now - self._last_beat.get(link.endpoint, -1e9) >= self.heartbeat_interval:
+            self._last_beat[link.endpoint] = now
+            if link.error is None:
+                link.broadcast(link.pack(self._heartbeat_msg))
+
+    def __enter__(self) -> "Hub":
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def start(self) -> None:
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="dispatch-hub", daemon=True)
+            self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        for link in self.links.values():
+            link.close()
+        self.selector.close()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                events = self.selector.select(timeout=0.05) if self.selector.get_map() else []
+            except (OSError, ValueError):
+                events = []
+                time.sleep(0.01)
+            for key, _ in events:
+                link, kind = key.data
+                try:
+                    self._read(key.fileobj, link, kind)
+                except OSError:
+                    pass
+            for link in list(self.links.values()):
+                self.poke_heartbeat(link)
+
+    def _read(self, sock: socket.socket, link: Link, kind: str) -> None:
+        if kind == "udp":
+            for _ in range(64):  # drain what is there, bounded so other sockets get their turn
+                try:
+                    data, addr = sock.recvfrom(65535)
+                except (BlockingIOError, InterruptedError):
+                    return
+                except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
+                    continue
+                link.feed(addr, data)
+        elif kind == "tcp":
+            try:
+                data = sock.recv(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            if not data:
+                self.selector.unregister(sock)
+                return
+            link.feed(sock.getpeername(), data, sock)
+        elif kind == "accept":
+            conn, addr = sock.accept()
+            conn.setblocking(False)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            link.peers[addr] = _Peer(addr, conn, link.signing_key)
+            self.selector.register(conn, selectors.EVENT_READ, (link, "tcp"))
