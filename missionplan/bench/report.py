@@ -283,7 +283,7 @@ def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
                     if d[what] is not None and abs(d[what]) > FAITHFUL_BAND:
                         flagged.append(f"four vehicles, {area}: {what} {_pct(d[what])}")
             lines.append(
-                f"| Δ {mode} vs paper | {_pct(d['points'])} | | {_pct(d['total'])} | {_pct(d['std'])} | "
+                f"| Δ {mode} vs published | {_pct(d['points'])} | | {_pct(d['total'])} | {_pct(d['std'])} | "
                 f"{_pct(d['longest'])} | {'—' if ts is None else f'{100 * ts:+.1f} points'} |"
             )
         for mode, m in entry["modes"].items():
@@ -342,51 +342,52 @@ def _table6(summary: dict, flagged: list[str]) -> list[str]:
 
 def _better(summary: dict) -> list[str]:
     """How much better the default does than the paper (published) and the paper's mode (here)."""
-    rows = []
+    rows = []  # (instance, [(figure, default, published, paper's mode here)])
     for area, entry in summary["single"].items():
         modes = entry["modes"]
         if "default" in modes:
-            d = modes["default"]["median"]
-            pub = entry["paper"]["proposed"]
-            here = modes.get("paper", {}).get("median")
-            rows.append((f"Table {AREA_TABLE[area]} ({area}, one vehicle)", "points", d["points"], pub["points"],
-                         here["points"] if here else None))
-            rows.append((f"Table {AREA_TABLE[area]} ({area}, one vehicle)", "path", d["longest_nmi"], pub["path"],
-                         here["longest_nmi"] if here else None))
+            d, pub, here = modes["default"]["median"], entry["paper"]["proposed"], modes.get("paper", {}).get("median")
+            rows.append((f"Table {AREA_TABLE[area]}: {area}, one vehicle (median run)", [
+                ("points", d["points"], pub["points"], here and here["points"]),
+                ("path", d["longest_nmi"], pub["path"], here and here["longest_nmi"]),
+                ("total", d["total_nmi"], pub["path"], here and here["total_nmi"]),
+            ]))
     for area, entry in summary["four"].items():
         modes = entry["modes"]
         if "default" in modes:
-            d = modes["default"]["median"]
-            pub = entry["paper"]
-            here = modes.get("paper", {}).get("median")
-            rows.append((f"{area}, four vehicles", "points", d["points"], pub["points"], here["points"] if here else None))
-            rows.append((f"{area}, four vehicles", "longest path", d["longest_nmi"], max(pub["paths"]),
-                         here["longest_nmi"] if here else None))
-            rows.append((f"{area}, four vehicles", "total path", d["total_nmi"], pub["total"],
-                         here["total_nmi"] if here else None))
+            d, pub, here = modes["default"]["median"], entry["paper"], modes.get("paper", {}).get("median")
+            rows.append((f"{area}, four vehicles (median run)", [
+                ("points", d["points"], pub["points"], here and here["points"]),
+                ("path", d["longest_nmi"], max(pub["paths"]), here and here["longest_nmi"]),
+                ("total", d["total_nmi"], pub["total"], here and here["total_nmi"]),
+            ]))
     for name, entry in summary["extended"].items():
         modes = entry["modes"]
         if "default" in modes:
-            d = modes["default"]
-            here = modes.get("paper")
-            for stat, label in (("points", "points"), ("longest", "longest path"), ("total", "total path")):
-                rows.append((f"Table 6 {name} (mean)", label, d[stat][0], entry["paper"][stat][0],
-                             here[stat][0] if here else None))
+            d, pub, here = modes["default"], entry["paper"], modes.get("paper")
+            rows.append((f"Table 6 {name} (mean)", [
+                ("points", d["points"][0], pub["points"][0], here and here["points"][0]),
+                ("path", d["longest"][0], pub["longest"][0], here and here["longest"][0]),
+                ("total", d["total"][0], pub["total"][0], here and here["total"][0]),
+            ]))
     if not rows:
         return []
     lines = [
         "## How the default compares",
         "",
-        "Negative Δ = the default needs fewer points or shorter paths.",
+        "The default against the paper's published figures and against the paper's mode run here on the same "
+        "scenarios.  \"Path\" is the longest vehicle path (the mission time at a common speed), \"total\" the sum "
+        "of the vehicles' paths.  Negative Δ = the default needs fewer points or shorter paths.",
         "",
-        "| Instance | Figure | Default | Paper (published) | Δ vs published | Paper's mode (here) | Δ vs paper's mode |",
-        "|---|---|---|---|---|---|---|",
+        "| Instance | Points: default | Δ vs published | Δ vs paper's mode | Path: default | Δ vs published "
+        "| Δ vs paper's mode | Total: default | Δ vs published | Δ vs paper's mode |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for inst, what, ours, pub, here in rows:
-        lines.append(
-            f"| {inst} | {what} | {ours:.1f} | {pub:g} | {_pct(rel(ours, pub))} | "
-            f"{'—' if here is None else f'{here:.1f}'} | {_pct(rel(ours, here))} |"
-        )
+    for inst, figures in rows:
+        cells = [f"| {inst} "]
+        for _, ours, pub, here in figures:
+            cells.append(f"| {ours:.1f} | {_pct(rel(ours, pub))} | {_pct(rel(ours, here))} ")
+        lines.append("".join(cells) + "|")
     lines.append("")
     return lines
 
@@ -449,6 +450,7 @@ def write_results(res: BenchResults, out_dir: str | Path, *, figures: bool = Tru
         (tmp / "results.json").write_text(json.dumps(_json_safe(summary), indent=1, allow_nan=False) + "\n")
         md = render_markdown(summary)
         if drawn:
-            md += "\n## Figures\n\n" + "\n".join(f"- [{p.name}]({p.relative_to(tmp)})" for p in drawn) + "\n"
+            md += "\n## Figures (median runs, numbered as the paper's)\n\n"
+            md += "\n".join(f"- [{p.name}]({p.relative_to(tmp)})" for p in sorted(drawn)) + "\n"
         (tmp / "results.md").write_text(md)
     return Path(out_dir)
