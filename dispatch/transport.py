@@ -217,10 +217,16 @@ class Channel:
         self.messages_sent = 0
         self.messages_received = 0
         self.statustext: list[str] = []
+        # Set by the mavsdk backend: every message from this vehicle, as bytes, goes to MAVSDK.
+        self.raw_sink = None
 
     def deliver(self, msg, mtype: str, address, now: float) -> None:
-        self.bytes_received += len(msg.get_msgbuf())
+        buf = msg.get_msgbuf()
+        self.bytes_received += len(buf)
         self.messages_received += 1
+        if self.raw_sink is not None:
+            self.raw_sink(bytes(buf))
+            return
         if mtype not in ROUTED_TYPES:
             return
         target = getattr(msg, "target_system", 0)
@@ -233,6 +239,14 @@ class Channel:
 
     def send(self, msg) -> bool:
         buf = self.link.pack(msg)
+        address = self.link.address_of(self.vehicle.system_id)
+        ok = self.link.send_to(address, buf)
+        if ok:
+            self.bytes_sent += len(buf)
+            self.messages_sent += 1
+        return ok
+
+    def send_raw(self, buf: bytes) -> bool:
         address = self.link.address_of(self.vehicle.system_id)
         ok = self.link.send_to(address, buf)
         if ok:

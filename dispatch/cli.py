@@ -1,0 +1,168 @@
+"""The ``dispatch`` command: upload, download, clear and ping a fleet over MAVLink.
+
+Exit status: 0 when every vehicle did what was asked, 1 when any vehicle
+failed (each one named, with its reason), 2 for a user's mistake (one line).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from missionplan.atomic import write_text_atomic
+from missionplan.errors import MissionPlanError, UserInputError
+
+
+def _names(text: str | None) -> list[str] | None:
+    if not text:
+        return None
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def cmd_upload(args: argparse.Namespace) -> int:
+    from .fleet import load_fleet
+    from .runner import _stderr_progress, upload_fleet
+
+    fleet = load_fleet(args.fleet)
+    report = upload_fleet(args.plan_dir, fleet, timeout=args.timeout, retries=args.retries, adaptive=args.adaptive,
+                          verify=not args.no_verify, start=args.start, backend=args.backend,
+                          progress=_stderr_progress(args.quiet), only=_names(args.only),
+                          heartbeat_timeout=args.heartbeat_timeout)
+    if args.report:
+        write_text_atomic(args.report, report.to_json())
+    for w in report.warnings:
+        print(f"dispatch: warning: {w}", file=sys.stderr)
+    for name in report.skipped:
+        print(f"dispatch: note: {name} is in the plan but not in {args.fleet}; not uploaded", file=sys.stderr)
+    for v in report.vehicles:
+        print(v.line())
+    if report.ok:
+        print(f"all {len(report.vehicles)} vehicles {'verified' if not args.no_verify else 'uploaded'} "
+              f"in {report.seconds:.2f} s")
+        return 0
+    failed = report.failed()
+    print(f"dispatch: {len(failed)} of {len(report.vehicles)} vehicles failed: "
+          + "; ".join(f"{v.name}: {v.reason}" for v in failed), file=sys.stderr)
+    return 1
+
+
+def cmd_download(args: argparse.Namespace) -> int:
+    from .runner import _stderr_progress, download_fleet
+
+    missions, failures = download_fleet(args.fleet, args.output, timeout=args.timeout, retries=args.retries,
+                                        adaptive=args.adaptive, backend=args.backend, only=_names(args.only),
+                                        heartbeat_timeout=args.heartbeat_timeout,
+                                        progress=_stderr_progress(args.quiet))
+    for name, m in missions.items():
+        print(f"{name}: {len(m.items)} items, {sum(len(p.vertices) for p in m.fence_polygons)} fence vertices, "
+              f"{len(m.rally_points)} rally points -> {args.output}/{name}.plan, {name}.waypoints")
+    for name, reason in failures.items():
+        print(f"dispatch: {name}: {reason}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def cmd_clear(args: argparse.Namespace) -> int:
+    from .runner import clear_fleet
+
+    results = clear_fleet(args.fleet, timeout=args.timeout, retries=args.retries, backend=args.backend,
+                          only=_names(args.only), heartbeat_timeout=args.heartbeat_timeout)
+    for name, reason in results.items():
+        print(f"{name}: {'cleared' if not reason else 'FAILED: ' + reason}")
+    return 1 if any(results.values()) else 0
+
+
+def cmd_ping(args: argparse.Namespace) -> int:
+    from .runner import ping_fleet
+
+    report = ping_fleet(args.fleet, wait=args.wait, only=_names(args.only))
+    for v in report.vehicles:
+        print(v.line())
+    for o in report.others:
+        print(f"also heard: {o}")
+    for w in report.warnings:
+        print(f"dispatch: warning: {w}", file=sys.stderr)
+    return 0 if report.ok else 1
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more: {text!r}")
+    return value
+
+
+def _common(p: argparse.ArgumentParser, *, transfers: bool = True) -> None:
+    p.add_argument("--fleet", required=True, help="fleet TOML file (vehicle name -> connection, system id)")
+    p.add_argument("--only", metavar="NAME,...", help="only these vehicles")
+    p.add_argument("--heartbeat-timeout", type=_positive, default=5.0, metavar="S",
+                   help="how long to wait for each vehicle's heartbeat (default 5)")
+    if transfers:
+        p.add_argument("--timeout", type=_positive, default=1.5, metavar="S",
+                       help="per-item timeout in seconds (default 1.5, as QGroundControl)")
+        p.add_argument("--retries", type=_count, default=5, metavar="N", help="retries per item (default 5)")
+        p.add_argument("--adaptive", action="store_true",
+                       help="derive the timeout from measured round trips (slow radios, lossy links)")
+        p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
+                       help="protocol implementation (default pymavlink)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dispatch", description="Upload a fleet's missions over MAVLink, verified.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("upload", help="upload every vehicle's mission, fence and rally points, then verify")
+    p.add_argument("plan_dir", metavar="OUT", help="plan folder written by `missionplan plan -o OUT`")
+    _common(p)
+    p.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
+    p.add_argument("--start", action="store_true", help="set the first item current and send MISSION_START")
+    p.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
+    p.set_defaults(func=cmd_upload)
+
+    p = sub.add_parser("download", help="save each vehicle's current mission as .plan and .waypoints")
+    _common(p)
+    p.add_argument("-o", "--output", required=True, help="output folder (replaced atomically)")
+    p.set_defaults(func=cmd_download)
+
+    p = sub.add_parser("clear", help="clear mission, fence and rally points on every vehicle")
+    _common(p)
+    p.set_defaults(func=cmd_clear)
+
+    p = sub.add_parser("ping", help="which vehicles answer (system id, autopilot, vehicle type)")
+    _common(p, transfers=False)
+    p.add_argument("--wait", type=_positive, default=3.0, metavar="S", help="listen this long (default 3)")
+    p.set_defaults(func=cmd_ping)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserInputError as exc:
+        print(f"dispatch: error: {exc}", file=sys.stderr)
+        return 2
+    except MissionPlanError as exc:
+        print(f"dispatch: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("dispatch: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
