@@ -95,11 +95,11 @@ class MavsdkVehicle(PymavlinkVehicle):
             self._plugin = self._mr.MissionRaw(self._system)
         return self._plugin
 
-    def wait_heartbeat(self, timeout: float) -> Heartbeat | None:
-        hb = super().wait_heartbeat(timeout)
-        return hb
-
     def upload(self, items, mission_type, progress=None):
+        return self._blocking_upload(items, mission_type, progress)
+        yield  # a job that never waits: MAVSDK blocks this thread
+
+    def _blocking_upload(self, items, mission_type, progress=None):
         plugin = self._mission()
         what = f"{mission_type_name(mission_type)} upload"
         fn = {0: plugin.upload_mission, 1: plugin.upload_geofence, 2: plugin.upload_rally_points}[int(mission_type)]
@@ -114,6 +114,10 @@ class MavsdkVehicle(PymavlinkVehicle):
         return len(items)
 
     def download(self, mission_type, progress=None):
+        return self._blocking_download(mission_type, progress)
+        yield  # a job that never waits: MAVSDK blocks this thread
+
+    def _blocking_download(self, mission_type, progress=None):
         plugin = self._mission()
         what = f"{mission_type_name(mission_type)} download"
         fn = {0: plugin.download_mission, 1: plugin.download_geofence, 2: plugin.download_rallypoints}[
@@ -127,21 +131,33 @@ class MavsdkVehicle(PymavlinkVehicle):
         return _from_sdk(got)
 
     def clear(self, mission_type):
+        return self._blocking_clear(mission_type)
+        yield  # a job that never waits: MAVSDK blocks this thread
+
+    def _blocking_clear(self, mission_type):
         if int(mission_type) != 0:
             # mission_raw clears only the mission; an empty upload clears fence and rally.
-            return self.upload([], mission_type)
+            return self._blocking_upload([], mission_type)
         try:
             self._mission().clear_mission()
         except self._mr.MissionRawError as exc:
             raise _transfer_error(exc, "mission clear") from None
 
     def set_current(self, seq: int):
+        return self._blocking_set_current(seq)
+        yield  # a job that never waits: MAVSDK blocks this thread
+
+    def _blocking_set_current(self, seq: int):
         try:
             self._mission().set_current_mission_item(seq)
         except self._mr.MissionRawError as exc:
             raise _transfer_error(exc, f"set current item {seq}") from None
 
     def start(self, first: int, last: int):
+        return self._blocking_start(first, last)
+        yield  # a job that never waits: MAVSDK blocks this thread
+
+    def _blocking_start(self, first: int, last: int):
         try:
             self._mission().start_mission()
         except self._mr.MissionRawError as exc:
@@ -158,6 +174,7 @@ class MavsdkVehicle(PymavlinkVehicle):
 
 class MavsdkSession(PymavlinkSession):
     name = "mavsdk"
+    threaded = True
 
     def __init__(self, fleet: Fleet, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
         signed = [v.name for v in fleet.vehicles if v.signing_key is not None]
@@ -174,6 +191,16 @@ class MavsdkSession(PymavlinkSession):
         with self._lock:
             self._vehicles.append(v)
         return v
+
+    def run(self, jobs):
+        """One thread per vehicle: MAVSDK's calls block."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        from .jobs import run_threaded
+
+        with ThreadPoolExecutor(max_workers=max(1, len(jobs)), thread_name_prefix="dispatch-mavsdk") as pool:
+            futures = [pool.submit(run_threaded, v.channel, gen) for v, gen in jobs]
+            return [f.result() for f in futures]
 
     def __exit__(self, *exc) -> None:
         for v in self._vehicles:

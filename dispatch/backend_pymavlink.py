@@ -29,8 +29,9 @@ class PymavlinkVehicle:
     def link_error(self) -> str | None:
         return self.channel.link.error
 
-    def wait_heartbeat(self, timeout: float) -> Heartbeat | None:
-        seen = self.channel.wait_heartbeat(timeout)
+    # Transfers are jobs (generators, see dispatch.jobs): call them with ``yield from``.
+    def wait_heartbeat(self, timeout: float):
+        seen = yield from self.channel.wait_heartbeat(timeout)
         if seen is None:
             return None
         return Heartbeat(seen.autopilot, seen.vehicle_type, seen.compid)
@@ -51,19 +52,19 @@ class PymavlinkVehicle:
         return None
 
     def upload(self, items, mission_type, progress=None):
-        return self.client.upload(items, mission_type, progress)
+        return (yield from self.client.upload(items, mission_type, progress))
 
     def download(self, mission_type, progress=None):
-        return self.client.download(mission_type, progress)
+        return (yield from self.client.download(mission_type, progress))
 
     def clear(self, mission_type):
-        self.client.clear(mission_type)
+        yield from self.client.clear(mission_type)
 
     def set_current(self, seq: int):
-        self.client.set_current(seq)
+        yield from self.client.set_current(seq)
 
     def start(self, first: int, last: int):
-        self.client.start(first, last)
+        yield from self.client.start(first, last)
 
     @property
     def retries(self) -> int:
@@ -79,9 +80,10 @@ class PymavlinkVehicle:
 
 
 class PymavlinkSession:
-    """All links of one fleet, read by one hub thread."""
+    """All links of one fleet; every vehicle's job runs on the one loop that reads them."""
 
     name = "pymavlink"
+    threaded = False
 
     def __init__(self, fleet: Fleet, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
         self.fleet = fleet
@@ -89,8 +91,15 @@ class PymavlinkSession:
         self.hub = Hub(fleet.gcs_system_id)
 
     def __enter__(self) -> "PymavlinkSession":
-        self.hub.start()
+        if self.threaded:
+            self.hub.start()
         return self
+
+    def run(self, jobs):
+        """Runs ``[(vehicle, job)]`` to completion; returns their results (JobFailed for a crash)."""
+        from .jobs import run_jobs
+
+        return run_jobs(self.hub, [(v.channel, gen) for v, gen in jobs])
 
     def __exit__(self, *exc) -> None:
         self.hub.close()

@@ -147,8 +147,12 @@ class MissionClient:
 
     # --- upload -------------------------------------------------------------------------------
     def upload(self, items: list[WireItem], mission_type: int = MissionType.MISSION,
-               progress: ProgressFn | None = None) -> int:
+               progress: ProgressFn | None = None):
         """Upload ``items``; returns how many the vehicle requested.  Raises :class:`TransferError`.
+
+        Like every transfer here it is a generator: it yields how long it will wait for the
+        vehicle's next message and is sent that message (or None on timeout); see
+        :mod:`dispatch.jobs` for the two ways of driving it.
 
         Success means the vehicle requested every item and then acknowledged ACCEPTED.  An
         ACCEPTED ack that comes before the last item was requested raises kind ``partial``.
@@ -165,7 +169,7 @@ class MissionClient:
         timeouts_in_row = 0
         deadline = time.monotonic() + self.timer.value
         while True:
-            msg = self.ch.recv(deadline - time.monotonic())
+            msg = (yield deadline - time.monotonic())
             now = time.monotonic()
             if msg is None:
                 timeouts_in_row += 1
@@ -246,18 +250,18 @@ class MissionClient:
 
     # --- download -----------------------------------------------------------------------------
     def download(self, mission_type: int = MissionType.MISSION,
-                 progress: ProgressFn | None = None) -> list[WireItem]:
+                 progress: ProgressFn | None = None):
         """Everything the vehicle holds for ``mission_type``.  Raises :class:`TransferError`."""
         mission_type = int(mission_type)
         name = mission_type_name(mission_type)
         self.ch.drain()
         list_msg = mavlink2.MAVLink_mission_request_list_message(self.sysid, self.compid, mission_type)
-        count = self._exchange(list_msg, lambda m: m.get_type() == "MISSION_COUNT", mission_type,
-                               f"{name} download: no MISSION_COUNT in answer to MISSION_REQUEST_LIST").count
+        count = (yield from self._exchange(list_msg, lambda m: m.get_type() == "MISSION_COUNT", mission_type,
+                               f"{name} download: no MISSION_COUNT in answer to MISSION_REQUEST_LIST")).count
         out: list[WireItem] = []
         for seq in range(count):
             req = mavlink2.MAVLink_mission_request_int_message(self.sysid, self.compid, seq, mission_type)
-            msg = self._exchange(
+            msg = yield from self._exchange(
                 req, lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s,
                 mission_type, f"{name} download: timeout at item {seq} of {count}", at_item=seq)
             out.append(_wire_from_msg(msg))
@@ -276,7 +280,7 @@ class MissionClient:
             self.ch.send(request)
             deadline = sent + self.timer.value
             while True:
-                msg = self.ch.recv(deadline - time.monotonic())
+                msg = (yield deadline - time.monotonic())
                 if msg is None:
                     self.timer.backoff()
                     break
@@ -294,18 +298,18 @@ class MissionClient:
         raise TransferError(timeout_reason + f" ({self.retries + 1} tries)", "timeout", at_item=at_item)
 
     # --- clear, set current, start ------------------------------------------------------------
-    def clear(self, mission_type: int = MissionType.MISSION) -> None:
+    def clear(self, mission_type: int = MissionType.MISSION):
         mission_type = int(mission_type)
         self.ch.drain()
         msg = mavlink2.MAVLink_mission_clear_all_message(self.sysid, self.compid, mission_type)
-        ack = self._exchange(msg, lambda m: m.get_type() == "MISSION_ACK", mission_type,
+        ack = yield from self._exchange(msg, lambda m: m.get_type() == "MISSION_ACK", mission_type,
                              f"{mission_type_name(mission_type)} clear: no MISSION_ACK")
         if ack.type != MAV_MISSION_ACCEPTED:
             kind = "unsupported" if ack.type == MAV_MISSION_UNSUPPORTED else "nack"
             raise TransferError(f"{mission_type_name(mission_type)} clear: vehicle answered "
                                 f"{mission_result_name(ack.type)}", kind, result=ack.type)
 
-    def command(self, command: int, *params: float) -> int:
+    def command(self, command: int, *params: float):
         """COMMAND_LONG with retries (confirmation counts up); returns the MAV_RESULT."""
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range(self.retries + 1):
@@ -316,7 +320,7 @@ class MissionClient:
             self.ch.send(msg)
             deadline = sent + self.timer.value
             while True:
-                ack = self.ch.recv(deadline - time.monotonic())
+                ack = (yield deadline - time.monotonic())
                 if ack is None:
                     break
                 if ack.get_type() == "COMMAND_ACK" and ack.command == command and self._is_from_vehicle(ack):
@@ -326,8 +330,8 @@ class MissionClient:
                     return ack.result
         raise TransferError(f"no COMMAND_ACK for command {command} after {self.retries + 1} tries", "timeout")
 
-    def set_current(self, seq: int) -> None:
-        result = self.command(MAV_CMD_DO_SET_MISSION_CURRENT, float(seq), 0.0)
+    def set_current(self, seq: int):
+        result = yield from self.command(MAV_CMD_DO_SET_MISSION_CURRENT, float(seq), 0.0)
         if result == MAV_RESULT_ACCEPTED:
             return
         if result != MAV_RESULT_UNSUPPORTED:
@@ -335,11 +339,11 @@ class MissionClient:
                                 result=result)
         # Older firmware: the MISSION_SET_CURRENT message, confirmed by a MISSION_CURRENT broadcast.
         msg = mavlink2.MAVLink_mission_set_current_message(self.sysid, self.compid, seq)
-        self._exchange(msg, lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == seq, 0,
+        yield from self._exchange(msg, lambda m: m.get_type() == "MISSION_CURRENT" and m.seq == seq, 0,
                        f"set current item {seq}: no MISSION_CURRENT")
 
-    def start(self, first: int, last: int) -> None:
-        result = self.command(MAV_CMD_MISSION_START, float(first), float(last))
+    def start(self, first: int, last: int):
+        result = yield from self.command(MAV_CMD_MISSION_START, float(first), float(last))
         if result != MAV_RESULT_ACCEPTED:
             raise TransferError(f"mission start: vehicle answered {command_result_name(result)}", "nack",
                                 result=result)

@@ -12,7 +12,6 @@ import json
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -21,6 +20,7 @@ from missionplan.mission import Autopilot, Mission, MissionType, wire_items
 
 from .compare import mission_difference
 from .convert import mission_from_wire
+from .jobs import JobFailed
 from .fleet import Fleet, FleetFileError, check_fleet_matches_plan, load_fleet
 from .protocol import TransferError, mission_type_name
 from .report import FleetReport, PingReport, PingResult, VehicleReport
@@ -122,7 +122,7 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
     items = wire_items(mission, mission_type)
     label = mission_type_name(mission_type)
     try:
-        vehicle.upload(items, mission_type, progress)
+        yield from vehicle.upload(items, mission_type, progress)
     except TransferError as exc:
         if exc.kind in ("unsupported", "partial"):
             acc.notes.append(f"{label} not supported by the vehicle ({exc.reason}); not uploaded")
@@ -131,7 +131,7 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
     if not verify:
         return "uploaded"
     try:
-        got = vehicle.download(mission_type, progress)
+        got = yield from vehicle.download(mission_type, progress)
     except TransferError as exc:
         if exc.kind == "unsupported":
             acc.notes.append(f"{label} not supported by the vehicle ({exc.reason})")
@@ -146,22 +146,21 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
     return "verified"
 
 
-def _upload_one(session, link, mission: Mission, *, verify: bool, start: bool, heartbeat_timeout: float,
-                progress: ProgressFn | None) -> VehicleReport:
+def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, heartbeat_timeout: float,
+                progress: ProgressFn | None):
+    """The whole upload of one vehicle, as a job (see dispatch.jobs); returns its VehicleReport."""
     t0 = time.perf_counter()
     acc = _Acc(link.name, link.system_id)
-    vehicle = None
 
     def prog(phase: str, done: int, total: int) -> None:
         if progress is not None:
             progress(link.name, phase, done, total)
 
     try:
-        vehicle = session.vehicle(link)
         if vehicle.link_error:
             raise _Failed(vehicle.link_error)
         prog("waiting for heartbeat", 0, 1)
-        hb = vehicle.wait_heartbeat(heartbeat_timeout)
+        hb = yield from vehicle.wait_heartbeat(heartbeat_timeout)
         if hb is None:
             others = vehicle.heard_systems()
             heard = f" (heard system ids {', '.join(map(str, others))} instead)" if others else ""
@@ -178,7 +177,7 @@ def _upload_one(session, link, mission: Mission, *, verify: bool, start: bool, h
         acc.items = len(items)
         ack_missing = False
         try:
-            vehicle.upload(items, MissionType.MISSION, prog)
+            yield from vehicle.upload(items, MissionType.MISSION, prog)
         except TransferError as exc:
             # A lost final ACK after every item went out: only the read-back can tell.
             if exc.kind == "timeout" and exc.at_item == len(items) and verify:
@@ -188,7 +187,7 @@ def _upload_one(session, link, mission: Mission, *, verify: bool, start: bool, h
                 raise _Failed(exc.reason) from None
         if verify:
             try:
-                got = vehicle.download(MissionType.MISSION, prog)
+                got = yield from vehicle.download(MissionType.MISSION, prog)
             except TransferError as exc:
                 raise _Failed(f"mission verify: {exc.reason}") from None
             diff = mission_difference(items, got, autopilot=mission.autopilot)
@@ -199,15 +198,15 @@ def _upload_one(session, link, mission: Mission, *, verify: bool, start: bool, h
             raise _Failed("mission upload: no MISSION_ACK after the last item")
         if mission.fence_polygons or mission.fence_circles:
             acc.fence_items = len(wire_items(mission, MissionType.FENCE))
-            acc.fence = _upload_extra(vehicle, acc, mission, MissionType.FENCE, verify, prog)
+            acc.fence = yield from _upload_extra(vehicle, acc, mission, MissionType.FENCE, verify, prog)
         if mission.rally_points:
             acc.rally_items = len(mission.rally_points)
-            acc.rally = _upload_extra(vehicle, acc, mission, MissionType.RALLY, verify, prog)
+            acc.rally = yield from _upload_extra(vehicle, acc, mission, MissionType.RALLY, verify, prog)
         if start:
             first = 1 if mission.has_home_item else 0
             try:
-                vehicle.set_current(first)
-                vehicle.start(first, max(first, len(items) - 1))
+                yield from vehicle.set_current(first)
+                yield from vehicle.start(first, max(first, len(items) - 1))
             except TransferError as exc:
                 raise _Failed(f"start: {exc.reason}") from None
             acc.started = True
@@ -262,21 +261,24 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     skipped = tuple(n for n in missions if n not in fleet.by_name()) if not only else ()
     t0 = time.perf_counter()
     with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
-        with ThreadPoolExecutor(max_workers=max(1, len(fleet.vehicles)), thread_name_prefix="dispatch") as pool:
-            futures = [pool.submit(_upload_one, session, link, missions[link.name], verify=verify, start=start,
-                                   heartbeat_timeout=heartbeat_timeout, progress=progress)
-                       for link in fleet.vehicles]
-            reports = tuple(f.result() for f in futures)
+        vehicles = [session.vehicle(link) for link in fleet.vehicles]
+        jobs = [(v, _upload_one(v, link, missions[link.name], verify=verify, start=start,
+                                heartbeat_timeout=heartbeat_timeout, progress=progress))
+                for v, link in zip(vehicles, fleet.vehicles)]
+        results = session.run(jobs)
+        reports = tuple(r if isinstance(r, VehicleReport) else
+                        VehicleReport(link.name, link.system_id, False, f"internal error: {r}", 0, 0, 0, 0, 0.0,
+                                      False) for r, link in zip(results, fleet.vehicles))
         warnings = _cross_link_warnings(fleet, session)
     return FleetReport(reports, time.perf_counter() - t0, backend, tuple(warnings), skipped)
 
 
 # --- download, clear, ping ------------------------------------------------------------------------
-def _download_one(session, link, heartbeat_timeout: float, progress):
-    vehicle = session.vehicle(link)
+def _download_one(vehicle, link, heartbeat_timeout: float, progress):
+    """Job: ``(name, Mission | None, failure reason, notes)``."""
     if vehicle.link_error:
         return link.name, None, vehicle.link_error, []
-    hb = vehicle.wait_heartbeat(heartbeat_timeout)
+    hb = yield from vehicle.wait_heartbeat(heartbeat_timeout)
     if hb is None:
         return link.name, None, f"no heartbeat from system {link.system_id} on {link.connection}", []
     notes = []
@@ -286,19 +288,25 @@ def _download_one(session, link, heartbeat_timeout: float, progress):
             progress(link.name, phase.replace("verify", "download"), done, total)
 
     try:
-        items = vehicle.download(MissionType.MISSION, prog)
+        items = yield from vehicle.download(MissionType.MISSION, prog)
     except TransferError as exc:
         return link.name, None, exc.reason, []
     extra = {}
     for mt in (MissionType.FENCE, MissionType.RALLY):
         try:
-            extra[mt] = vehicle.download(mt, prog)
+            extra[mt] = yield from vehicle.download(mt, prog)
         except TransferError as exc:
             extra[mt] = []
             notes.append(f"{mission_type_name(mt)}: {exc.reason}")
     mission = mission_from_wire(items, extra[MissionType.FENCE], extra[MissionType.RALLY],
                                 autopilot=hb.autopilot, vehicle_type=hb.vehicle_type)
     return link.name, mission, "", notes
+
+
+def _run_each(session, fleet: Fleet, job_for) -> list:
+    vehicles = [session.vehicle(link) for link in fleet.vehicles]
+    results = session.run([(v, job_for(v, link)) for v, link in zip(vehicles, fleet.vehicles)])
+    return results
 
 
 def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = None, *, timeout: float = 1.5,
@@ -312,11 +320,15 @@ def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = No
     """
     fleet = _as_fleet(fleet).only(only)
     with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
-        with ThreadPoolExecutor(max_workers=max(1, len(fleet.vehicles))) as pool:
-            results = list(pool.map(lambda l: _download_one(session, l, heartbeat_timeout, progress),
-                                    fleet.vehicles))
-    missions = {name: m for name, m, _, _ in results if m is not None}
-    failures = {name: reason for name, m, reason, _ in results if m is None}
+        results = _run_each(session, fleet, lambda v, l: _download_one(v, l, heartbeat_timeout, progress))
+    missions, failures = {}, {}
+    for link, r in zip(fleet.vehicles, results):
+        if isinstance(r, JobFailed):
+            failures[link.name] = f"internal error: {r}"
+        elif r[1] is None:
+            failures[link.name] = r[2]
+        else:
+            missions[link.name] = r[1]
     if output_dir is not None and missions:
         from missionplan.files import write_plan, write_wpl
 
@@ -327,32 +339,50 @@ def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = No
     return missions, failures
 
 
+def _clear_one(vehicle, link, heartbeat_timeout: float):
+    if vehicle.link_error:
+        return vehicle.link_error
+    if (yield from vehicle.wait_heartbeat(heartbeat_timeout)) is None:
+        return f"no heartbeat from system {link.system_id} on {link.connection}"
+    try:
+        yield from vehicle.clear(MissionType.MISSION)
+    except TransferError as exc:
+        return exc.reason
+    for mt in (MissionType.FENCE, MissionType.RALLY):
+        try:
+            yield from vehicle.clear(mt)
+        except TransferError as exc:
+            if exc.kind not in ("unsupported", "timeout"):
+                return exc.reason
+    return ""
+
+
 def clear_fleet(fleet: Fleet | str | Path, *, timeout: float = 1.5, retries: int = 5, backend: str = "pymavlink",
                 only=None, heartbeat_timeout: float = 5.0) -> dict[str, str]:
-    """MISSION_CLEAR_ALL for mission, fence and rally on every vehicle; ``{name: ""}`` or the reason it failed."""
+    """MISSION_CLEAR_ALL for mission, fence and rally on every vehicle; ``{name: ""}`` or why it failed."""
     fleet = _as_fleet(fleet).only(only)
-
-    def one(link):
-        vehicle = session.vehicle(link)
-        if vehicle.link_error:
-            return vehicle.link_error
-        if vehicle.wait_heartbeat(heartbeat_timeout) is None:
-            return f"no heartbeat from system {link.system_id} on {link.connection}"
-        try:
-            vehicle.clear(MissionType.MISSION)
-        except TransferError as exc:
-            return exc.reason
-        for mt in (MissionType.FENCE, MissionType.RALLY):
-            try:
-                vehicle.clear(mt)
-            except TransferError as exc:
-                if exc.kind not in ("unsupported", "timeout"):
-                    return exc.reason
-        return ""
-
     with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=False) as session:
-        with ThreadPoolExecutor(max_workers=max(1, len(fleet.vehicles))) as pool:
-            return dict(zip(fleet.names(), pool.map(one, fleet.vehicles)))
+        results = _run_each(session, fleet, lambda v, l: _clear_one(v, l, heartbeat_timeout))
+    return {link.name: (f"internal error: {r}" if isinstance(r, JobFailed) else r)
+            for link, r in zip(fleet.vehicles, results)}
+
+
+def _ping_one(vehicle, link, wait: float):
+    if vehicle.link_error:
+        return PingResult(link.name, link.system_id, False, reason=vehicle.link_error)
+    t0 = time.monotonic()
+    hb = yield from vehicle.wait_heartbeat(wait)
+    if hb is None:
+        others = vehicle.heard_systems()
+        return PingResult(link.name, link.system_id, False, reason=(
+            f"nothing from system {link.system_id} on {link.connection} in {wait:g} s"
+            + (f" (heard system ids {', '.join(map(str, others))})" if others else "")))
+    # Listen a little longer: a second sender with the same id shows up within a heartbeat period.
+    end = max(t0 + wait, time.monotonic() + 1.2)
+    while time.monotonic() < end:
+        yield end - time.monotonic()
+    return PingResult(link.name, link.system_id, True, hb.autopilot, hb.vehicle_type, hb.component_id,
+                      vehicle.clash() or "")
 
 
 def ping_fleet(fleet: Fleet | str | Path, *, wait: float = 3.0, only=None) -> PingReport:
@@ -361,31 +391,15 @@ def ping_fleet(fleet: Fleet | str | Path, *, wait: float = 3.0, only=None) -> Pi
 
     fleet = _as_fleet(fleet).only(only)
     with PymavlinkSession(fleet) as session:
-        vehicles = [session.vehicle(link) for link in fleet.vehicles]
-        deadline = time.monotonic() + wait
-        results = []
-        for link, vehicle in zip(fleet.vehicles, vehicles):
-            hb = vehicle.wait_heartbeat(max(0.0, deadline - time.monotonic())) if not vehicle.link_error else None
-            if hb is None:
-                others = vehicle.heard_systems()
-                reason = vehicle.link_error or (f"nothing from system {link.system_id} on {link.connection} in "
-                                                f"{wait:g} s" + (f" (heard {others})" if others else ""))
-                results.append(PingResult(link.name, link.system_id, False, reason=reason))
-            else:
-                results.append(PingResult(link.name, link.system_id, True, hb.autopilot, hb.vehicle_type,
-                                          hb.component_id))
-        time.sleep(min(1.2, max(0.0, deadline - time.monotonic())))  # let a second sender with one id show
-        final = []
-        for r, vehicle in zip(results, vehicles):
-            clash = vehicle.clash() if r.answered else None
-            final.append(PingResult(r.name, r.sysid, r.answered, r.autopilot, r.vehicle_type, r.component_id,
-                                    clash or r.reason))
+        results = _run_each(session, fleet, lambda v, l: _ping_one(v, l, wait))
+        final = tuple(r if isinstance(r, PingResult) else PingResult(l.name, l.system_id, False, reason=str(r))
+                      for r, l in zip(results, fleet.vehicles))
         named = {(str(l.endpoint), l.system_id) for l in fleet.vehicles}
         others = tuple(f"system {s} on {conn}" for conn, seen in session.systems_by_link().items()
                        for s in seen if (conn, s) not in named)
-        warnings = tuple(_cross_link_warnings(fleet, session)) + tuple(r.reason for r in final if r.answered
-                                                                         and r.reason)
-    return PingReport(tuple(final), warnings, others)
+        warnings = tuple(_cross_link_warnings(fleet, session)) + tuple(
+            r.reason for r in final if r.answered and r.reason)
+    return PingReport(final, warnings, others)
 
 
 def _stderr_progress(quiet: bool) -> ProgressFn | None:

@@ -219,6 +219,8 @@ class Channel:
         self.statustext: list[str] = []
         # Set by the mavsdk backend: every message from this vehicle, as bytes, goes to MAVSDK.
         self.raw_sink = None
+        # Set by dispatch.jobs.run_jobs: messages go straight to the vehicle's job, not the queue.
+        self.job = None
 
     def deliver(self, msg, mtype: str, address, now: float) -> None:
         buf = msg.get_msgbuf()
@@ -235,7 +237,10 @@ class Channel:
         if mtype == "STATUSTEXT":
             self.statustext.append(msg.text)
             del self.statustext[:-20]
-        self.queue.put((now, msg))
+        if self.job is not None:
+            self.job.push(msg)
+        else:
+            self.queue.put((now, msg))
 
     def send(self, msg) -> bool:
         buf = self.link.pack(msg)
@@ -271,16 +276,17 @@ class Channel:
     def heartbeat(self) -> SeenSystem | None:
         return self.link.seen.get(self.vehicle.system_id)
 
-    def wait_heartbeat(self, timeout: float) -> SeenSystem | None:
+    def wait_heartbeat(self, timeout: float):
+        """A job (see dispatch.jobs): the vehicle's SeenSystem once it sent a heartbeat, or None."""
         deadline = time.monotonic() + timeout
         while True:
             seen = self.heartbeat()
             if seen is not None and seen.addresses:
                 return seen
-            if time.monotonic() >= deadline:
+            now = time.monotonic()
+            if now >= deadline:
                 return None
-            self.link.hub.poke_heartbeat(self.link)
-            time.sleep(0.02)
+            yield min(0.02, deadline - now)  # heartbeats are not routed to jobs: poll
 
     def other_systems(self) -> list[int]:
         return sorted(s for s in self.link.seen if s != self.vehicle.system_id)
@@ -347,19 +353,24 @@ class Hub:
 
     def _run(self) -> None:
         while not self._stop.is_set():
+            self.poll(0.05)
+
+    def poll(self, timeout: float) -> None:
+        """One turn of the loop: read what arrives within ``timeout``, route it, send due heartbeats."""
+        try:
+            events = self.selector.select(timeout=timeout) if self.selector.get_map() else []
+        except (OSError, ValueError):
+            events = []
+        if not events and timeout > 0 and not self.selector.get_map():
+            time.sleep(timeout)
+        for key, _ in events:
+            link, kind = key.data
             try:
-                events = self.selector.select(timeout=0.05) if self.selector.get_map() else []
-            except (OSError, ValueError):
-                events = []
-                time.sleep(0.01)
-            for key, _ in events:
-                link, kind = key.data
-                try:
-                    self._read(key.fileobj, link, kind)
-                except OSError:
-                    pass
-            for link in list(self.links.values()):
-                self.poke_heartbeat(link)
+                self._read(key.fileobj, link, kind)
+            except OSError:
+                pass
+        for link in list(self.links.values()):
+            self.poke_heartbeat(link)
 
     def _read(self, sock: socket.socket, link: Link, kind: str) -> None:
         if kind == "udp":
