@@ -1,0 +1,146 @@
+"""``sitl-mocks serve``: run a fleet of mock vehicles until interrupted or for a duration."""
+
+from __future__ import annotations
+
+import argparse
+import errno
+import signal
+import sys
+import threading
+
+from .faults import Faults
+from .fleet import MockFleet
+
+MAV_TYPES = {"submarine": 12, "surface-boat": 11, "rover": 10, "quadrotor": 2, "fixed-wing": 1, "generic": 0}
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        self.exit(2, f"sitl-mocks: {message}\n")
+
+
+def _probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def _signing_key(text: str) -> bytes:
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError("--signing-key must be 64 hex digits (32 bytes)") from None
+    if len(key) != 32:
+        raise argparse.ArgumentTypeError(f"--signing-key must be 64 hex digits (32 bytes), got {len(text)} digits")
+    return key
+
+
+def _mav_type(text: str) -> int:
+    if text.isdigit():
+        return int(text)
+    try:
+        return MAV_TYPES[text.lower()]
+    except KeyError:
+        raise argparse.ArgumentTypeError(f"unknown MAV_TYPE {text!r}: a number or one of {', '.join(MAV_TYPES)}") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(prog="sitl-mocks", description="MAVLink mock vehicles on 127.0.0.1")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
+    serve = sub.add_parser("serve", help="run N mock vehicles on ports P, P+1, ...")
+    serve.add_argument("--vehicles", type=int, required=True, help="number of vehicles")
+    serve.add_argument("--base-port", type=int, default=14560, help="port of the first vehicle (0: any free ports)")
+    serve.add_argument("--sysid-base", type=int, default=1, help="system id of the first vehicle")
+    serve.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot")
+    serve.add_argument("--mav-type", type=_mav_type, default=12, help="MAV_TYPE number or name (default submarine)")
+    serve.add_argument("--loss", type=_probability, default=0.0, help="packet loss in each direction")
+    serve.add_argument("--seed", type=int, default=1)
+    serve.add_argument("--store", metavar="DIR", help="write what each vehicle accepted to DIR/vehicle-SYSID.json")
+    serve.add_argument("--signing-key", type=_signing_key, help="MAVLink 2 signing secret, 64 hex digits")
+    serve.add_argument("--duration", type=_non_negative, help="stop after this many seconds")
+    serve.add_argument("--time-scale", type=_non_negative, default=1.0, help="simulated seconds per wall second")
+    serve.add_argument("--mavlink1", action="store_true", help="speak MAVLink 1 only")
+    return parser
+
+
+def _serve(args: argparse.Namespace) -> int:
+    if args.vehicles < 1:
+        print("sitl-mocks: --vehicles must be at least 1", file=sys.stderr)
+        return 2
+    if not 0 <= args.base_port <= 65535 - args.vehicles + 1:
+        print(f"sitl-mocks: --base-port {args.base_port} leaves no room for {args.vehicles} ports", file=sys.stderr)
+        return 2
+    if not 1 <= args.sysid_base <= 256 - args.vehicles:
+        print(f"sitl-mocks: --sysid-base {args.sysid_base} leaves no room for {args.vehicles} system ids (1..255)",
+              file=sys.stderr)
+        return 2
+    if args.mavlink1 and args.signing_key is not None:
+        print("sitl-mocks: --signing-key needs MAVLink 2, drop --mavlink1", file=sys.stderr)
+        return 2
+    faults = Faults(loss_up=args.loss, loss_down=args.loss)
+    try:
+        fleet = MockFleet(n=args.vehicles, base_port=args.base_port, sysid_base=args.sysid_base,
+                          flavour=args.flavour, mav_type=args.mav_type, faults=faults, seed=args.seed,
+                          store_dir=args.store, signing_key=args.signing_key, time_scale=args.time_scale,
+                          mavlink_version=1 if args.mavlink1 else 2)
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            print(f"sitl-mocks: a port in {args.base_port}..{args.base_port + args.vehicles - 1} is already in use",
+                  file=sys.stderr)
+        else:
+            print(f"sitl-mocks: cannot open the vehicles' sockets: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    if args.store:
+        try:
+            for vehicle in fleet.vehicles:
+                vehicle.write_json()
+        except OSError as exc:
+            fleet.stop()
+            print(f"sitl-mocks: cannot write to --store {args.store}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+    done = threading.Event()
+
+    def on_signal(signum, frame) -> None:  # noqa: ARG001
+        done.set()
+
+    previous = signal.signal(signal.SIGTERM, on_signal)
+    try:
+        with fleet:
+            for vehicle in fleet.vehicles:
+                print(f"sysid {vehicle.sysid} {args.flavour} {vehicle.connection}", flush=True)
+            try:
+                done.wait(args.duration)
+            except KeyboardInterrupt:
+                pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for vehicle in fleet.vehicles:
+        stats = vehicle.stats
+        print(f"sysid {vehicle.sysid}: {stats['uploads_accepted']} uploads accepted, "
+              f"{stats['uploads_failed']} failed, {stats['items_received']} items received", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "serve":
+        return _serve(args)
+    return 2  # pragma: no cover - argparse requires a subcommand
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
