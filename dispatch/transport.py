@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from .codec import decode_datagram
 from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
 
 # What a vehicle thread needs to see; everything else (telemetry) is dropped at the hub.
@@ -158,10 +159,12 @@ class Link:
         peer = self.peers.get(address)
         if peer is None:
             peer = self.peers[address] = _Peer(address, sock, self.signing_key)
-        try:
-            msgs = peer.parser.parse_buffer(data)
-        except Exception:  # a corrupt frame must not kill the hub thread
-            msgs = None
+        msgs = decode_datagram(data) if sock is None and self.signing_key is None else None
+        if msgs is None:
+            try:
+                msgs = peer.parser.parse_buffer(data)
+            except Exception:  # a corrupt frame must not kill the hub thread
+                msgs = None
         if not msgs:
             return
         now = time.monotonic()
