@@ -1,0 +1,749 @@
+"""Compiled inner loops of the router (numba, cached on disk).
+
+A sub-problem has n points (local indices 0..n-1) and m vehicles.  ``D`` (n, n) holds the
+costs between points, ``Ds`` (m, n) the cost from vehicle k's start to each point (legs are
+symmetric, so it is also the cost back for closed routes).  A vehicle's objective value is
+``length * inv_speed[k] + dwell[k] * count + 100 * inv_speed[k] * max(0, length - endurance[k])``:
+the mission time in hours (or the length, with inv_speed 1 and dwell 0), with a steep penalty
+for a route longer than the vehicle's endurance.
+
+An individual of the dual-chromosome GA is a permutation ``seq`` of the n points and m-1 split
+points ``splits`` (strictly increasing in 1..n-1): vehicle k visits seq[splits[k-1]:splits[k]].
+Local search works on the same routes laid out as rows of ``R`` (m, n) with counts ``cnt``.
+
+Random numbers come from a small xorshift64* generator whose state (a uint64[1]) the caller
+seeds from its numpy Generator, so one seed gives one result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+EPS = 1e-9
+ENDURANCE_PENALTY = 100.0
+
+
+# ---------------------------------------------------------------- random numbers
+@njit(cache=True)
+def _next(state):
+    x = state[0]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    state[0] = x
+    return x * np.uint64(2685821657736338717)
+
+
+@njit(cache=True)
+def rand_int(state, n):
+    """Uniform integer in [0, n)."""
+    return np.int64((_next(state) >> np.uint64(11)) % np.uint64(n))
+
+
+@njit(cache=True)
+def rand_float(state):
+    return np.float64(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+# ---------------------------------------------------------------- costs
+@njit(cache=True)
+def fval(L, c, k, inv, dwell, endur):
+    f = L * inv[k] + dwell[k] * c
+    if L > endur[k]:
+        f += ENDURANCE_PENALTY * inv[k] * (L - endur[k])
+    return f
+
+
+@njit(cache=True)
+def link(a, b, k, D, Ds, closed):
+    """Cost of the leg a->b of vehicle k's route; -1 stands for the start (in front) or the end."""
+    if a >= 0 and b >= 0:
+        return D[a, b]
+    if a < 0 and b >= 0:
+        return Ds[k, b]
+    if b < 0 and a >= 0:
+        return Ds[k, a] if closed else 0.0
+    return 0.0
+
+
+@njit(cache=True)
+def segment_length(seq, a, e, k, D, Ds, closed):
+    """Length of vehicle k's route over seq[a:e]."""
+    if e <= a:
+        return 0.0
+    L = Ds[k, seq[a]]
+    for t in range(a, e - 1):
+        L += D[seq[t], seq[t + 1]]
+    if closed:
+        L += Ds[k, seq[e - 1]]
+    return L
+
+
+@njit(cache=True)
+def evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk):
+    """Objective values of every vehicle into fk; returns the largest."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    a = 0
+    worst = 0.0
+    for k in range(m):
+        e = splits[k] if k < m - 1 else n
+        L = segment_length(seq, a, e, k, D, Ds, closed)
+        f = fval(L, e - a, k, inv, dwell, endur)
+        fk[k] = f
+        if f > worst:
+            worst = f
+        a = e
+    return worst
+
+
+@njit(cache=True)
+def _better(new_max, new_sum, old_max, old_sum):
+    """Lexicographic (largest, sum) comparison: the longest route first, then the rest."""
+    if new_max < old_max - EPS:
+        return True
+    return new_max <= old_max + EPS and new_sum < old_sum - EPS
+
+
+# ---------------------------------------------------------------- GA operators
+@njit(cache=True)
+def nc_crossover(p1, p2, child, used, state):
+    """The paper's neighbourhood-constrained crossover: keep P1[x1:x2] in place, fill the
+    vacant positions left to right with the other points in P2's order."""
+    n = p1.shape[0]
+    if n < 2:
+        child[:] = p1
+        return
+    x1 = rand_int(state, n + 1)
+    x2 = rand_int(state, n + 1)
+    while x1 == x2:
+        x2 = rand_int(state, n + 1)
+    if x1 > x2:
+        x1, x2 = x2, x1
+    used[:] = False
+    for t in range(x1, x2):
+        child[t] = p1[t]
+        used[p1[t]] = True
+    pos = 0
+    for t in range(n):
+        g = p2[t]
+        if not used[g]:
+            if pos == x1:
+                pos = x2
+            child[pos] = g
+            pos += 1
+
+
+@njit(cache=True)
+def order_crossover(p1, p2, child, used, state):
+    """Davis' order crossover OX1 (the baseline): keep P1[x1:x2], fill from x2 on, cyclically,
+    with P2's points taken cyclically from x2."""
+    n = p1.shape[0]
+    if n < 2:
+        child[:] = p1
+        return
+    x1 = rand_int(state, n)
+    x2 = rand_int(state, n)
+    if x1 > x2:
+        x1, x2 = x2, x1
+    x2 += 1
+    used[:] = False
+    for t in range(x1, x2):
+        child[t] = p1[t]
+        used[p1[t]] = True
+    pos = x2 % n
+    for t in range(n):
+        g = p2[(x2 + t) % n]
+        if not used[g]:
+            child[pos] = g
+            pos = (pos + 1) % n
+
+
+@njit(cache=True)
+def invert_segment(seq, state):
+    n = seq.shape[0]
+    if n < 2:
+        return
+    i = rand_int(state, n)
+    j = rand_int(state, n)
+    if i > j:
+        i, j = j, i
+    while i < j:
+        seq[i], seq[j] = seq[j], seq[i]
+        i += 1
+        j -= 1
+
+
+@njit(cache=True)
+def swap_two(seq, state):
+    n = seq.shape[0]
+    if n < 2:
+        return
+    i = rand_int(state, n)
+    j = rand_int(state, n)
+    seq[i], seq[j] = seq[j], seq[i]
+
+
+@njit(cache=True)
+def split_mutation(seq, splits, D, Ds, inv, dwell, endur, closed, fk, state):
+    """The paper's split-point perturbation, in the balancing direction: the boundary s_i
+    between vehicles i and i+1 moves by one point away from the heavier vehicle
+    (delta = -1 when L_i > L_{i+1}, +1 when L_i < L_{i+1}, random when equal)."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    if m < 2:
+        return
+    evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk)
+    i = rand_int(state, m - 1)
+    if fk[i] > fk[i + 1]:
+        d = -1
+    elif fk[i] < fk[i + 1]:
+        d = 1
+    else:
+        d = 1 if rand_int(state, 2) == 1 else -1
+    lo = 1 if i == 0 else splits[i - 1] + 1
+    hi = n - 1 if i == m - 2 else splits[i + 1] - 1
+    s = splits[i] + d
+    if lo <= s <= hi:
+        splits[i] = s
+
+
+@njit(cache=True)
+def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
+    """Moves each split point to where the larger of its two neighbouring routes is least,
+    until none moves (prefix sums make each candidate O(1))."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    if m < 2:
+        return
+    pref[0] = 0.0
+    for t in range(1, n):
+        pref[t] = pref[t - 1] + D[seq[t - 1], seq[t]]
+    for _round in range(20):
+        moved = False
+        for i in range(m - 1):
+            a = 0 if i == 0 else splits[i - 1]
+            e = n if i == m - 2 else splits[i + 1]
+            best_s = splits[i]
+            best_max = 1e300
+            best_sum = 1e300
+            for s in range(a + 1, e):
+                L1 = Ds[i, seq[a]] + pref[s - 1] - pref[a]
+                L2 = Ds[i + 1, seq[s]] + pref[e - 1] - pref[s]
+                if closed:
+                    L1 += Ds[i, seq[s - 1]]
+                    L2 += Ds[i + 1, seq[e - 1]]
+                f1 = fval(L1, s - a, i, inv, dwell, endur)
+                f2 = fval(L2, e - s, i + 1, inv, dwell, endur)
+                mx = f1 if f1 > f2 else f2
+                if _better(mx, f1 + f2, best_max, best_sum):
+                    best_max = mx
+                    best_sum = f1 + f2
+                    best_s = s
+            if best_s != splits[i]:
+                splits[i] = best_s
+                moved = True
+        if not moved:
+            break
+
+
+@njit(cache=True)
+def _pick_roulette(cum, state):
+    r = rand_float(state) * cum[-1]
+    lo = 0
+    hi = cum.shape[0] - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cum[mid] < r:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _pick_tournament(obj, state):
+    a = rand_int(state, obj.shape[0])
+    b = rand_int(state, obj.shape[0])
+    return a if obj[a] <= obj[b] else b
+
+
+@njit(cache=True)
+def ga_generations(
+    pop_seq, pop_split, pop_obj, D, Ds, inv, dwell, endur, closed,
+    n_gens, elite, pc, pm, style, state, hist_best, hist_mean, hist_worst, g0,
+):
+    """Runs n_gens generations in place on the population; records statistics from g0 on.
+
+    style 0: the paper (roulette selection on fitness 1/(max C_k + 1e-8), neighbourhood-constrained
+    crossover, inversion and directed split mutation); style 1: this project's default (the same
+    operators with binary tournaments and a split descent after each child); style 2: the
+    baseline single-vehicle TSP GA (tournament, OX1, swap or inversion mutation).
+    """
+    P, n = pop_seq.shape
+    m = Ds.shape[0]
+    new_seq = np.empty_like(pop_seq)
+    new_split = np.empty_like(pop_split)
+    new_obj = np.empty_like(pop_obj)
+    used = np.zeros(n, dtype=np.bool_)
+    fk = np.empty(m)
+    pref = np.empty(n)
+    cum = np.empty(P)
+    for g in range(n_gens):
+        order = np.argsort(pop_obj)
+        for e in range(elite):
+            new_seq[e] = pop_seq[order[e]]
+            new_split[e] = pop_split[order[e]]
+            new_obj[e] = pop_obj[order[e]]
+        if style == 0:
+            acc = 0.0
+            for i in range(P):
+                acc += 1.0 / (pop_obj[i] + 1e-8)
+                cum[i] = acc
+        for c in range(elite, P):
+            if style == 0:
+                p1 = _pick_roulette(cum, state)
+                p2 = _pick_roulette(cum, state)
+            else:
+                p1 = _pick_tournament(pop_obj, state)
+                p2 = _pick_tournament(pop_obj, state)
+            child = new_seq[c]
+            if rand_float(state) < pc:
+                if style == 2:
+                    order_crossover(pop_seq[p1], pop_seq[p2], child, used, state)
+                else:
+                    nc_crossover(pop_seq[p1], pop_seq[p2], child, used, state)
+            else:
+                child[:] = pop_seq[p1]
+            new_split[c] = pop_split[p1]
+            if rand_float(state) < pm:
+                if style == 2 and rand_int(state, 2) == 0:
+                    swap_two(child, state)
+                else:
+                    invert_segment(child, state)
+            if m > 1 and rand_float(state) < pm:
+                split_mutation(child, new_split[c], D, Ds, inv, dwell, endur, closed, fk, state)
+            if style == 1:
+                split_descent(child, new_split[c], D, Ds, inv, dwell, endur, closed, pref)
+            new_obj[c] = evaluate(child, new_split[c], D, Ds, inv, dwell, endur, closed, fk)
+        pop_seq[:] = new_seq
+        pop_split[:] = new_split
+        pop_obj[:] = new_obj
+        hist_best[g0 + g] = pop_obj.min()
+        hist_mean[g0 + g] = pop_obj.mean()
+        hist_worst[g0 + g] = pop_obj.max()
+
+
+# ---------------------------------------------------------------- local search
+@njit(cache=True)
+def to_routes(seq, splits, R, cnt):
+    m = R.shape[0]
+    n = seq.shape[0]
+    a = 0
+    for k in range(m):
+        e = splits[k] if k < m - 1 else n
+        cnt[k] = e - a
+        for t in range(a, e):
+            R[k, t - a] = seq[t]
+        a = e
+
+
+@njit(cache=True)
+def from_routes(R, cnt, seq, splits):
+    m = R.shape[0]
+    p = 0
+    for k in range(m):
+        for t in range(cnt[k]):
+            seq[p] = R[k, t]
+            p += 1
+        if k < m - 1:
+            splits[k] = p
+
+
+@njit(cache=True)
+def route_length(R, cnt, k, D, Ds, closed):
+    c = cnt[k]
+    if c == 0:
+        return 0.0
+    L = Ds[k, R[k, 0]]
+    for t in range(c - 1):
+        L += D[R[k, t], R[k, t + 1]]
+    if closed:
+        L += Ds[k, R[k, c - 1]]
+    return L
+
+
+@njit(cache=True)
+def _at(R, cnt, k, t):
+    """Route k's node at position t, -1 beyond either end (the start or the end)."""
+    if t < 0 or t >= cnt[k]:
+        return -1
+    return R[k, t]
+
+
+@njit(cache=True)
+def _remove_segment(R, cnt, k, i, s):
+    c = cnt[k]
+    for t in range(i, c - s):
+        R[k, t] = R[k, t + s]
+    cnt[k] = c - s
+
+
+@njit(cache=True)
+def _insert_segment(R, cnt, k, q, seg, s):
+    c = cnt[k]
+    for t in range(c - 1, q - 1, -1):
+        R[k, t + s] = R[k, t]
+    for t in range(s):
+        R[k, q + t] = seg[t]
+    cnt[k] = c + s
+
+
+@njit(cache=True)
+def _reverse(R, k, i, j):
+    while i < j:
+        R[k, i], R[k, j] = R[k, j], R[k, i]
+        i += 1
+        j -= 1
+
+
+@njit(cache=True)
+def _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed):
+    """Positions, prefix lengths, length and objective value of route k after a change."""
+    c = cnt[k]
+    L = 0.0
+    for t in range(c):
+        node = R[k, t]
+        route_of[node] = k
+        pos_of[node] = t
+        L += Ds[k, node] if t == 0 else D[R[k, t - 1], node]
+        pre[k, t] = L
+    if closed and c > 0:
+        L += Ds[k, R[k, c - 1]]
+    Lk[k] = L
+    fk[k] = fval(L, c, k, inv, dwell, endur)
+
+
+@njit(cache=True)
+def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed):
+    """Reversal in u's route that makes u and its neighbour v adjacent; returns True if applied."""
+    k = route_of[u]
+    i = pos_of[u]
+    j = pos_of[v]
+    if j > i + 1:  # reverse [i+1..j]: edges (u, v) and (R[i+1], after v)
+        a1 = R[k, i + 1]
+        nj = _at(R, cnt, k, j + 1)
+        delta = D[u, v] + link(a1, nj, k, D, Ds, closed) - D[u, a1] - link(v, nj, k, D, Ds, closed)
+        if delta < -EPS:
+            _reverse(R, k, i + 1, j)
+            return True
+    elif j < i - 1:  # reverse [j+1..i]: edges (v, u) and (R[j+1], after u)
+        b1 = R[k, j + 1]
+        ni = _at(R, cnt, k, i + 1)
+        delta = D[v, u] + link(b1, ni, k, D, Ds, closed) - D[v, b1] - link(u, ni, k, D, Ds, closed)
+        if delta < -EPS:
+            _reverse(R, k, j + 1, i)
+            return True
+    return False
+
+
+@njit(cache=True)
+def _try_head_reversal(R, cnt, k, D, Ds, closed):
+    """Reverses a leading part of route k where the start then sees a nearer first point."""
+    c = cnt[k]
+    if c < 2:
+        return False
+    r0 = R[k, 0]
+    for j in range(1, c):
+        nj = _at(R, cnt, k, j + 1)
+        delta = Ds[k, R[k, j]] + link(r0, nj, k, D, Ds, closed) - Ds[k, r0] - link(R[k, j], nj, k, D, Ds, closed)
+        if delta < -EPS:
+            _reverse(R, k, 0, j)
+            return True
+    return False
+
+
+@njit(cache=True)
+def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg):
+    """Moves a segment of 1-3 points that begins or ends at u next to one of u's neighbours,
+    in u's route or another; returns the routes changed (a, b) or (-1, -1)."""
+    a = route_of[u]
+    i = pos_of[u]
+    ca = cnt[a]
+    for s in range(1, 4):
+        for end in range(2):
+            if s == 1 and end == 1:
+                continue
+            i0 = i if end == 0 else i - s + 1
+            if i0 < 0 or i0 + s > ca:
+                continue
+            f = R[a, i0]
+            l = R[a, i0 + s - 1]
+            prev = _at(R, cnt, a, i0 - 1)
+            nxt = _at(R, cnt, a, i0 + s)
+            seg_len = 0.0
+            for t in range(i0, i0 + s - 1):
+                seg_len += D[R[a, t], R[a, t + 1]]
+            rem = link(prev, nxt, a, D, Ds, closed) - link(prev, f, a, D, Ds, closed) - link(l, nxt, a, D, Ds, closed) - seg_len
+            for t_ in range(nbr.shape[1]):
+                v = nbr[u, t_]
+                b = route_of[v]
+                j = pos_of[v]
+                if b == a and i0 <= j < i0 + s:
+                    continue
+                if b != a and ca - s < 1:
+                    continue
+                for side in range(2):
+                    if side == 0:  # after v
+                        x = v
+                        if b == a and j + 1 == i0:
+                            y = nxt
+                        else:
+                            y = _at(R, cnt, b, j + 1)
+                        rev = end == 1  # u must come first
+                    else:  # before v
+                        y = v
+                        if b == a and j - 1 == i0 + s - 1:
+                            x = prev
+                        else:
+                            x = _at(R, cnt, b, j - 1)
+                        rev = end == 0  # u must come last
+                    h = l if rev else f
+                    tl = f if rev else l
+                    ins = link(x, h, b, D, Ds, closed) + seg_len + link(tl, y, b, D, Ds, closed) - link(x, y, b, D, Ds, closed)
+                    if b == a:
+                        if rem + ins >= -EPS:
+                            continue
+                    else:
+                        La = Lk[a] + rem
+                        Lb = Lk[b] + ins
+                        fa = fval(La, ca - s, a, inv, dwell, endur)
+                        fb = fval(Lb, cnt[b] + s, b, inv, dwell, endur)
+                        if not _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
+                            continue
+                    for t in range(s):
+                        seg[t] = R[a, i0 + s - 1 - t] if rev else R[a, i0 + t]
+                    jr = j if (b != a or j < i0) else j - s
+                    q = jr + 1 if side == 0 else jr
+                    _remove_segment(R, cnt, a, i0, s)
+                    _insert_segment(R, cnt, b, q, seg, s)
+                    return a, b
+    return -1, -1
+
+
+@njit(cache=True)
+def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed):
+    """Exchanges u with the point before or after a neighbour v in another route."""
+    a = route_of[u]
+    i = pos_of[u]
+    pa = _at(R, cnt, a, i - 1)
+    na = _at(R, cnt, a, i + 1)
+    out_u = link(pa, u, a, D, Ds, closed) + link(u, na, a, D, Ds, closed)
+    for t_ in range(nbr.shape[1]):
+        v = nbr[u, t_]
+        b = route_of[v]
+        if b == a:
+            continue
+        j = pos_of[v]
+        for dj in (-1, 1):
+            w = _at(R, cnt, b, j + dj)
+            if w < 0:
+                continue
+            kk = j + dj
+            pb = _at(R, cnt, b, kk - 1)
+            nb = _at(R, cnt, b, kk + 1)
+            La = Lk[a] - out_u + link(pa, w, a, D, Ds, closed) + link(w, na, a, D, Ds, closed)
+            Lb = Lk[b] - link(pb, w, b, D, Ds, closed) - link(w, nb, b, D, Ds, closed) + link(pb, u, b, D, Ds, closed) + link(u, nb, b, D, Ds, closed)
+            fa = fval(La, cnt[a], a, inv, dwell, endur)
+            fb = fval(Lb, cnt[b], b, inv, dwell, endur)
+            if _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
+                R[a, i] = w
+                R[b, kk] = u
+                return b
+    return -1
+
+
+@njit(cache=True)
+def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp):
+    """2-opt*: u's route keeps its points up to u and continues with a neighbour v and the rest
+    of v's route; v's route continues with what followed u."""
+    a = route_of[u]
+    i = pos_of[u]
+    ca = cnt[a]
+    for t_ in range(nbr.shape[1]):
+        v = nbr[u, t_]
+        b = route_of[v]
+        if b == a:
+            continue
+        j = pos_of[v]
+        cb = cnt[b]
+        if j == 0 and i + 1 >= ca:
+            continue  # b would be left empty
+        La = pre[a, i] + D[u, v] + (pre[b, cb - 1] - pre[b, j])
+        last_a = R[b, cb - 1]
+        if i + 1 < ca:
+            tail = pre[a, ca - 1] - pre[a, i + 1]
+            Lb = (pre[b, j - 1] + D[R[b, j - 1], R[a, i + 1]] if j >= 1 else Ds[b, R[a, i + 1]]) + tail
+            last_b = R[a, ca - 1]
+        else:
+            Lb = pre[b, j - 1]
+            last_b = R[b, j - 1]
+        if closed:
+            La += Ds[a, last_a]
+            Lb += Ds[b, last_b]
+        na = i + 1 + cb - j
+        nb = j + ca - i - 1
+        fa = fval(La, na, a, inv, dwell, endur)
+        fb = fval(Lb, nb, b, inv, dwell, endur)
+        if _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
+            m_ = 0
+            for t in range(i + 1, ca):
+                tmp[m_] = R[a, t]
+                m_ += 1
+            for t in range(j, cb):
+                R[a, i + 1 + t - j] = R[b, t]
+            for t in range(m_):
+                R[b, j + t] = tmp[t]
+            cnt[a] = na
+            cnt[b] = nb
+            return b
+    return -1
+
+
+@njit(cache=True)
+def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes):
+    """Granular local search (moves that make a point adjacent to one of its nearest
+    neighbours): 2-opt and segment relocation (or-opt) within a route, relocation, swap and
+    tail exchange (2-opt*) between routes, until a whole pass finds nothing.  Moves between
+    routes are accepted when they shorten the longer of the two routes (or keep it and
+    shorten their sum).  Works in place; returns the largest objective value."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    R = np.zeros((m, n), dtype=seq.dtype)
+    cnt = np.zeros(m, dtype=np.int64)
+    to_routes(seq, splits, R, cnt)
+    Lk = np.empty(m)
+    fk = np.empty(m)
+    pre = np.empty((m, n))
+    route_of = np.empty(n, dtype=np.int64)
+    pos_of = np.empty(n, dtype=np.int64)
+    seg = np.empty(3, dtype=seq.dtype)
+    tmp = np.empty(n, dtype=seq.dtype)
+    for k in range(m):
+        _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+    for _pass in range(max_passes):
+        improved = False
+        for k in range(m):
+            while _try_head_reversal(R, cnt, k, D, Ds, closed):
+                _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                improved = True
+        for u in range(n):
+            for t_ in range(nbr.shape[1]):
+                v = nbr[u, t_]
+                if route_of[v] == route_of[u] and _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed):
+                    _refresh(R, cnt, route_of[u], pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    improved = True
+            a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg)
+            if a >= 0:
+                _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                if b != a:
+                    _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                improved = True
+            if m > 1:
+                a = route_of[u]
+                b = _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed)
+                if b >= 0:
+                    _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    improved = True
+                a = route_of[u]
+                b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp)
+                if b >= 0:
+                    _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    improved = True
+        if not improved:
+            break
+    from_routes(R, cnt, seq, splits)
+    worst = 0.0
+    for k in range(m):
+        if fk[k] > worst:
+            worst = fk[k]
+    return worst
+
+
+@njit(cache=True)
+def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state):
+    """A random kick for iterated local search: a double bridge inside the worst route, and
+    points moved from it to random places in other routes."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    fk = np.empty(m)
+    evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk)
+    R = np.zeros((m, n), dtype=seq.dtype)
+    cnt = np.zeros(m, dtype=np.int64)
+    to_routes(seq, splits, R, cnt)
+    w = 0
+    for k in range(m):
+        if fk[k] > fk[w]:
+            w = k
+    seg = np.empty(3, dtype=seq.dtype)
+    c = cnt[w]
+    if c >= 8:
+        # double bridge: A B C D -> A C B D on the worst route
+        p = np.empty(3, dtype=np.int64)
+        for t in range(3):
+            p[t] = 1 + rand_int(state, c - 1)
+        p.sort()
+        if p[0] < p[1] < p[2]:
+            tmp = np.empty(c, dtype=seq.dtype)
+            o = 0
+            for t in range(p[0]):
+                tmp[o] = R[w, t]
+                o += 1
+            for t in range(p[1], p[2]):
+                tmp[o] = R[w, t]
+                o += 1
+            for t in range(p[0], p[1]):
+                tmp[o] = R[w, t]
+                o += 1
+            for t in range(p[2], c):
+                tmp[o] = R[w, t]
+                o += 1
+            for t in range(c):
+                R[w, t] = tmp[t]
+    if m > 1:
+        for _ in range(strength):
+            if cnt[w] <= 1:
+                break
+            b = rand_int(state, m - 1)
+            if b >= w:
+                b += 1
+            i = rand_int(state, cnt[w])
+            seg[0] = R[w, i]
+            _remove_segment(R, cnt, w, i, 1)
+            _insert_segment(R, cnt, b, rand_int(state, cnt[b] + 1), seg, 1)
+    from_routes(R, cnt, seq, splits)
+
+
+@njit(cache=True)
+def nearest_neighbour_tour(D, Ds, k):
+    """A greedy tour from vehicle k's start."""
+    n = D.shape[0]
+    seq = np.empty(n, dtype=np.int32)
+    used = np.zeros(n, dtype=np.bool_)
+    cur = -1
+    for t in range(n):
+        best = -1
+        bd = 1e300
+        for j in range(n):
+            if not used[j]:
+                d = Ds[k, j] if cur < 0 else D[cur, j]
+                if d < bd:
+                    bd = d
+                    best = j
+        seq[t] = best
+        used[best] = True
+        cur = best
+    return seq

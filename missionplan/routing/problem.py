@@ -1,0 +1,167 @@
+"""Hand-off types of the router: the problem it is given and the routes it returns."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import UserInputError
+
+COST_MODES = ("visibility", "penalty")
+OBJECTIVES = ("time", "distance")
+PATH_KINDS = ("start", "detection", "detour", "return")
+
+
+@dataclass(frozen=True, eq=False)
+class RouteVehicle:
+    """One vehicle as the router sees it.
+
+    ``allowed`` (point indices) restricts the vehicle to those points; None lets it visit any.
+    """
+
+    name: str
+    start: tuple[float, float]
+    speed_kn: float = 4.0
+    dwell_s: float = 0.0
+    endurance_nmi: float = math.inf
+    allowed: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        key = f"vehicles.{self.name}"
+        s = tuple(float(c) for c in self.start)
+        if len(s) != 2 or not all(math.isfinite(c) for c in s):
+            raise UserInputError(f"start must be two finite numbers, got {self.start!r}", key=f"{key}.start")
+        object.__setattr__(self, "start", s)
+        if not (math.isfinite(self.speed_kn) and self.speed_kn > 0):
+            raise UserInputError(f"speed_kn must be > 0, got {self.speed_kn!r}", key=f"{key}.speed_kn")
+        if not (math.isfinite(self.dwell_s) and self.dwell_s >= 0):
+            raise UserInputError(f"dwell_s must be >= 0, got {self.dwell_s!r}", key=f"{key}.dwell_s")
+        if not self.endurance_nmi > 0:
+            raise UserInputError(f"endurance_nmi must be > 0, got {self.endurance_nmi!r}", key=f"{key}.endurance_nmi")
+        if self.allowed is not None:
+            a = np.unique(np.asarray(self.allowed, dtype=np.int64).ravel())
+            a.setflags(write=False)
+            object.__setattr__(self, "allowed", a)
+
+
+@dataclass(frozen=True, eq=False)
+class RoutingProblem:
+    """Points to visit, obstacles to keep clear of, and the vehicles that visit them (local nmi)."""
+
+    points: np.ndarray
+    vehicles: tuple[RouteVehicle, ...]
+    obstacles: tuple = ()
+    closed: bool = False
+    safety_margin_nmi: float = 0.25
+    cost_mode: str = "visibility"
+    penalty_alpha: float = 5.0
+    objective: str = "time"
+
+    def __post_init__(self) -> None:
+        pts = np.asarray(self.points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise UserInputError(f"points must be an (n, 2) array, got shape {pts.shape}", key="points")
+        if len(pts) == 0:
+            raise UserInputError("there are no points to visit", key="points")
+        if not np.all(np.isfinite(pts)):
+            raise UserInputError("points hold NaN or infinite coordinates", key="points")
+        pts = pts.copy()
+        pts.setflags(write=False)
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        if not self.vehicles:
+            raise UserInputError("at least one vehicle is needed", key="vehicles")
+        names = [v.name for v in self.vehicles]
+        if len(set(names)) != len(names):
+            raise UserInputError("two vehicles share a name", key="vehicles")
+        if self.cost_mode not in COST_MODES:
+            raise UserInputError(f"must be one of {COST_MODES}, got {self.cost_mode!r}", key="cost_mode")
+        if self.objective not in OBJECTIVES:
+            raise UserInputError(f"must be one of {OBJECTIVES}, got {self.objective!r}", key="objective")
+        if not (math.isfinite(self.safety_margin_nmi) and self.safety_margin_nmi >= 0):
+            raise UserInputError("must be >= 0", key="safety_margin_nmi")
+        if not (math.isfinite(self.penalty_alpha) and self.penalty_alpha >= 1):
+            raise UserInputError("must be >= 1", key="penalty_alpha")
+        n = len(pts)
+        for v in self.vehicles:
+            if v.allowed is not None and len(v.allowed) and (v.allowed[0] < 0 or v.allowed[-1] >= n):
+                raise UserInputError(f"allowed holds point indices outside 0..{n - 1}", key=f"vehicles.{v.name}.allowed")
+
+    @property
+    def n_points(self) -> int:
+        return len(self.points)
+
+
+@dataclass(frozen=True, eq=False)
+class VehicleRoute:
+    """One vehicle's route.
+
+    ``order``: point indices in visiting order.  ``path_xy``: every vertex the vehicle passes
+    (start, detection points, detour vertices around obstacles, the start again if closed), with
+    ``kinds`` naming each vertex.  ``length_nmi`` is the geometric length of ``path_xy``;
+    ``cost`` is what the optimiser saw (equal to the length except in the paper's penalty mode).
+    """
+
+    name: str
+    order: tuple[int, ...]
+    path_xy: np.ndarray
+    kinds: tuple[str, ...]
+    length_nmi: float
+    time_h: float
+    feasible: bool
+    endurance_nmi: float = math.inf
+    cost: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class GAHistory:
+    """Per-generation statistics of the objective (the longest path in nmi, or the longest time in h).
+
+    When a run solves several sub-problems (one per cluster or per vehicle class), generation g's
+    value is the largest over the sub-problems of each one's best/mean/worst at generation g,
+    i.e. the longest route of the combined plan.  Sub-problems that stopped earlier keep their
+    last value.
+    """
+
+    best: np.ndarray
+    mean: np.ndarray
+    worst: np.ndarray
+    unit: str = "nmi"
+
+    @property
+    def generations(self) -> int:
+        return len(self.best)
+
+
+@dataclass(frozen=True, eq=False)
+class RoutingResult:
+    routes: tuple[VehicleRoute, ...]
+    history: GAHistory
+    seconds: float
+    objective: str = "distance"
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def longest_nmi(self) -> float:
+        return max((r.length_nmi for r in self.routes), default=0.0)
+
+    @property
+    def total_nmi(self) -> float:
+        return float(sum(r.length_nmi for r in self.routes))
+
+    @property
+    def longest_time_h(self) -> float:
+        return max((r.time_h for r in self.routes), default=0.0)
+
+    @property
+    def feasible(self) -> bool:
+        return all(r.feasible for r in self.routes)
+
+    def route(self, name: str) -> VehicleRoute:
+        for r in self.routes:
+            if r.name == name:
+                return r
+        raise KeyError(name)

@@ -1,0 +1,341 @@
+"""The router: cost matrix, decomposition, GA (with local search in the default method), routes.
+
+``routing="paper"`` runs the paper's dual-chromosome GA as published (roulette selection on
+fitness 1/(max C_k + 1e-8), neighbourhood-constrained crossover, inversion mutation, the
+split-point perturbation in the balancing direction, elitism), with no local search.
+``routing="default"`` adds this project's improvements: binary tournaments, a split descent
+that re-balances every child's split points, local search (2-opt, or-opt, relocations, swaps
+and tail exchanges between vehicles) on the seeds and on the incumbent during the run, and an
+iterated local search on the best individual at the end.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import UserInputError
+from ..scenario import PlannerParams
+from . import _kernels as K
+from .costs import CostMatrix, build_cost_matrix
+from .decompose import connected_kmeans
+from .problem import GAHistory, RouteVehicle, RoutingProblem, RoutingResult, VehicleRoute
+
+Progress = Callable[[int, int, str], None] | None
+
+STYLE_PAPER, STYLE_DEFAULT, STYLE_BASELINE = 0, 1, 2
+CHUNK_GENERATIONS = 50
+SEEDS_POLISHED = 4  # default method: seeds improved by local search before the GA
+FINAL_ILS_ITERATIONS = 400  # default method: kicks of the iterated local search at the end
+FINAL_ILS_STALL = 120
+NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest  # ... stopping after this many without improvement
+
+
+@dataclass(frozen=True)
+class SubProblem:
+    """Points (global indices) shared by some vehicles (indices into problem.vehicles)."""
+
+    points: np.ndarray
+    vehicles: tuple[int, ...]
+
+
+@dataclass
+class _SubResult:
+    seq: np.ndarray  # global point indices
+    splits: np.ndarray
+    best: np.ndarray
+    mean: np.ndarray
+    worst: np.ndarray
+
+
+def _vehicle_arrays(problem: RoutingProblem, vids, objective: str, use_endurance: bool):
+    vs = [problem.vehicles[i] for i in vids]
+    if objective == "time":
+        inv = np.array([1.0 / v.speed_kn for v in vs])
+        dwell = np.array([v.dwell_s / 3600.0 for v in vs])
+    else:
+        inv = np.ones(len(vs))
+        dwell = np.zeros(len(vs))
+    endur = np.array([v.endurance_nmi if use_endurance else math.inf for v in vs], dtype=float)
+    endur[~np.isfinite(endur)] = 1e300
+    return inv, dwell, endur
+
+
+def neighbour_lists(D: np.ndarray, k: int) -> np.ndarray:
+    """(n, k) the k nearest other points of each point by travel cost (ties by index)."""
+    n = D.shape[0]
+    k = max(0, min(k, n - 1))
+    if k == 0:
+        return np.zeros((n, 0), dtype=np.int64)
+    d = D.copy()
+    np.fill_diagonal(d, np.inf)
+    part = np.argpartition(d, k - 1, axis=1)[:, :k]
+    order = np.argsort(np.take_along_axis(d, part, axis=1), axis=1, kind="stable")
+    return np.ascontiguousarray(np.take_along_axis(part, order, axis=1).astype(np.int64))
+
+
+def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search):
+    pop_seq = np.empty((P, n), dtype=np.int32)
+    pop_split = np.empty((P, max(m - 1, 0)), dtype=np.int64)
+    even = np.round(np.linspace(0, n, m + 1)[1:-1]).astype(np.int64)
+    even = np.maximum(even, np.arange(1, m))  # strictly increasing, at least one point each
+    even = np.minimum(even, n - m + np.arange(1, m))
+    for i in range(P):
+        pop_seq[i] = rng.permutation(n).astype(np.int32)
+        pop_split[i] = even
+    pref = np.empty(n)
+    fk = np.empty(m)
+    if style == STYLE_DEFAULT:
+        seeds = [K.nearest_neighbour_tour(D, Ds, k) for k in range(m)]
+        for i, s in enumerate(seeds[: min(len(seeds), P)]):
+            pop_seq[i] = s
+        for i in range(P):
+            K.split_descent(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, pref)
+        if local_search:
+            for i in range(min(P, max(SEEDS_POLISHED, len(seeds)))):
+                K.local_search(pop_seq[i], pop_split[i], D, Ds, nbr, inv, dwell, endur, closed, 1000)
+    pop_obj = np.array([K.evaluate(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, fk) for i in range(P)])
+    return pop_seq, pop_split, pop_obj
+
+
+def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, deadline,
+               progress_cb=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """GA on one sub-problem (local indices).  Returns seq, splits and the per-generation history."""
+    n = D.shape[0]
+    m = Ds.shape[0]
+    G = params.generations
+    P = params.population
+    elite = min(params.elite, P - 1)
+    local_search = params.local_search and style == STYLE_DEFAULT
+    state = np.array([rng.integers(1, 2**63 - 1)], dtype=np.uint64)
+    nbr = neighbour_lists(D, NEIGHBOURS)
+    pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state,
+                                                      local_search)
+    hb, hm, hw = np.empty(G), np.empty(G), np.empty(G)
+    # In the default method the incumbent gets an iterated-local-search step every so often;
+    # about 60 over the run keeps the GA itself the larger share of the work.
+    ls_every = max(1, G // 60)
+    done = 0
+    fk = np.empty(m)
+    while done < G:
+        step = min(CHUNK_GENERATIONS, G - done)
+        if local_search:
+            step = min(step, ls_every - done % ls_every)
+        K.ga_generations(pop_seq, pop_split, pop_obj, D, Ds, inv, dwell, endur, closed, step, elite,
+                         params.crossover_probability, params.mutation_probability, style, state, hb, hm, hw, done)
+        done += step
+        if local_search and done % ls_every == 0:
+            b = int(np.argmin(pop_obj))
+            seq, spl = pop_seq[b].copy(), pop_split[b].copy()
+            K.perturb(seq, spl, D, Ds, inv, dwell, endur, closed, 2, state)
+            val = K.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, 1000)
+            w = int(np.argmax(pop_obj))
+            if val < pop_obj[b] - 1e-9 or (val <= pop_obj[b] + 1e-9 and rng.random() < 0.5):
+                pop_seq[w], pop_split[w], pop_obj[w] = seq, spl, val
+            # the incumbent itself, polished in place
+            pop_obj[b] = K.local_search(pop_seq[b], pop_split[b], D, Ds, nbr, inv, dwell, endur, closed, 1000)
+            hb[done - 1] = pop_obj.min()
+        if progress_cb is not None:
+            progress_cb(done, G)
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+    hb, hm, hw = hb[:done], hm[:done], hw[:done]
+    b = int(np.argmin(pop_obj))
+    seq, spl, best = pop_seq[b].copy(), pop_split[b].copy(), float(pop_obj[b])
+    if local_search:
+        best = K.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, 1000)
+        stall = 0
+        for _ in range(FINAL_ILS_ITERATIONS):
+            if stall >= FINAL_ILS_STALL or (deadline is not None and time.perf_counter() > deadline):
+                break
+            s2, p2 = seq.copy(), spl.copy()
+            K.perturb(s2, p2, D, Ds, inv, dwell, endur, closed, 1 + int(rng.integers(3)), state)
+            val = K.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, 1000)
+            if val < best - 1e-9:
+                seq, spl, best, stall = s2, p2, val, 0
+            else:
+                stall += 1
+                if val <= best + 1e-9:
+                    seq, spl = s2, p2
+        if len(hb):
+            hb[-1] = min(hb[-1], best)
+    return seq, spl, hb, hm, hw
+
+
+def _sub_problems(problem: RoutingProblem) -> list[SubProblem]:
+    """Vehicles with the same allowed points share them; the point sets must not overlap."""
+    n = problem.n_points
+    groups: dict[object, list[int]] = {}
+    for i, v in enumerate(problem.vehicles):
+        key = None if v.allowed is None else v.allowed.tobytes()
+        groups.setdefault(key, []).append(i)
+    if None in groups and len(groups) > 1:
+        raise UserInputError("some vehicles may visit every point and others only some: give every vehicle "
+                             "its allowed points, or none", key="vehicles")
+    owner = np.full(n, -1)
+    subs = []
+    for gi, (key, vids) in enumerate(groups.items()):
+        pts = np.arange(n) if key is None else problem.vehicles[vids[0]].allowed
+        clash = pts[owner[pts] >= 0]
+        if len(clash):
+            raise UserInputError(f"point {int(clash[0])} is allowed to vehicles of two different groups "
+                                 f"({problem.vehicles[vids[0]].name} and another); allowed sets must be equal or disjoint",
+                                 key="vehicles")
+        owner[pts] = gi
+        if len(pts) == 0:
+            raise UserInputError(f"vehicle {problem.vehicles[vids[0]].name} is allowed no points", key="vehicles")
+        if len(pts) < len(vids):
+            names = ", ".join(problem.vehicles[i].name for i in vids)
+            raise UserInputError(f"{len(vids)} vehicles ({names}) share only {len(pts)} point(s): every vehicle "
+                                 "needs at least one point; use fewer vehicles", key="vehicles")
+        subs.append(SubProblem(np.asarray(pts, dtype=np.int64), tuple(vids)))
+    orphan = np.flatnonzero(owner < 0)
+    if len(orphan):
+        raise UserInputError(f"point {int(orphan[0])} ({len(orphan)} in all) is allowed to no vehicle", key="vehicles")
+    return subs
+
+
+def _decompose(sub: SubProblem, cm: CostMatrix, start_node: np.ndarray, rng) -> list[SubProblem]:
+    """Connectivity-constrained k-means: one cluster per vehicle, clusters matched to vehicles
+    by the travel cost from each vehicle's start to the cluster's nearest point."""
+    m = len(sub.vehicles)
+    if m == 1:
+        return [sub]
+    pts = sub.points
+    labels = connected_kmeans(cm.xy[pts], m, cm.straight[np.ix_(pts, pts)], cm.cost[np.ix_(pts, pts)], rng)
+    cost = np.empty((m, m))
+    for a, vid in enumerate(sub.vehicles):
+        for c in range(m):
+            cost[a, c] = cm.cost[start_node[vid], pts[labels == c]].min()
+    rows, cols = linear_sum_assignment(cost)
+    return [SubProblem(pts[labels == cols[a]], (sub.vehicles[a],)) for a in rows]
+
+
+def _unreachable_check(sub: SubProblem, cm: CostMatrix, start_node, problem: RoutingProblem) -> None:
+    for vid in sub.vehicles:
+        bad = ~np.isfinite(cm.cost[start_node[vid], sub.points])
+        if bad.any():
+            raise UserInputError(
+                f"point {int(sub.points[bad][0])} cannot be reached from the start of {problem.vehicles[vid].name} "
+                "without crossing an obstacle", key="points")
+
+
+def _assemble(problem: RoutingProblem, cm: CostMatrix, start_node, vid: int, order: np.ndarray) -> VehicleRoute:
+    v = problem.vehicles[vid]
+    s = int(start_node[vid])
+    nodes = [s] + [int(p) for p in order] + ([s] if problem.closed else [])
+    xy = [cm.xy[s]]
+    kinds = ["start"]
+    cost = 0.0
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        cost += float(cm.cost[a, b])
+        for c in cm.leg(a, b):
+            xy.append(c)
+            kinds.append("detour")
+        xy.append(cm.xy[b])
+        kinds.append("return" if b == s else "detection")  # a start node is never a point
+    path = np.array(xy, dtype=float)
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
+    time_h = length / v.speed_kn + v.dwell_s * len(order) / 3600.0
+    return VehicleRoute(
+        name=v.name, order=tuple(int(p) for p in order), path_xy=path, kinds=tuple(kinds), length_nmi=length,
+        time_h=time_h, feasible=bool(length <= v.endurance_nmi * (1 + 1e-12)), endurance_nmi=v.endurance_nmi,
+        cost=cost,
+    )
+
+
+def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], unit: str) -> GAHistory:
+    hists = [h for h in hists if len(h[0])]
+    if not hists:
+        z = np.zeros(0)
+        return GAHistory(z, z, z, unit)
+    G = max(len(h[0]) for h in hists)
+
+    def pad(a):
+        return np.concatenate([a, np.full(G - len(a), a[-1])]) if len(a) < G else a
+
+    out = [np.max(np.vstack([pad(h[i]) for h in hists]), axis=0) for i in range(3)]
+    return GAHistory(out[0], out[1], out[2], unit)
+
+
+def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *, seed: int = 0,
+                 progress: Progress = None) -> RoutingResult:
+    """Plans one route per vehicle that together visit every point once, minimising the longest
+    route (mission time or path length, per ``problem.objective``)."""
+    params = params or PlannerParams()
+    t0 = time.perf_counter()
+    deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
+    rng = np.random.default_rng(seed)
+    style = STYLE_PAPER if params.routing == "paper" else STYLE_DEFAULT
+    n = problem.n_points
+    starts = []
+    start_node = np.empty(len(problem.vehicles), dtype=np.int64)
+    for i, v in enumerate(problem.vehicles):
+        if v.start not in starts:
+            starts.append(v.start)
+        start_node[i] = n + starts.index(v.start)
+    xy = np.vstack([problem.points, np.array(starts, dtype=float)])
+    cm = build_cost_matrix(xy, problem.obstacles, margin_nmi=problem.safety_margin_nmi, mode=problem.cost_mode,
+                           alpha=problem.penalty_alpha, n_points=n)
+    subs = _sub_problems(problem)
+    for s in subs:
+        _unreachable_check(s, cm, start_node, problem)
+    if params.decomposition == "kmeans":
+        subs = [c for s in subs for c in _decompose(s, cm, start_node, rng)]
+    total = sum(len(s.points) for s in subs)
+    done_pts = 0
+    orders: dict[int, np.ndarray] = {}
+    hists = []
+    for s in subs:
+        pts = s.points
+        D = np.ascontiguousarray(cm.cost[np.ix_(pts, pts)])
+        Ds = np.ascontiguousarray(cm.cost[np.ix_(start_node[list(s.vehicles)], pts)])
+        inv, dwell, endur = _vehicle_arrays(problem, s.vehicles, problem.objective, style == STYLE_DEFAULT)
+        sub_deadline = None
+        if deadline is not None:
+            remaining = max(0.0, deadline - time.perf_counter())
+            sub_deadline = time.perf_counter() + remaining * len(pts) / max(1, total - done_pts)
+
+        def cb(done, G, _base=done_pts, _n=len(pts)):
+            if progress is not None:
+                progress(_base + int(_n * done / G), total, f"routing {len(pts)} points, {len(s.vehicles)} vehicle(s)")
+
+        seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, problem.closed, params, style, rng, sub_deadline, cb)
+        hists.append((hb, hm, hw))
+        bounds = [0, *[int(x) for x in spl], len(pts)]
+        for k, vid in enumerate(s.vehicles):
+            orders[vid] = pts[seq[bounds[k]:bounds[k + 1]]]
+        done_pts += len(pts)
+    routes = tuple(_assemble(problem, cm, start_node, i, orders[i]) for i in range(len(problem.vehicles)))
+    notes = tuple(f"{r.name}: route of {r.length_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
+                  for r in routes if not r.feasible)
+    if progress is not None:
+        progress(total, total, "routing done")
+    unit = "h" if problem.objective == "time" else "nmi"
+    return RoutingResult(routes, _combine_histories(hists, unit), time.perf_counter() - t0, problem.objective, notes)
+
+
+def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed: int = 0) -> RoutingResult:
+    """The paper's baseline (Wang et al. [40]): a standard GA for one vehicle's open TSP from
+    ``start`` over Euclidean distances: binary tournaments, order crossover (OX1), swap or
+    inversion mutation, elitism; no local search."""
+    params = params or PlannerParams()
+    pts = np.asarray(points, dtype=float)
+    problem = RoutingProblem(pts, (RouteVehicle("baseline", tuple(start)),), (), objective="distance")
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    xy = np.vstack([pts, np.asarray(start, dtype=float).reshape(1, 2)])
+    cm = build_cost_matrix(xy, (), n_points=len(pts))
+    n = len(pts)
+    D = np.ascontiguousarray(cm.cost[:n, :n])
+    Ds = np.ascontiguousarray(cm.cost[n:, :n])
+    inv, dwell, endur = np.ones(1), np.zeros(1), np.full(1, 1e300)
+    deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
+    seq, _spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, False, params, STYLE_BASELINE, rng, deadline)
+    route = _assemble(problem, cm, np.array([n]), 0, seq.astype(np.int64))
+    return RoutingResult((route,), GAHistory(hb, hm, hw, "nmi"), time.perf_counter() - t0, "distance")
