@@ -1,0 +1,153 @@
+"""Coverage, proven rather than assumed.
+
+Every point of a value class's open water must lie within the detection radius of
+a detection point of that class.  Two independent checks:
+
+* dense samples: a square grid of ``grid_nmi`` (at most 0.25 nmi) over the class's
+  water plus points every ``grid_nmi / 2`` along every boundary ring (the coast,
+  each obstacle, the seams with the other class) and every boundary vertex; the
+  fraction covered is what :class:`CoverageReport.fraction` reports;
+* exact geometry: the class's water minus the union of polygons *inscribed* in the
+  detection discs (so each polygon lies inside its disc).  If nothing of positive
+  area is left, the discs cover the water; a sample grid can miss a sliver between
+  its nodes, this cannot.
+
+``verified`` is true when both agree that everything is covered.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+
+# Polygons inscribed in the discs have 4*DISC_QUAD_SEGS vertices; their edges lie at
+# r*cos(pi/(4*DISC_QUAD_SEGS)) = r*(1 - 7.5e-5) from the centre.  Layouts are built
+# for DESIGN_RADIUS_FACTOR * r, inside that, so the exact check can succeed.
+DISC_QUAD_SEGS = 64
+DESIGN_RADIUS_FACTOR = 0.9995
+# Leftover area below this (nmi^2, relative to the water's area) is floating-point noise.
+RESIDUAL_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class CoverageReport:
+    fraction: float  # covered samples / all samples, over every value class
+    verified: bool  # samples all covered and the exact disc-union check leaves nothing
+    samples: int
+    per_class: dict[str, float] = field(default_factory=dict)
+    uncovered_area: float = 0.0  # nmi^2 left by the exact check (0 when verified)
+
+    def __str__(self) -> str:
+        parts = ", ".join(f"{k} {100 * v:.2f}%" for k, v in sorted(self.per_class.items()))
+        state = "verified complete" if self.verified else f"{self.uncovered_area:.3g} nmi^2 uncovered"
+        return f"coverage {100 * self.fraction:.2f}% of {self.samples} samples ({parts}); {state}"
+
+
+def boundary_samples(geom, spacing: float) -> np.ndarray:
+    """Points along every ring of ``geom`` at most ``spacing`` apart, vertices included."""
+    rings = []
+    for poly in getattr(geom, "geoms", [geom]):
+        if poly.is_empty or poly.geom_type != "Polygon":
+            continue
+        rings.append(poly.exterior)
+        rings.extend(poly.interiors)
+    out = []
+    for ring in rings:
+        xy = np.asarray(ring.coords)
+        a, b = xy[:-1], xy[1:]
+        seg = np.hypot(*(b - a).T)
+        n = np.maximum(1, np.ceil(seg / spacing).astype(int))
+        for p, q, k in zip(a, b, n):
+            t = np.arange(k)[:, None] / k
+            out.append(p + t * (q - p))
+    if not out:
+        return np.empty((0, 2))
+    return np.concatenate(out)
+
+
+def grid_samples(geom, spacing: float, *, offset: float = 0.5) -> np.ndarray:
+    """Nodes of a square grid of ``spacing`` that lie inside ``geom`` (boundary included)."""
+    x0, y0, x1, y1 = geom.bounds
+    xs = np.arange(x0 + offset * spacing, x1, spacing)
+    ys = np.arange(y0 + offset * spacing, y1, spacing)
+    if len(xs) == 0 or len(ys) == 0:
+        return np.empty((0, 2))
+    gx, gy = np.meshgrid(xs, ys)
+    gx, gy = gx.ravel(), gy.ravel()
+    shapely.prepare(geom)
+    keep = shapely.intersects_xy(geom, gx, gy)
+    return np.column_stack([gx[keep], gy[keep]])
+
+
+def coverage_samples(geom, spacing: float) -> np.ndarray:
+    return np.concatenate([grid_samples(geom, spacing), boundary_samples(geom, spacing / 2.0)])
+
+
+def covered_mask(samples: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
+    if len(samples) == 0:
+        return np.ones(0, dtype=bool)
+    if len(points) == 0:
+        return np.zeros(len(samples), dtype=bool)
+    dist, _ = cKDTree(points).query(samples, k=1)
+    return dist <= radius * (1.0 + 1e-12)
+
+
+def uncovered_geometry(geom, points: np.ndarray, radius: float):
+    """``geom`` minus the union of polygons inscribed in the discs (empty if covered)."""
+    if len(points) == 0:
+        return geom
+    discs = shapely.buffer(shapely.points(points), radius, quad_segs=DISC_QUAD_SEGS)
+    return shapely.difference(geom, shapely.union_all(discs))
+
+
+def significant_pieces(residual, water_area: float) -> list:
+    tol = RESIDUAL_TOLERANCE * max(1.0, water_area)
+    return [g for g in getattr(residual, "geoms", [residual]) if not g.is_empty and g.area > tol]
+
+
+def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.25,
+                   exact: bool = True) -> CoverageReport:
+    """Checks that every value class's water is covered by the points that serve it.
+
+    ``regions`` is a :class:`missionplan.regions.ValueRegions`; ``points`` (n, 2),
+    ``value_class`` (n,) of "high"/"low"/"all", ``radius`` (n,) per point.
+    """
+    if not 0 < grid_nmi <= 0.25:
+        raise ValueError("the coverage grid must be in (0, 0.25] nmi")
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    classes = np.asarray(value_class, dtype=object)
+    radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(points),))
+    served = sorted(set(classes.tolist())) or ["all"]
+    per_class: dict[str, float] = {}
+    total = covered = 0
+    residual_area = 0.0
+    for vc in served:
+        water = regions.water_of(vc)
+        if water.is_empty:
+            continue
+        sel = classes == vc
+        r = float(radius[sel].min()) if sel.any() else 0.0
+        samples = coverage_samples(water, grid_nmi)
+        ok = covered_mask(samples, points[sel], r)
+        per_class[vc] = float(ok.mean()) if len(ok) else 1.0
+        total += len(ok)
+        covered += int(ok.sum())
+        if exact:
+            pieces = significant_pieces(uncovered_geometry(water, points[sel], r), water.area)
+            residual_area += sum(p.area for p in pieces)
+    # Water of a value class that no point serves counts as uncovered.
+    for vc in ("high", "low"):
+        if "all" in served or vc in per_class:
+            continue
+        water = regions.water_of(vc)
+        if not water.is_empty and water.area > 1e-9:
+            n = len(coverage_samples(water, grid_nmi))
+            per_class[vc] = 0.0
+            total += n
+            residual_area += water.area
+    fraction = covered / total if total else 1.0
+    verified = covered == total and (not exact or residual_area == 0.0)
+    return CoverageReport(fraction, verified, total, per_class, residual_area)

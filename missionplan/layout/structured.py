@@ -1,0 +1,337 @@
+"""The default layout: rows fitted to the water (rings on round water), repaired at the
+edges and pruned, per value class and per connected piece of its water.
+
+Why rows: a single vehicle's path over a covering point set is driven by how many
+sweeps it makes, not by how many points lie along a sweep.  So the layout spreads K
+parallel rows evenly across the water's width and puts the points of neighbouring
+rows half a step out of phase (a stretched hexagonal lattice).  With r the detection
+radius and e the distance from the outermost rows to the edge of the water across
+the rows:
+
+* rows lie s = r + e apart and points a = 2 sqrt(r^2 - e^2) apart along a row: this
+  is the widest spacing at which the staggered triangles between rows (circumradius
+  (s^2 + a^2/4) / 2s) and the edge strips (e^2 + a^2/4) are covered;
+* K rows fill a width W exactly when e = (W - (K - 1) r) / (K + 1).
+
+``layout_spacing`` = sigma in (0, 1] sets the target edge offset e* = r (1 - sigma/2);
+K is the fewest rows with e <= e*.  sigma = 1 is the hexagonal spacing (s = 1.5 r,
+a = sqrt(3) r): the fewest points, and there K - 1 and K + 1 rows are tried too and
+the fewest points win.  A lower sigma spreads the rows wider (up to s -> 2r as
+sigma -> 0) and packs points closer along them: fewer rows, a shorter path, more
+points; there the candidate with the shortest sweep path wins.
+
+Round water (a piece that nearly fills its smallest enclosing circle) also gets
+concentric rings, the outermost following the coast, then inner rings r + e apart
+and a centre point; the same e, sigma and selection rules apply.
+
+Every candidate (orientation x row count x phase, plus rings) is clipped to the
+water: points outside the placement water whose disc still reaches water are moved
+to its nearest point (onto the coast, the obstacle edge or the seam with the other
+value class), the others dropped; then uncovered water is repaired greedily and
+points whose water others cover are pruned.  Candidates are ranked on a coarse
+sample set; the winner is repaired, pruned and verified on the coverage check's
+own samples and the exact disc-union test.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely import affinity
+
+from .coverage import boundary_samples, covered_mask, grid_samples
+from .common import (
+    ClassDomain,
+    Samples,
+    ensure_covered,
+    greedy_repair,
+    polygons_of,
+    prune,
+    snap_into,
+)
+
+ANGLE_STEP_DEG = 15.0
+SCREEN_KEEP = 6  # candidates that get the full repair-and-prune treatment
+ROUND_FILL = 0.9  # a piece filling this much of its enclosing circle also gets rings
+COARSE_GRID = 1.0  # nmi: sample grid on which candidates are ranked
+COARSE_SHRINK = 0.0  # nmi taken off the radius while ranking, so coarse winners survive the fine check
+
+
+@dataclass(frozen=True)
+class Candidate:
+    points: np.ndarray  # repaired and pruned on the coarse samples (what it was ranked on)
+    raw: np.ndarray  # the clipped lattice before repair: the fine stage starts again from it
+    family: str  # "rows" or "rings"
+    angle: float  # row direction in radians (rings: 0)
+    rows: int
+    key: np.ndarray  # per point: a sort key giving the sweep order
+    sweep_length: float  # length of that sweep order, nmi: the path estimate
+
+
+def edge_offset_target(radius: float, spacing: float) -> float:
+    return radius * (1.0 - spacing / 2.0)
+
+
+def row_count(width: float, radius: float, spacing: float) -> int:
+    e_target = edge_offset_target(radius, spacing)
+    return max(1, int(math.ceil((width + radius - e_target) / (radius + e_target) - 1e-9)))
+
+
+def row_geometry(width: float, radius: float, rows: int) -> tuple[float, float, float] | None:
+    """(e, s, a) for ``rows`` rows across ``width``, or None if that many cannot cover it."""
+    e = (width - (rows - 1) * radius) / (rows + 1)
+    if rows == 1:
+        e = width / 2.0
+    if not (0.0 < e < radius):
+        return None
+    return e, radius + e, 2.0 * math.sqrt(radius * radius - e * e)
+
+
+def ring_geometry(outer: float, radius: float, rings: int) -> tuple[float, float, float] | None:
+    """Rings at outer - e - i s, i < rings, the last one the centre point."""
+    e = (outer - (rings - 1) * radius) / rings
+    if not (0.0 < e < radius):
+        return None
+    return e, radius + e, 2.0 * math.sqrt(radius * radius - e * e)
+
+
+def ring_count(outer: float, radius: float, spacing: float) -> int:
+    e_target = edge_offset_target(radius, spacing)
+    return max(1, int(math.ceil((outer + radius) / (radius + e_target) - 1e-9)))
+
+
+def _rotate(xy: np.ndarray, angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return xy @ np.array([[c, s], [-s, c]])  # rotates by +angle
+
+
+def orientations(piece, radius: float) -> list[float]:
+    """Row directions to try: a fan every 15 degrees plus the long edges of the piece."""
+    angles = [math.radians(a) for a in np.arange(0.0, 180.0, ANGLE_STEP_DEG)]
+    rings = [piece.exterior, *piece.interiors]
+    edges = []
+    for ring in rings:
+        xy = np.asarray(ring.coords)
+        d = np.diff(xy, axis=0)
+        ln = np.hypot(d[:, 0], d[:, 1])
+        for (dx, dy), L in zip(d, ln):
+            if L >= 2 * radius:
+                edges.append((L, math.atan2(dy, dx) % math.pi))
+    mrr = shapely.minimum_rotated_rectangle(piece)
+    if mrr.geom_type == "Polygon":
+        xy = np.asarray(mrr.exterior.coords)
+        dx, dy = xy[1] - xy[0]
+        edges.append((math.inf, math.atan2(dy, dx) % math.pi))
+    for _, a in sorted(edges, reverse=True)[:8]:
+        if all(abs((a - b + math.pi / 2) % math.pi - math.pi / 2) > math.radians(3) for b in angles):
+            angles.append(a)
+    return angles
+
+
+def _clip(points: np.ndarray, domain: ClassDomain, water) -> np.ndarray:
+    """Keeps points in the placement water; moves those whose disc reaches water into it."""
+    if len(points) == 0:
+        return points
+    inside = shapely.intersects_xy(domain.place, points[:, 0], points[:, 1])
+    out = points[inside]
+    rest = points[~inside]
+    if len(rest):
+        dist = shapely.distance(water, shapely.points(rest))
+        rest = rest[dist < domain.design_radius * 0.95]
+        if len(rest):
+            out = np.concatenate([out, snap_into(domain.place, rest)])
+    return out
+
+
+def _sweep_length(points: np.ndarray, key: np.ndarray) -> float:
+    if len(points) < 2:
+        return 0.0
+    p = points[np.lexsort(key.T[::-1])]
+    return float(np.hypot(*np.diff(p, axis=0).T).sum())
+
+
+def _row_keys(points: np.ndarray, angle: float, row_y: np.ndarray) -> np.ndarray:
+    """Sweep order of a row layout: by row, alternating direction along the rows."""
+    q = _rotate(points, -angle)
+    row = np.abs(q[:, 1][:, None] - row_y[None, :]).argmin(axis=1)
+    along = np.where(row % 2 == 0, q[:, 0], -q[:, 0])
+    return np.column_stack([row, along])
+
+
+def _ring_keys(points: np.ndarray, centre: np.ndarray, ring_rho: np.ndarray) -> np.ndarray:
+    d = points - centre
+    rho = np.hypot(d[:, 0], d[:, 1])
+    ring = np.abs(rho[:, None] - ring_rho[None, :]).argmin(axis=1)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    along = np.where(ring % 2 == 0, ang, -ang)
+    return np.column_stack([ring, along])
+
+
+def row_candidates(piece, domain: ClassDomain, spacing: float):
+    """Raw (unrepaired) row lattices: yields (points, angle, rows, row_y)."""
+    r = domain.design_radius
+    for angle in orientations(piece, domain.radius):
+        rot = _rotate(np.asarray(piece.exterior.coords), -angle)
+        x0, y0 = rot.min(axis=0)
+        x1, y1 = rot.max(axis=0)
+        width, length = y1 - y0, x1 - x0
+        k0 = row_count(width, r, spacing)
+        ks = (k0 - 1, k0, k0 + 1) if spacing >= 1.0 else (k0,)
+        for k in ks:
+            geom = row_geometry(width, r, k) if k >= 1 else None
+            if geom is None:
+                continue
+            e, s, a = geom
+            row_y = y0 + e + s * np.arange(k)
+            if k == 1:
+                row_y = np.array([(y0 + y1) / 2.0])
+            n = max(1, int(math.ceil(length / a)))
+            fitted = length / n  # stretched to fit the length: rows end on the edges
+            for step, phase in ((fitted, 0.5), (a, 0.25)):
+                rows = []
+                for i, y in enumerate(row_y):
+                    off = (phase + 0.5 * (i % 2)) * step
+                    xs = np.arange(x0 - step + off, x1 + step, step)
+                    rows.append(np.column_stack([xs, np.full(len(xs), y)]))
+                pts = _rotate(np.concatenate(rows), angle)
+                yield pts, angle, k, row_y
+
+
+def _ring(centre: np.ndarray, rho: float, n: int, phase: float) -> np.ndarray:
+    t = (np.arange(n) + phase) * 2 * math.pi / n
+    return centre + rho * np.column_stack([np.cos(t), np.sin(t)])
+
+
+RING_PHASES = 12  # rotations of a ring tried against the ring outside it
+RING_CHECK_GRID = 0.5
+
+
+def ring_candidates(piece, domain: ClassDomain, spacing: float):
+    """Ring layouts for round water: yields (points, centre, ring_rho, rings).
+
+    Ring radii follow the row rule (the coast ring e inside the coast, then r + e
+    apart, a centre point last).  Neighbouring rings cannot be staggered exactly
+    (their point counts differ), so each ring, from the coast inwards, gets the
+    fewest points and the rotation for which it and the ring outside it cover the
+    band between them, checked on samples of that band.
+    """
+    mbc = shapely.minimum_bounding_circle(piece)
+    centre = np.asarray(mbc.centroid.coords[0])
+    outer = shapely.minimum_bounding_radius(piece)
+    if outer <= 0 or piece.area < ROUND_FILL * math.pi * outer * outer:
+        return
+    r = domain.design_radius
+    # Bands are checked on a half-mile grid at a slightly smaller radius, so that pockets
+    # smaller than the grid (phases that only just meet) are not mistaken for coverage.
+    r_check = r - 0.3 * RING_CHECK_GRID
+    samples = np.concatenate([grid_samples(piece, RING_CHECK_GRID), boundary_samples(piece, RING_CHECK_GRID)])
+    srho = np.hypot(*(samples - centre).T)
+    k0 = ring_count(outer, r, spacing)
+    ks = (k0 - 1, k0, k0 + 1) if spacing >= 1.0 else (k0,)
+    for k in ks:
+        geom = ring_geometry(outer, r, k) if k >= 2 else None
+        if geom is None:
+            continue
+        e, s, a = geom
+        rho = outer - e - s * np.arange(k)
+        rho[-1] = 0.0
+        rings = []
+        for i in range(k - 1):
+            p = rho[i]
+            if i == 0:
+                # the coast midway between two ring points is sqrt(R^2 + p^2 - 2 R p cos(pi/n)) from them
+                c = (outer * outer + p * p - r * r) / (2 * outer * p)
+                n_min = int(math.ceil(math.pi / math.acos(c))) if c < 1 else 3
+            else:
+                n_min = int(math.ceil(2 * math.pi * p / a))
+            # the band between this ring and the one outside it (the coast for ring 0);
+            # the innermost ring also answers for the disc around the centre point
+            hi = rho[i - 1] if i > 0 else np.inf
+            lo = 0.0 if i == k - 2 else p
+            band = samples[(srho > lo) & (srho <= hi)]
+            fixed = ([rings[-1]] if rings else []) + ([centre[None, :]] if i == k - 2 else [])
+            best = None
+            for n in range(max(3, n_min), max(3, n_min) + 5):
+                for phase in np.arange(RING_PHASES) / RING_PHASES:
+                    ring = _ring(centre, p, n, phase)
+                    miss = int((~covered_mask(band, np.concatenate([ring, *fixed]), r_check)).sum())
+                    if best is None or miss < best[0]:
+                        best = (miss, ring)
+                    if miss == 0:
+                        break
+                if best[0] == 0:
+                    break
+            rings.append(best[1])
+        pts = np.concatenate([*rings, centre[None, :]])
+        yield pts, centre, rho, k
+
+
+def _finish(points: np.ndarray, samples: Samples, domain: ClassDomain) -> np.ndarray:
+    rd = domain.design_radius - COARSE_SHRINK
+    pts = greedy_repair(points, samples, domain, rd)
+    return prune(pts, samples, rd)
+
+
+def structured_piece_layout(piece, domain: ClassDomain, spacing: float, coarse: Samples) -> Candidate:
+    water = piece  # this piece's water (part of the class's water)
+    raw: list[tuple] = []
+    for pts, angle, k, row_y in row_candidates(piece, domain, spacing):
+        pts = _clip(pts, domain, water)
+        raw.append(("rows", pts, angle, k, (angle, row_y)))
+    for pts, centre, rho, k in ring_candidates(piece, domain, spacing):
+        pts = _clip(pts, domain, water)
+        raw.append(("rings", pts, 0.0, k, (centre, rho)))
+    if not raw:
+        return Candidate(np.empty((0, 2)), np.empty((0, 2)), "rows", 0.0, 0, np.empty((0, 2)), 0.0)
+
+    def keys_of(family, pts, meta):
+        return _row_keys(pts, *meta) if family == "rows" else _ring_keys(pts, *meta)
+
+    # Screen on the raw counts / sweep lengths, then repair and prune the best few.
+    def raw_score(item):
+        family, pts, angle, k, meta = item
+        if spacing >= 1.0:
+            return (len(pts), 0.0)
+        return (_sweep_length(pts, keys_of(family, pts, meta)), len(pts))
+
+    raw.sort(key=raw_score)
+    best = None
+    for family, pts, angle, k, meta in raw[:SCREEN_KEEP]:
+        done = _finish(pts, coarse, domain)
+        key = keys_of(family, done, meta)
+        cand = Candidate(done, pts, family, angle, k, key, _sweep_length(done, key))
+        score = (len(done), cand.sweep_length) if spacing >= 1.0 else (cand.sweep_length, len(done))
+        if best is None or score < best[0]:
+            best = (score, cand, meta)
+    return best[1]
+
+
+def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float):
+    """The structured layout of one value class: each connected piece on its own."""
+    pieces = polygons_of(domain.water)
+    chosen = []
+    for piece in pieces:
+        sub = ClassDomain(domain.value_class, domain.radius, piece, domain.place.intersection(piece.buffer(1e-9))
+                          if len(pieces) > 1 else domain.place)
+        if sub.place.is_empty:
+            sub = ClassDomain(domain.value_class, domain.radius, piece, piece)
+        coarse = Samples(sub, COARSE_GRID, candidate_spacing=0.5)
+        chosen.append(structured_piece_layout(piece, sub, spacing, coarse))
+    # Coarse pruning can drop a point whose water lies between coarse samples, so the
+    # fine stage starts again from the winners' clipped lattices.
+    pts = np.concatenate([c.raw for c in chosen]) if chosen else np.empty((0, 2))
+    fine = Samples(domain, grid_nmi, candidate_spacing=0.5)
+    pts = greedy_repair(pts, fine, domain, domain.design_radius)
+    pts = prune(pts, fine, domain.design_radius)
+    pts, fixed = ensure_covered(pts, domain, grid_nmi, samples=fine)
+    stats = {
+        "pieces": [
+            {"family": c.family, "angle_deg": round(math.degrees(c.angle), 1), "rows": c.rows, "points": len(c.points)}
+            for c in chosen
+        ],
+        "fixed": fixed,
+    }
+    return pts, stats
