@@ -13,6 +13,9 @@ Choices made here (see ../shared/reference/mavlink-missions.md §1, §4):
   at the start instead of drifting down along the first leg, and a PX4
   mission, which has no home item, still begins where the route begins.
 - Detection points hold for the class's ``dwell_s`` (param1); detours hold 0.
+  ArduPilot keeps the hold time as whole seconds (it cuts 1.7 to 1), so for
+  ArduPilot the dwell is rounded up: the vehicle holds at least ``dwell_s`` and
+  a download compares equal to what was uploaded.
   param4 (yaw) is NaN, "keep the heading mode", as QGC writes it.
 - Depth: frame GLOBAL_RELATIVE_ALT (3) with z = -depth_m (ArduSub: home is the
   surface; frames 0/5 are rejected as "Bad alt frame").  Surface craft take
@@ -33,7 +36,9 @@ Choices made here (see ../shared/reference/mavlink-missions.md §1, §4):
   polygon.  A circular area goes out as one inclusion *circle*: exact, one
   fence item instead of 256 vertices (ArduPilot's fence storage is small),
   and QGC, ArduPilot (AC_PolyFence_loader) and PX4 all support circles.
-  Polygons are written clockwise (the winding QGC documents).
+  Polygons are written clockwise (the winding QGC documents), their long
+  edges split so that each straight lat/lon edge stays within 10 m of the
+  local edge it stands for (see :func:`densified_lonlat`).
 - Rally point: the start, at altitude 0 (the surface) relative to home.
 """
 
@@ -55,6 +60,9 @@ SPEED_TYPE_GROUND = 1.0  # SPEED_TYPE_GROUND_SPEED in common.xml
 THROTTLE_NO_CHANGE = -1.0
 # How far the route's first vertex may lie from the vehicle's start (nmi): rounding only.
 START_TOLERANCE_NMI = 1e-6
+# Largest gap allowed between a fence edge as firmware draws it (straight in lat/lon) and the
+# straight local edge it stands for; well under the planner's default 0.25-nmi safety margin.
+FENCE_TOLERANCE_M = 10.0
 
 FIRMWARE_AUTOPILOT = {"ardupilot": Autopilot.ARDUPILOT, "px4": Autopilot.PX4}
 
@@ -92,8 +100,11 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
 
     items = [MissionItem(command=MavCmd.DO_CHANGE_SPEED, frame=MavFrame.MISSION,
                          param1=SPEED_TYPE_GROUND, param2=speed, param3=THROTTLE_NO_CHANGE)]
+    dwell = float(cls.dwell_s)
+    if autopilot == Autopilot.ARDUPILOT:
+        dwell = float(math.ceil(dwell))  # AP_Mission stores the hold as whole seconds (1.7 -> 1): round up
     for (lon, lat), kind in zip(lonlat, kinds):
-        hold = float(cls.dwell_s) if kind == "detection" else 0.0
+        hold = dwell if kind == "detection" else 0.0
         items.append(_waypoint(lat, lon, z, hold))
 
     last_lon, last_lat = lonlat[-1]
@@ -151,5 +162,39 @@ def _clockwise_latlon(polygon: Polygon, frame) -> tuple[tuple[float, float], ...
     coords = np.asarray(ring.coords)[:-1]  # fence polygons are not closed
     if ring.is_ccw:
         coords = coords[::-1]
-    lonlat = frame.xy_to_lonlat_array(coords)
+    lonlat = densified_lonlat(coords, frame)
     return tuple((float(lat), float(lon)) for lon, lat in lonlat)
+
+
+def densified_lonlat(ring_xy: np.ndarray, frame, tolerance_m: float = FENCE_TOLERANCE_M) -> np.ndarray:
+    """The (lon, lat) vertices of a closed local ring, with edges split until straight lat/lon edges
+    stay within ``tolerance_m`` of the straight local edges.
+
+    Firmware tests a fence with straight edges in latitude/longitude (PX4) or in a flat
+    north-east frame (ArduPilot), not in this project's azimuthal frame; over a 120-nmi edge
+    the two differ by about 0.2 nmi, enough to put a waypoint near the edge outside its
+    own fence.  Each round bisects every edge whose lat/lon chord midpoint strays too far.
+    """
+    ring = np.asarray(ring_xy, dtype=float)
+    tol_nmi = tolerance_m / METERS_PER_NMI
+    out = []
+    for a, b in zip(ring, np.roll(ring, -1, axis=0)):
+        ts = np.array([0.0, 1.0])
+        for _ in range(24):  # 2**24 pieces per edge at most: always enough
+            pts = a + ts[:, None] * (b - a)
+            ll = frame.xy_to_lonlat_array(pts)
+            chord_mid = frame.lonlat_to_xy_array(0.5 * (ll[:-1] + ll[1:]))
+            stray = _distance_to_segment(chord_mid, a, b) > tol_nmi
+            if not stray.any():
+                break
+            mids = 0.5 * (ts[:-1] + ts[1:])[stray]
+            ts = np.sort(np.concatenate([ts, mids]))
+        out.append(a + ts[:-1, None] * (b - a))
+    return frame.xy_to_lonlat_array(np.vstack(out))
+
+
+def _distance_to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    denom = float(ab @ ab)
+    t = np.clip(((p - a) @ ab) / denom, 0.0, 1.0) if denom > 0 else np.zeros(len(p))
+    return np.hypot(*(p - (a + t[:, None] * ab)).T)

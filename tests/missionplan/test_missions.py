@@ -128,6 +128,29 @@ def test_fence_includes_every_waypoint_and_excludes_obstacles(irregular):
             assert (round(x, 6), round(y, 6)) in {(round(a, 6), round(b, 6)) for a, b in local}
 
 
+def _aeqd_local(origin, lon, lat):
+    """Local (x, y) nmi of lon/lat points by the geodesic inverse from the origin (the aeqd definition)."""
+    az, _, dist = GEOD.inv(np.full(len(lon), origin.lon), np.full(len(lat), origin.lat), lon, lat)
+    r = dist / NMI
+    return np.column_stack([r * np.sin(np.radians(az)), r * np.cos(np.radians(az))])
+
+
+def test_fence_edges_as_firmware_draws_them_follow_the_local_edges(irregular):
+    """Firmware joins fence vertices with straight lat/lon lines; they must stay within 10 m of the area."""
+    vehicle = irregular.vehicle("uuv1")
+    mission = build_mission(irregular, vehicle, [vehicle.start], ["start"])
+    shapes = [irregular.area.polygon] + [o.polygon for o in irregular.obstacles]
+    t = np.linspace(0.0, 1.0, 41)
+    for fence, local in zip(mission.fence_polygons, shapes):
+        latlon = np.asarray(fence.vertices)
+        a, b = latlon, np.roll(latlon, -1, axis=0)
+        samples = (a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]).reshape(-1, 2)
+        xy = _aeqd_local(irregular.origin, samples[:, 1], samples[:, 0])
+        gaps_m = shapely.distance(local.exterior, shapely.points(xy)) * NMI
+        assert gaps_m.max() < 10.0
+    assert len(mission.fence_polygons[0].vertices) < 40  # densified, but still small for fence storage
+
+
 def test_circular_area_is_one_fence_circle(circular):
     vehicle = circular.vehicles[0]
     path, kinds = serpentine_route(circular, vehicle, 4.0, back_home=False)
@@ -157,6 +180,17 @@ def test_end_actions_for_ardusub(irregular, end_action):
         assert (last.x, last.y) == (mission.items[-2].x, mission.items[-2].y)
     else:
         assert last.command == MavCmd.NAV_WAYPOINT and len(mission.items) == len(path) + 1
+
+
+@pytest.mark.parametrize("firmware, expected", [("ardupilot", 91.0), ("px4", 90.25)])
+def test_fractional_dwell(irregular, firmware, expected):
+    classes = [replace(c, dwell_s=90.25, firmware=firmware) for c in irregular.vehicle_classes]
+    scenario = irregular.with_fleet(classes)
+    vehicle = scenario.vehicle("uuv1")
+    path, kinds = serpentine_route(scenario, vehicle, 20.0, back_home=False)
+    mission = build_mission(scenario, vehicle, path, kinds)
+    holds = {i.param1 for i, k in zip(mission.items[1:], kinds) if k == "detection"}
+    assert holds == {expected}  # ArduPilot stores whole seconds: rounded up, never below the dwell
 
 
 def _px4_boat_scenario(scenario, end_action):
