@@ -68,8 +68,13 @@ def test_mission_geojson(tmp_path, example):
         assert np.allclose(dist, circle.radius_m, rtol=1e-9)
     else:
         inclusion = next(f for f in fences if f["properties"]["inclusion"])
+        ring = inclusion["geometry"]["coordinates"][0][:-1]
+        fence = [p for p in mission.fence_polygons if p.inclusion][0]
+        assert sorted(ring) == sorted([lon, lat] for lat, lon in fence.vertices)
         lonlat = sc.frame.xy_to_lonlat_array(np.asarray(sc.area.polygon.exterior.coords))
-        assert shape(inclusion["geometry"]).symmetric_difference(shapely.Polygon(lonlat)).area < 1e-12
+        # the same area, up to the densified edges (the bulge they straighten out is ~0.2 % here)
+        assert shape(inclusion["geometry"]).symmetric_difference(shapely.Polygon(lonlat)).area < 1e-2 * shape(
+            inclusion["geometry"]).area
 
 
 def test_feature_helpers():

@@ -117,15 +117,15 @@ def test_fence_includes_every_waypoint_and_excludes_obstacles(irregular):
             pt = shapely.Point(item.y, item.x)
             assert area.buffer(1e-9).covers(pt)
             assert not any(polys[id(e)].contains(pt) for e in exclusion)
-    # The obstacle fence vertices are the obstacles' local vertices, mapped by the geodesic inverse.
-    origin = irregular.origin
+    # Every obstacle vertex is a fence vertex, and the extra (densifying) vertices lie on its edges;
+    # local positions come from the geodesic inverse from the origin.
     for obstacle, fence in zip(irregular.obstacles, exclusion):
-        local = {tuple(np.round(c, 9)) for c in np.asarray(obstacle.polygon.exterior.coords)[:-1]}
-        for lat, lon in fence.vertices:
-            az, _, dist = GEOD.inv(origin.lon, origin.lat, lon, lat)
-            x = dist / NMI * math.sin(math.radians(az))
-            y = dist / NMI * math.cos(math.radians(az))
-            assert (round(x, 6), round(y, 6)) in {(round(a, 6), round(b, 6)) for a, b in local}
+        lat, lon = np.asarray(fence.vertices).T
+        xy = _aeqd_local(irregular.origin, lon, lat)
+        corners = np.asarray(obstacle.polygon.exterior.coords)[:-1]
+        nearest = np.min(np.hypot(*(corners[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)), axis=1)
+        assert nearest.max() < 1e-6
+        assert shapely.distance(obstacle.polygon.exterior, shapely.points(xy)).max() < 1e-6
 
 
 def _aeqd_local(origin, lon, lat):
