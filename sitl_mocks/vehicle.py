@@ -482,7 +482,10 @@ class MockVehicle:
                     self._stats["bad_data"] += 1
                 continue
             self._stats["msgs_in"] += 1
+            is_new_peer = addr not in self._peers
             self._peers[addr] = self._now()
+            if is_new_peer:  # say hello at once rather than at the next 1 Hz tick
+                self._send_to([addr], self._heartbeat())
             try:
                 self._handle(msg, addr)
             except Exception:
@@ -914,7 +917,7 @@ class MockVehicle:
         opaque = 0
         if self.flavour.name == "px4":
             opaque = upload.crc
-            if upload.crc != self._opaque[mission_type] or upload.count == 0:
+            if upload.crc != self._opaque[mission_type]:
                 self._plans[mission_type] = upload.buffer  # atomic swap, only if the plan changed
                 self._opaque[mission_type] = upload.crc
                 if mission_type == MISSION:

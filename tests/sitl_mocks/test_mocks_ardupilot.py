@@ -1,0 +1,340 @@
+"""ArduPilot flavour: the behaviour §3.3 and §7 of mavlink-missions.md describe, checked on the wire."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+from mock_gcs import Gcs, waypoints
+
+from sitl_mocks import Faults, MockFleet, MockVehicle
+
+SYS = 3
+
+
+def with_home(items: list[dict]) -> list[dict]:
+    """ArduPilot numbering: a placeholder at seq 0, the mission from seq 1."""
+    home = dict(items[0], seq=0, current=0, frame=0, command=16, x=0, y=0, z=0.0)
+    return [home] + [dict(it, seq=it["seq"] + 1) for it in items]
+
+
+@pytest.fixture
+def vehicle():
+    with MockVehicle(sysid=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0) as v:
+        yield v
+
+
+@pytest.fixture
+def gcs(vehicle):
+    with Gcs(vehicle.port) as g:
+        assert g.wait_heartbeat() is not None
+        yield g
+
+
+def test_heartbeat_is_mavlink2_from_component_1_with_type_and_autopilot(vehicle, gcs):
+    hb = gcs.recv("HEARTBEAT", timeout=2.0)
+    assert hb.get_srcSystem() == SYS and hb.get_srcComponent() == 1
+    assert bytes(hb.get_msgbuf())[0] == 0xFD
+    assert (hb.type, hb.autopilot) == (12, 3)  # MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_ARDUPILOTMEGA
+
+
+def test_heartbeats_come_at_about_one_hertz(vehicle, gcs):
+    t0 = time.monotonic()
+    seen = 0
+    while time.monotonic() - t0 < 2.6:
+        gcs.heartbeat()
+        if gcs.recv("HEARTBEAT", timeout=0.2) is not None:
+            seen += 1
+    assert 2 <= seen <= 4
+
+
+def test_autopilot_version_on_request_has_capabilities_and_uid(vehicle, gcs):
+    ack = gcs.command(SYS, 512, 148)  # MAV_CMD_REQUEST_MESSAGE(AUTOPILOT_VERSION)
+    assert ack is not None and ack.result == 0
+    av = gcs.recv("AUTOPILOT_VERSION", timeout=1.0)
+    for bit in (4, 16384, 32768, 8192):  # MISSION_INT, MISSION_FENCE, MISSION_RALLY, MAVLINK2
+        assert av.capabilities & bit
+    assert av.uid == vehicle.uid and av.uid != 0
+
+
+def test_uids_differ_across_a_fleet_and_repeat_with_the_seed():
+    with MockFleet(n=4, seed=5) as a, MockFleet(n=4, seed=5) as b, MockFleet(n=4, seed=6) as c:
+        uids_a = [v.uid for v in a.vehicles]
+        assert len(set(uids_a)) == 4
+        assert uids_a == [v.uid for v in b.vehicles]
+        assert uids_a != [v.uid for v in c.vehicles]
+
+
+def test_every_command_gets_a_command_ack(vehicle, gcs):
+    ack = gcs.command(SYS, 31337, 1.0)  # no such command
+    assert ack is not None and ack.result == 3  # MAV_RESULT_UNSUPPORTED
+
+
+def test_fresh_vehicle_holds_only_home(vehicle, gcs):
+    items, _ = gcs.download(SYS)
+    assert len(items) == 1
+    assert items[0]["frame"] == 0 and items[0]["command"] == 16
+    assert abs(items[0]["x"] / 1e7 - vehicle.home[0]) < 1e-7
+
+
+def test_upload_300_items_asks_with_legacy_request_and_downloads_back(vehicle, gcs):
+    sent = with_home(waypoints(300, frame=6))
+    ack, requested = gcs.upload(sent, SYS)
+    assert ack is not None and ack.type == 0
+    assert requested == list(range(301))
+    kinds = {m.get_type() for m in gcs.received if m.get_type().startswith("MISSION_REQUEST")}
+    assert kinds == {"MISSION_REQUEST"}  # ArduPilot asks with id 40 even for ITEM_INT uploads
+    got, _ = gcs.download(SYS)
+    assert len(got) == 301
+    for s, g in zip(sent[1:], got[1:]):
+        assert g["frame"] == 3  # GLOBAL_RELATIVE_ALT_INT comes back as GLOBAL_RELATIVE_ALT
+        assert (g["x"], g["y"], g["command"]) == (s["x"], s["y"], s["command"])
+        assert abs(g["z"] - s["z"]) < 0.01 and abs(g["z"]) <= abs(s["z"]) + 1e-6
+        assert g["autocontinue"] == 1
+
+
+def test_seq0_is_replaced_by_home(vehicle, gcs):
+    sent = with_home(waypoints(3))
+    sent[0] = dict(sent[0], x=123456789, y=-987654321, z=42.0, frame=0)
+    ack, _ = gcs.upload(sent, SYS)
+    assert ack.type == 0
+    got, _ = gcs.download(SYS)
+    assert got[0]["frame"] == 0
+    assert abs(got[0]["x"] / 1e7 - vehicle.home[0]) < 1e-7 and abs(got[0]["y"] / 1e7 - vehicle.home[1]) < 1e-7
+
+
+def test_field_fidelity_matches_ardusub_sitl(vehicle, gcs):
+    item = dict(waypoints(1)[0], param1=1.7, param2=3.0, param3=4.0, param4=90.0, z=-5.123, autocontinue=0)
+    ack, _ = gcs.upload(with_home([item]), SYS)
+    assert ack.type == 0
+    got, _ = gcs.download(SYS)
+    g = got[1]
+    assert g["param1"] == 1.0  # hold time cut to a whole second
+    assert (g["param2"], g["param3"], g["param4"]) == (0.0, 0.0, 0.0)
+    assert abs(g["z"] - (-5.12)) < 1e-5  # whole centimetres
+    assert g["autocontinue"] == 1
+
+
+@pytest.mark.parametrize("frame,stored", [(5, 0), (6, 3), (11, 10), (0, 0), (3, 3), (10, 10), (2, 0)])
+def test_frames_are_normalised(vehicle, gcs, frame, stored):
+    ack, _ = gcs.upload(with_home([dict(waypoints(1)[0], frame=frame)]), SYS)
+    assert ack.type == 0
+    got, _ = gcs.download(SYS)
+    assert got[1]["frame"] == stored
+
+
+@pytest.mark.parametrize("change,result", [
+    ({"frame": 1}, 2),  # LOCAL_NED -> UNSUPPORTED_FRAME
+    ({"command": 31000}, 3),  # unknown command -> UNSUPPORTED
+    ({"x": 910_000_000}, 10),  # latitude > 90 -> INVALID_PARAM5_X
+    ({"y": -1_810_000_000}, 11),  # longitude < -180 -> INVALID_PARAM6_Y
+    ({"z": float("nan")}, 12),  # altitude -> INVALID_PARAM7
+])
+def test_invalid_items_are_refused_with_the_right_result(vehicle, gcs, change, result):
+    ack, requested = gcs.upload(with_home([dict(waypoints(1)[0], **change)]), SYS)
+    assert ack is not None and ack.type == result
+    assert requested == [0, 1]
+
+
+def test_do_jump_to_home_is_an_error(vehicle, gcs):
+    jump = {"seq": 1, "frame": 2, "command": 177, "current": 0, "autocontinue": 1, "param1": 0.0, "param2": 1.0,
+            "param3": 0.0, "param4": 0.0, "x": 0, "y": 0, "z": 0.0, "mission_type": 0}
+    ack, _ = gcs.upload([with_home(waypoints(1))[0], jump], SYS)
+    assert ack.type == 1  # MAV_MISSION_ERROR
+
+
+def test_no_space_above_655(vehicle, gcs):
+    gcs.send(gcs.mav.mission_count_encode(SYS, 1, 656, 0))
+    ack = gcs.recv("MISSION_ACK", timeout=1.0)
+    assert ack.type == 4  # NO_SPACE
+    text = gcs.recv("STATUSTEXT", timeout=1.0)
+    assert b"655" in bytes(text.text, "ascii") if isinstance(text.text, str) else b"655" in text.text
+    ack, requested = gcs.upload(with_home(waypoints(654)), SYS)
+    assert ack.type == 0 and len(requested) == 655
+
+
+def test_out_of_order_item_gets_invalid_sequence_and_the_upload_goes_on(vehicle, gcs):
+    sent = with_home(waypoints(4))
+    gcs.send(gcs.mav.mission_count_encode(SYS, 1, len(sent), 0))
+    req = gcs.recv("MISSION_REQUEST", timeout=1.0)
+    assert req.seq == 0
+    gcs.send(gcs.item_message(sent[2], SYS, 0))  # wrong one
+    ack = gcs.recv("MISSION_ACK", timeout=1.0)
+    assert ack.type == 13  # INVALID_SEQUENCE
+    for seq in range(len(sent)):
+        gcs.send(gcs.item_message(sent[seq], SYS, 0))
+        msg = gcs.recv({"MISSION_REQUEST", "MISSION_ACK"}, timeout=1.0)
+    assert msg.get_type() == "MISSION_ACK" and msg.type == 0
+    assert len(vehicle.mission_items()) == len(sent)
+
+
+def test_second_ground_station_is_denied_mid_transfer(vehicle, gcs):
+    sent = with_home(waypoints(5))
+    gcs.send(gcs.mav.mission_count_encode(SYS, 1, len(sent), 0))
+    assert gcs.recv("MISSION_REQUEST", timeout=1.0).seq == 0
+    with Gcs(vehicle.port, sysid=200) as other:
+        other.heartbeat()
+        other.send(other.mav.mission_count_encode(SYS, 1, 2, 0))
+        assert other.recv("MISSION_ACK", timeout=1.0).type == 14  # DENIED
+        other.send(other.item_message(sent[0], SYS, 0))  # right seq, wrong sender
+        assert other.recv("MISSION_ACK", timeout=1.0).type == 14
+        other.send(other.mav.mission_request_list_encode(SYS, 1, 0))  # no download while receiving
+        assert other.recv({"MISSION_ACK", "MISSION_COUNT"}, timeout=1.0).type == 14
+    for seq in range(len(sent)):
+        gcs.send(gcs.item_message(sent[seq], SYS, 0))
+        msg = gcs.recv({"MISSION_REQUEST", "MISSION_ACK"}, timeout=1.0)
+    assert msg.get_type() == "MISSION_ACK" and msg.type == 0
+    assert [it["x"] for it in vehicle.mission_items()[1:]] == [it["x"] for it in sent[1:]]
+
+
+def test_failed_upload_is_not_rolled_back(vehicle, gcs):
+    old = with_home(waypoints(4, lat0=-35.0))
+    assert gcs.upload(old, SYS)[0].type == 0
+    new = with_home(waypoints(4, lat0=-36.0))
+    new[3] = dict(new[3], frame=1)  # refused at seq 3
+    ack, _ = gcs.upload(new, SYS)
+    assert ack.type == 2
+    got, _ = gcs.download(SYS)
+    assert len(got) == 5  # the new count applied at MISSION_COUNT
+    assert [g["x"] for g in got[1:3]] == [n["x"] for n in new[1:3]]  # new items 1-2
+    assert [g["x"] for g in got[3:5]] == [o["x"] for o in old[3:5]]  # old items 3-4
+
+
+def test_clear_all_leaves_count_zero(vehicle, gcs):
+    assert gcs.upload(with_home(waypoints(3)), SYS)[0].type == 0
+    gcs.send(gcs.mav.mission_clear_all_encode(SYS, 1, 0))
+    assert gcs.recv("MISSION_ACK", timeout=1.0).type == 0
+    items, _ = gcs.download(SYS)
+    assert items == []
+
+
+def test_vehicle_re_requests_on_timeout_then_cancels(vehicle, gcs):
+    gcs.send(gcs.mav.mission_count_encode(SYS, 1, 3, 0))
+    seqs = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 2.0:
+        msg = gcs.recv({"MISSION_REQUEST", "MISSION_ACK"}, timeout=0.3)
+        if msg is None:
+            continue
+        if msg.get_type() == "MISSION_ACK":
+            break
+        seqs.append(msg.seq)
+    assert len(seqs) >= 3 and set(seqs) == {0}  # re-requested every 0.2 s, never moved on
+    assert msg.get_type() == "MISSION_ACK" and msg.type == 15  # OPERATION_CANCELLED after 1 s
+    assert vehicle.upload_log[-1]["result_name"] == "OPERATION_CANCELLED"
+
+
+def test_legacy_float_items_are_accepted(vehicle, gcs):
+    sent = with_home(waypoints(5))
+    ack, _ = gcs.upload(sent, SYS, legacy_items=True)
+    assert ack.type == 0
+    got = vehicle.mission_items()
+    for s, g in zip(sent[1:], got[1:]):
+        assert abs(g["x"] - s["x"]) <= 40 and abs(g["y"] - s["y"]) <= 160  # float32 degrees: ~1e-5 deg
+
+
+def test_fence_and_rally_transfer_with_their_mission_type(vehicle, gcs):
+    poly = [(-35.36, 149.16), (-35.36, 149.17), (-35.37, 149.17), (-35.37, 149.16)]
+    fence = [{"seq": i, "frame": 0, "command": 5001, "current": 0, "autocontinue": 1, "param1": 4.0,
+              "param2": 0.0, "param3": 0.0, "param4": 0.0, "x": int(lat * 1e7), "y": int(lon * 1e7), "z": 0.0,
+              "mission_type": 1} for i, (lat, lon) in enumerate(poly)]
+    rally = [{"seq": 0, "frame": 3, "command": 5100, "current": 0, "autocontinue": 1, "param1": 0.0,
+              "param2": 0.0, "param3": 0.0, "param4": 0.0, "x": -353650000, "y": 1491650000, "z": -2.6,
+              "mission_type": 2}]
+    ack, _ = gcs.upload(fence, SYS, mission_type=1)
+    assert ack.type == 0 and ack.mission_type == 1
+    ack, _ = gcs.upload(rally, SYS, mission_type=2)
+    assert ack.type == 0 and ack.mission_type == 2
+    got_fence, _ = gcs.download(SYS, mission_type=1)
+    assert [(g["x"], g["y"], g["command"], g["param1"], g["mission_type"]) for g in got_fence] == \
+        [(f["x"], f["y"], 5001, 4.0, 1) for f in fence]
+    got_rally, _ = gcs.download(SYS, mission_type=2)
+    assert got_rally[0]["z"] == -2.0  # RallyLocation keeps whole metres
+    assert len(vehicle.mission_items(0)) == 1  # the mission was not touched
+
+
+def test_build_without_fence_or_rally_answers_count_zero():
+    with MockVehicle(sysid=SYS, supports_fence_rally=False) as v, Gcs(v.port) as g:
+        g.wait_heartbeat()
+        items, _ = g.download(SYS, mission_type=1)
+        assert items == []
+        g.send(g.mav.mission_count_encode(SYS, 1, 3, 2))
+        assert g.recv("MISSION_ACK", timeout=1.0).type == 3  # UNSUPPORTED
+
+
+def test_mavlink1_vehicle_speaks_v1_and_ignores_v2():
+    with MockVehicle(sysid=SYS, mavlink_version=1) as v:
+        with Gcs(v.port) as g2:
+            g2.heartbeat()
+            assert g2.recv("HEARTBEAT", timeout=1.3) is None  # it does not understand MAVLink 2
+        with Gcs(v.port, mavlink1=True) as g1:
+            hb = g1.wait_heartbeat()
+            assert hb is not None and bytes(hb.get_msgbuf())[0] == 0xFE
+            ack, _ = g1.upload(with_home(waypoints(3)), SYS)
+            assert ack.type == 0
+        assert v.stats["ignored_mavlink2"] >= 1
+
+
+def test_set_current_and_start_run_the_mission(vehicle, gcs):
+    mission = with_home(waypoints(6, spacing_deg=2e-5))
+    assert gcs.upload(mission, SYS)[0].type == 0
+    gcs.send(gcs.mav.mission_set_current_encode(SYS, 1, 3))
+    cur = gcs.recv("MISSION_CURRENT", timeout=1.0)
+    while cur is not None and cur.seq != 3:
+        cur = gcs.recv("MISSION_CURRENT", timeout=1.0)
+    assert cur is not None and cur.total == 6  # home excluded
+    bad = gcs.command(SYS, 224, 99)
+    assert bad.result == 4  # MAV_RESULT_FAILED: no item 99
+    assert gcs.command(SYS, 224, 1, 1).result == 0
+    vehicle.time_scale = 200.0
+    assert gcs.command(SYS, 300, 0, 0).result == 0  # MAV_CMD_MISSION_START
+    reached = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 8.0 and len(reached) < 6:
+        msg = gcs.recv("MISSION_ITEM_REACHED", timeout=0.5)
+        if msg is not None:
+            reached.append(msg.seq)
+    assert reached == [1, 2, 3, 4, 5, 6]
+    pos = gcs.recv("GLOBAL_POSITION_INT", timeout=1.0)
+    last = mission[-1]
+    assert abs(pos.lat - last["x"]) < 20 and abs(pos.lon - last["y"]) < 20
+    assert abs(pos.relative_alt / 1000.0 - last["z"]) < 0.05
+    assert vehicle.wait_for(lambda v: v.mission_state == 5, timeout=2.0)  # MISSION_STATE_COMPLETE
+
+
+def test_mission_start_without_mission_fails(vehicle, gcs):
+    assert gcs.command(SYS, 300, 0, 0).result == 4
+
+
+def test_refuse_fault_nacks_every_upload():
+    with MockVehicle(sysid=SYS, faults=Faults(refuse=14)) as v, Gcs(v.port) as g:
+        g.wait_heartbeat()
+        for _ in range(2):
+            ack, requested = g.upload(with_home(waypoints(3)), SYS, timeout=2.0)
+            assert ack.type == 14 and requested == []
+        assert v.stats["uploads_failed"] == 2
+
+
+def test_boot_no_space_window_like_a_fresh_sitl():
+    with MockVehicle(sysid=SYS, faults=Faults(boot_no_space_s=0.6)) as v, Gcs(v.port) as g:
+        g.wait_heartbeat()
+        ack, _ = g.upload(with_home(waypoints(2)), SYS, timeout=1.0)
+        assert ack.type == 4
+        time.sleep(0.7)
+        ack, _ = g.upload(with_home(waypoints(2)), SYS, timeout=2.0)
+        assert ack.type == 0
+
+
+def test_time_boot_ms_restarts_after_reboot(vehicle, gcs):
+    before = gcs.recv("GLOBAL_POSITION_INT", timeout=2.0).time_boot_ms
+    vehicle.reboot(0.3)
+    time.sleep(0.5)
+    gcs.heartbeat()
+    after = None
+    t0 = time.monotonic()
+    while after is None and time.monotonic() - t0 < 2.5:
+        msg = gcs.recv("GLOBAL_POSITION_INT", timeout=0.5)
+        after = msg.time_boot_ms if msg is not None else None
+    assert after is not None and after < before + 300
+    assert math.isfinite(after)
