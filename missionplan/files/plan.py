@@ -346,6 +346,10 @@ def _read_items(doc: _Doc, raw: list) -> tuple[list[MissionItem], list[int | Non
 def _read_simple(doc: _Doc, entry: dict, key: str) -> tuple[MissionItem, int | None]:
     command = doc.key_integer(entry, "command", f"{key}.command")
     frame = doc.key_integer(entry, "frame", f"{key}.frame")
+    if not 0 <= command <= 65535:  # uint16 on the wire
+        raise doc.err(f"{key}.command", f"command {command} is outside [0, 65535]")
+    if not 0 <= frame <= 255:  # uint8 on the wire
+        raise doc.err(f"{key}.frame", f"frame {frame} is outside [0, 255]")
     if "autoContinue" not in entry:
         raise doc.err(f"{key}.autoContinue", "missing key")
     if not isinstance(entry["autoContinue"], bool):
