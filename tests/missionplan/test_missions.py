@@ -255,3 +255,17 @@ def test_px4_submarine_surfaces_with_a_last_waypoint(irregular):
 def test_bad_routes_are_refused(irregular, path, kinds, message):
     with pytest.raises(ValueError, match=message):
         build_mission(irregular, irregular.vehicle("uuv1"), path, kinds)
+
+
+def test_constants_match_mavlink():
+    from pymavlink import mavutil
+
+    from missionplan import missions
+    from missionplan.files.plan import AltitudeMode
+
+    m = mavutil.mavlink
+    assert missions.SPEED_TYPE_GROUND == m.SPEED_TYPE_GROUNDSPEED
+    for cmd in ("NAV_WAYPOINT", "NAV_LOITER_UNLIM", "NAV_RETURN_TO_LAUNCH", "NAV_LAND", "DO_CHANGE_SPEED"):
+        assert getattr(MavCmd, cmd) == getattr(m, f"MAV_CMD_{cmd}")
+    assert MavFrame.GLOBAL_RELATIVE_ALT == m.MAV_FRAME_GLOBAL_RELATIVE_ALT and MavFrame.MISSION == m.MAV_FRAME_MISSION
+    assert (AltitudeMode.RELATIVE, AltitudeMode.ABSOLUTE, AltitudeMode.TERRAIN_FRAME) == (1, 2, 4)  # QGC's AltMode
