@@ -559,9 +559,11 @@ class Scenario:
         serves = [c.serves for c in self.vehicle_classes]
         if "all" in serves and len(serves) > 1:
             raise ScenarioError("a class that serves 'all' must be the only class", key="vehicle_classes")
-        if len(serves) > 1 and sorted(set(serves)) != ["high", "low"]:
+        if "all" not in serves and sorted(set(serves)) != ["high", "low"]:
+            missing = "low" if "high" in serves else "high"
             raise ScenarioError(
-                "with several classes, each value class (high, low) needs a class that serves it",
+                f"no class serves the {missing}-value water: one class serving 'all' searches everything, "
+                "or give classes that serve 'high' and 'low'",
                 key="vehicle_classes",
             )
         total = sum(c.count for c in self.vehicle_classes)
@@ -914,6 +916,8 @@ def _read_value_file(r: _Reader, base: Path) -> np.ndarray:
             raise r.err("file", f"value-map file {shown} does not exist")
         if suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
+        elif not path.read_text(encoding="utf-8").strip():
+            raise r.err("file", f"{shown} is empty")
         else:
             arr = np.loadtxt(path, delimiter=",", ndmin=2)
         if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "biuf":
