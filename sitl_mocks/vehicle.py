@@ -836,9 +836,9 @@ class MockVehicle:
             self._opaque[mission_type] = 0
             if mission_type == MISSION:
                 self.runner.reset()
-            self._send_ack(addr, src, ACCEPTED, mission_type, 0)
             self._log_upload(upload, mission_type, 0, ACCEPTED, src)
             self._persist()
+            self._send_ack(addr, src, ACCEPTED, mission_type, 0)
             return
         self._px4_transfer_seq = 0
         self._uploads[mission_type] = upload
@@ -926,9 +926,10 @@ class MockVehicle:
             self._px4_transfer_crc = upload.crc
         elif mission_type == MISSION and self.runner.state in (COMPLETE, NOT_STARTED):
             self.runner.reset()
-        self._send_ack(upload.addr, upload.partner, ACCEPTED, mission_type, opaque)
+        # stored and written before the ACK goes out, so whoever sees the ACK sees the file
         self._log_upload(upload, mission_type, upload.count, ACCEPTED, upload.partner)
         self._persist()
+        self._send_ack(upload.addr, upload.partner, ACCEPTED, mission_type, opaque)
 
     def _drop_upload(self, mission_type: int) -> None:
         upload = self._uploads.pop(mission_type, None)
@@ -1163,8 +1164,8 @@ class MockVehicle:
         if MISSION in types:
             self.runner.reset()
         self._stats["clears"] += 1
-        self._send_ack(addr, src, ACCEPTED, mission_type)
         self._persist()
+        self._send_ack(addr, src, ACCEPTED, mission_type)
 
     # -- current item, commands ------------------------------------------------------------------------
     def _valid_current(self, seq: int) -> bool:

@@ -108,11 +108,14 @@ class Gcs:
         deadline = time.monotonic() + timeout
         last_count = time.monotonic()
         while time.monotonic() < deadline:
-            msg = self.recv({"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"}, timeout=0.2, sysid=target)
+            msg = self.recv({"MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"}, timeout=0.1, sysid=target)
             if msg is None:
                 if not requested and time.monotonic() - last_count > 0.5:
                     self.send(count_msg)  # like QGC: resend the count until the first request
                     last_count = time.monotonic()
+                elif requested and requested[-1] == len(items) - 1:
+                    # the final ACK may be lost: send the last item again (PX4 ACKs it again)
+                    self.send(self.item_message(items[-1], target, mission_type, legacy=legacy_items))
                 continue
             if msg.get_type() == "MISSION_ACK":
                 if msg.mission_type != mission_type:
