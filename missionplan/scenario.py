@@ -590,12 +590,13 @@ class Scenario:
         obstacles = [o.polygon for o in self.obstacles]
         for v in vehicles:
             p = shapely.Point(v.start)
+            at = f"({v.start[0]:.6g}, {v.start[1]:.6g}) nmi"
             key = "start.position" if not isinstance(self.starts, Mapping) else f"start.vehicles.{v.name}"
             if not area.buffer(1e-9).covers(p):
-                raise ScenarioError(f"the start {v.start} lies outside the sea area", key=key)
+                raise ScenarioError(f"the start {at} lies outside the sea area", key=key)
             for obs, poly in zip(self.obstacles, obstacles):
                 if poly.contains(p):
-                    raise ScenarioError(f"the start {v.start} lies inside obstacle {obs.name!r}", key=key)
+                    raise ScenarioError(f"the start {at} lies inside obstacle {obs.name!r}", key=key)
         _set(self, "vehicles", tuple(vehicles))
 
     def _check_value_map_covers(self, area: Polygon) -> None:
@@ -1021,6 +1022,10 @@ def load_scenario(path: str | Path) -> Scenario:
     try:
         data = tomllib.loads(text)
     except ValueError as exc:  # TOMLDecodeError, or an integer too long for int()
+        # tomllib ends its messages with "(at line N, column M)": the line is the key.
+        m = re.fullmatch(r"(.*) \(at line (\d+), column (\d+)\)", str(exc), flags=re.S)
+        if m:
+            raise ScenarioError(f"TOML syntax error: {m[1]} (column {m[3]})", file=path, key=f"line {m[2]}") from None
         raise ScenarioError(f"TOML syntax error: {exc}", file=path) from None
     except RecursionError:
         raise ScenarioError("TOML syntax error: arrays or tables nested too deeply", file=path) from None
@@ -1116,8 +1121,12 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
         if given[0] == "position":
             starts = st.point("position")
         elif given[0] == "latlon":
-            ll = st.point("latlon")
-            starts = tuple(_latlon_to_local([ll], frame, st, "latlon")[0])
+            lat, lon = st.point("latlon")
+            if not -90 <= lat <= 90:
+                raise st.err("latlon[0]", f"latitude {lat!r} is outside [-90, 90]")
+            if not -180 <= lon <= 180:
+                raise st.err("latlon[1]", f"longitude {lon!r} is outside [-180, 180]")
+            starts = tuple(_latlon_to_local([(lat, lon)], frame, st, "latlon")[0])
         else:
             vr = st.sub("vehicles")
             starts = {}

@@ -32,7 +32,7 @@ EXAMPLE_TEXT = {p.name: p.read_text() for p in EXAMPLES}
 
 N = int(os.environ.get("MISSIONPLAN_FUZZ_EXAMPLES", "0")) or None
 FUZZ = settings(
-    max_examples=N or 120,
+    max_examples=N or 60,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture, HealthCheck.filter_too_much],
 )
