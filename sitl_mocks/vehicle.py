@@ -70,6 +70,7 @@ class _Upload:
     count: int
     started: float
     next_seq: int = 0
+    last_seq: int | None = None  # MISSION_WRITE_PARTIAL_LIST: the last seq to take (else count - 1)
     received: int = 0
     buffer: list[dict] = field(default_factory=list)  # PX4: the new plan, swapped in when complete
     crc: int = 0
@@ -804,6 +805,29 @@ class MockVehicle:
         self._send_request(upload)
         self._arm_upload_timer(upload)
 
+    def _on_write_partial_list(self, msg, addr) -> None:
+        """ArduPilot replaces items start..end of the plan it holds (MAVProxy ``wp update``); PX4 ignores it."""
+        if self.flavour.name == "px4":
+            return
+        mission_type = self._mission_type_of(msg)
+        src = self._src(msg)
+        if not self._type_supported(mission_type, addr, src):
+            return
+        if mission_type in self._uploads:
+            self._send_ack(addr, src, DENIED, mission_type)
+            return
+        count = len(self._plans[mission_type])
+        start, end = int(msg.start_index), int(msg.end_index)
+        if start < 0 or start > count or end > count or end < start:
+            self._statustext(4, "Flight plan update rejected")
+            self._send_ack(addr, src, ERROR, mission_type)
+            return
+        upload = _Upload(mission_type, src, addr, count, started=self._now(), next_seq=start, last_seq=end,
+                         last_recv=self._now())
+        self._uploads[mission_type] = upload
+        self._send_request(upload)
+        self._arm_upload_timer(upload)
+
     def _px4_count(self, msg, addr, src, mission_type: int, count: int) -> None:
         running = next(iter(self._uploads.values()), None)
         if running is not None:
@@ -890,7 +914,8 @@ class MockVehicle:
         self._item_accepted(upload)
         if upload.mission_type not in self._uploads:
             return  # a fault ended the transfer
-        if upload.next_seq >= upload.count:
+        last = upload.last_seq if upload.last_seq is not None else upload.count - 1
+        if upload.next_seq > last:
             self._statustext(6, "Flight plan received")
             self._finish_upload(upload)
         else:
@@ -1264,6 +1289,7 @@ class MockVehicle:
         "MISSION_REQUEST": lambda self, msg, addr: self._on_request_item(msg, addr, legacy=True),
         "MISSION_ACK": _on_mission_ack,
         "MISSION_CLEAR_ALL": _on_clear_all,
+        "MISSION_WRITE_PARTIAL_LIST": _on_write_partial_list,
         "MISSION_SET_CURRENT": _on_set_current,
         "COMMAND_LONG": lambda self, msg, addr: self._on_command(msg, addr, is_int=False),
         "COMMAND_INT": lambda self, msg, addr: self._on_command(msg, addr, is_int=True),

@@ -338,3 +338,19 @@ def test_time_boot_ms_restarts_after_reboot(vehicle, gcs):
         after = msg.time_boot_ms if msg is not None else None
     assert after is not None and after < before + 300
     assert math.isfinite(after)
+
+
+def test_write_partial_list_replaces_a_range(vehicle, gcs):
+    old = with_home(waypoints(6, lat0=-35.0))
+    assert gcs.upload(old, SYS)[0].type == 0
+    replacement = with_home(waypoints(6, lat0=-34.0))
+    gcs.send(gcs.mav.mission_write_partial_list_encode(SYS, 1, 2, 3, 0))
+    for _ in range(2):
+        req = gcs.recv("MISSION_REQUEST", timeout=1.0)
+        gcs.send(gcs.item_message(replacement[req.seq], SYS, 0))
+    assert gcs.recv("MISSION_ACK", timeout=1.0).type == 0
+    held = [it["x"] for it in vehicle.mission_items()]
+    assert held[2:4] == [it["x"] for it in replacement[2:4]]
+    assert held[4:] == [it["x"] for it in old[4:]] and held[1] == old[1]["x"]
+    gcs.send(gcs.mav.mission_write_partial_list_encode(SYS, 1, 5, 99, 0))
+    assert gcs.recv("MISSION_ACK", timeout=1.0).type == 1  # past the end: rejected
