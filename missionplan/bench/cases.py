@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-MODES = ("baseline", "paper", "default")
+MODES = ("baseline", "paper", "hybrid", "default")
 GROUPS = ("single", "four", "extended")
 
 
@@ -22,7 +22,7 @@ GROUPS = ("single", "four", "extended")
 class BenchCase:
     group: str  # "single" (Tables 3-5), "four" (Sections 4.1-4.3), "extended" (Table 6)
     instance: str  # "circular", "rectangular", "irregular", "C1".."I5"
-    mode: str  # "baseline" | "paper" | "default"
+    mode: str  # "baseline" | "paper" | "hybrid" (the paper's layout, this project's router) | "default"
     run: int
     seed: int
     scenario_path: str
@@ -90,6 +90,8 @@ def scenario_for(case: BenchCase):
     method = {
         "baseline": {"layout": "baseline", "routing": "paper", "objective": "distance"},
         "paper": {"layout": "paper", "routing": "paper", "objective": "distance"},
+        # Separates the two halves of the paper's method: its points, routed by this project's solver.
+        "hybrid": {"layout": "paper", "routing": "default", "objective": "distance"},
         "default": {"layout": "default", "routing": "default"},
     }
     settings = {**method[case.mode], **dict(case.planner_overrides)}

@@ -22,7 +22,7 @@ def draw_figures(res: BenchResults, summary: dict, folder: Path) -> list[Path]:
     for group, offset, what in (("single", 0, "one_vehicle"), ("four", 1, "four_vehicles")):
         for area, entry in summary[group].items():
             for mode, m in entry["modes"].items():
-                if mode == "baseline":
+                if mode not in ("paper", "default"):  # the paper's figures, and the default's counterparts
                     continue
                 result = _run(res, group, area, mode, m["median_run"])
                 if result is None or result.plan is None:
@@ -30,9 +30,9 @@ def draw_figures(res: BenchResults, summary: dict, folder: Path) -> list[Path]:
                 plan = result.plan
                 number = AREA_FIGURES[area][offset]
                 path = folder / f"fig{number:02d}_{area}_{what}_{mode}.png"
-                title = (f"Fig. {number} ({mode} mode): {area}, {len(plan.vehicles)} vehicle(s), "
+                title = (f"Fig. {number} ({mode} mode): {area}, {len(plan.vehicles)} vehicle(s), seed {result.case.seed}\n"
                          f"{len(plan.layout.points)} points, longest path {plan.longest_path_nmi:.1f} nmi, "
-                         f"total {plan.total_path_nmi:.1f} nmi (seed {result.case.seed})")
+                         f"total {plan.total_path_nmi:.1f} nmi")
                 plotting.save_map(path, plan.scenario, layout=plan.layout,
                                   routes={v.name: v.route.path_xy for v in plan.vehicles},
                                   starts={v.name: v.vehicle.start for v in plan.vehicles}, title=title)

@@ -2,8 +2,9 @@
 
 Groups:
 - ``single``: Tables 3-5, one vehicle with radius 5 nmi everywhere (examples/paper/*-r5.toml),
-  in three modes: the baseline, the paper's method and this project's default;
-- ``four``: the four-vehicle runs of Sections 4.1-4.3 (examples/<area>.toml), paper and default;
+  in four modes: the baseline, the paper's method, the paper's layout routed by this project's
+  solver ("hybrid", which tells the layout's share from the GA's) and this project's default;
+- ``four``: the four-vehicle runs of Sections 4.1-4.3 (examples/<area>.toml), paper, hybrid, default;
 - ``extended``: Table 6's 15 instances (examples/extended/*.toml), paper and default.
 
 ``--instances paper`` selects ``single`` and ``four``; ``extended`` selects Table 6.
@@ -55,10 +56,10 @@ def bench_instances(selection: str = "all", examples_dir: str | Path | None = No
     if selection in ("paper", "all"):
         for area in AREAS:
             out.append(BenchInstance("single", area, str(root / "paper" / f"{area}-r5.toml"),
-                                     ("baseline", "paper", "default"), PAPER["results_single_vehicle"][area]))
+                                     ("baseline", "paper", "hybrid", "default"), PAPER["results_single_vehicle"][area]))
         for area in AREAS:
             out.append(BenchInstance("four", area, str(root / f"{area}.toml"),
-                                     ("paper", "default"), PAPER["results_four_vehicles"][area]))
+                                     ("paper", "hybrid", "default"), PAPER["results_four_vehicles"][area]))
     if selection in ("extended", "all"):
         for name in EXTENDED:
             out.append(BenchInstance("extended", name, str(root / "extended" / f"{name}.toml"),

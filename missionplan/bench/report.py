@@ -40,6 +40,7 @@ AREA_FIGURES = {"circular": (3, 4, 5), "rectangular": (6, 7, 8), "irregular": (9
 MODE_TITLE = {
     "baseline": "Baseline (random sampling + standard TSP GA)",
     "paper": "The paper's method (Poisson-Voronoi + dual-chromosome GA)",
+    "hybrid": "The paper's layout + this project's router",
     "default": "This project's default",
 }
 
@@ -221,16 +222,17 @@ def _single_tables(summary: dict, flagged: list[str]) -> list[str]:
             med = m["median"]
             ref = paper["baseline"] if mode == "baseline" else paper["proposed"]
             dp, dl = rel(med["points"], ref["points"]), rel(med["longest_nmi"], ref["path"])
-            if mode != "default":
+            faithful = mode in ("baseline", "paper")
+            if faithful:
                 for what, d in (("points", dp), ("path", dl)):
                     if d is not None and abs(d) > FAITHFUL_BAND:
                         flagged.append(f"Table {AREA_TABLE[area]}, {mode}: {what} {_pct(d)}")
-            ref_note = "" if mode != "default" else " (paper's method)"
+            ref_note = "" if faithful else " (paper's method)"
             lines.append(
                 f"| {MODE_TITLE[mode]} | {med['points']} ({_ms(m['points'])}) | {ref['points']}{ref_note} | "
-                f"{_pct(dp)}{'' if mode == 'default' else _flag(dp)} | {100 * med['coverage']:.2f}% | "
+                f"{_pct(dp)}{_flag(dp) if faithful else ''} | {100 * med['coverage']:.2f}% | "
                 f"{med['longest_nmi']:.1f} ({_ms(m['longest'])}) | {ref['path']:g}{ref_note} | "
-                f"{_pct(dl)}{'' if mode == 'default' else _flag(dl)} |"
+                f"{_pct(dl)}{_flag(dl) if faithful else ''} |"
             )
         if "baseline" in entry["modes"] and "paper" in entry["modes"]:
             b, p = entry["modes"]["baseline"]["median"], entry["modes"]["paper"]["median"]
@@ -245,6 +247,11 @@ def _single_tables(summary: dict, flagged: list[str]) -> list[str]:
     return lines
 
 
+def _by_class(run: dict) -> str:
+    counts = run["points_by_class"]
+    return " / ".join(str(counts.get(vc, 0)) for vc in ("high", "low"))
+
+
 def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
     if not summary["four"]:
         return []
@@ -257,7 +264,8 @@ def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
         lines += [
             f"### {AREA_TITLE[area].capitalize()}",
             "",
-            "| Run | Points | UUV paths (nmi) | Total | Std of paths | Longest | Time saved vs one vehicle |",
+            "| Run | Points (high / low value) | UUV paths (nmi) | Total | Std of paths | Longest "
+            "| Time saved vs one vehicle |",
             "|---|---|---|---|---|---|---|",
             f"| Paper (published) | {paper['points']} | {' / '.join(f'{p:.1f}' for p in paper['paths'])} | "
             f"{paper['total']:.1f} | {paper['std']:.1f} | {max(paper['paths']):.1f} | "
@@ -267,7 +275,8 @@ def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
             med = m["median"]
             paths = [v["path_nmi"] for v in med["vehicles"]]
             lines.append(
-                f"| {MODE_TITLE[mode]} (median run) | {med['points']} | {' / '.join(f'{p:.1f}' for p in paths)} | "
+                f"| {MODE_TITLE[mode]} (median run) | {med['points']} ({_by_class(med)}) | "
+                f"{' / '.join(f'{p:.1f}' for p in paths)} | "
                 f"{med['total_nmi']:.1f} | {med['path_std_nmi']:.1f} | {med['longest_nmi']:.1f} | "
                 f"{_pct(m['time_saving'], False)} |"
             )
@@ -406,11 +415,16 @@ def _why(summary: dict, flagged: list[str]) -> list[str]:
         "- **Table 6's obstacle sets.** I1–I3 use the paper's first one to three obstacles; I4 and I5 add two "
         "obstacles of this project's choosing (the paper lists none), so I4 and I5 are not the paper's instances.",
         "- **The baseline's settings.** The paper says only that they follow Wang et al. [40]; here the baseline's GA "
-        "uses Table 2's population, generations and probabilities.",
+        "uses Table 2's population, generations and probabilities, over straight-line distances (its legs may cross "
+        "the irregular area's islands, as in a baseline that knows no obstacles).",
+        "- **Load split between the classes.** With two vehicles per class, each class's pair carries its own "
+        "class's points; the longest path follows the class with more work (points per class are shown above), "
+        "and that split comes from the value map.",
         "- **Randomness.** The paper reports one run (the median of several) per area; here the median of the runs "
         "above.  With five runs, run-to-run spread is itself several per cent (see the ± figures).",
         "",
     ]
+    lines += _ga_share(summary)
     if flagged:
         lines.append(f"Figures of the paper's mode more than {100 * FAITHFUL_BAND:.0f}% from the paper's:")
         lines.append("")
@@ -418,6 +432,38 @@ def _why(summary: dict, flagged: list[str]) -> list[str]:
     else:
         lines.append(f"Every point count and path length of the paper's mode lies within "
                      f"{100 * FAITHFUL_BAND:.0f}% of the paper's.")
+    lines.append("")
+    return lines
+
+
+def _ga_share(summary: dict) -> list[str]:
+    """Tells the layout's share of a path difference from the GA's, with the hybrid runs."""
+    rows, gap_is_routing = [], []
+    for area, entry in summary["single"].items():
+        modes, ref = entry["modes"], entry["paper"]["proposed"]
+        if "paper" in modes and "hybrid" in modes:
+            dp = rel(modes["paper"]["median"]["longest_nmi"], ref["path"])
+            dh = rel(modes["hybrid"]["median"]["longest_nmi"], ref["path"])
+            rows.append(f"Table {AREA_TABLE[area]} ({area}): the paper's mode {_pct(dp)}, the same kind of points "
+                        f"routed by this project's solver {_pct(dh)}")
+            gap_is_routing.append(dp is not None and dh is not None and dp > FAITHFUL_BAND and abs(dh) < dp / 2)
+    for area, entry in summary["four"].items():
+        modes, ref = entry["modes"], max(entry["paper"]["paths"])
+        if "paper" in modes and "hybrid" in modes:
+            dp = rel(modes["paper"]["median"]["longest_nmi"], ref)
+            dh = rel(modes["hybrid"]["median"]["longest_nmi"], ref)
+            rows.append(f"four vehicles ({area}), longest path: the paper's mode {_pct(dp)}, hybrid {_pct(dh)}")
+    if not rows:
+        return []
+    lines = ["- **The GA's share.** Path length against the paper's, for the paper's layout routed two ways "
+             "(the paper's GA; this project's router, the \"hybrid\" rows):", ""]
+    lines += [f"  - {r}" for r in rows]
+    if gap_is_routing and all(gap_is_routing):
+        lines += ["", "  The paper's mode runs the GA with the operators the paper describes and nothing else "
+                  "(no local search).  Its paths are far longer than the paper's, while the same kind of points "
+                  "routed by a strong solver come much closer: the published lengths are those of near-optimal "
+                  "tours, which the described GA at Table 2's population and generations does not reach here.  "
+                  "The paper describes no further improvement step."]
     lines.append("")
     return lines
 

@@ -57,7 +57,7 @@ def make_cases(instances: Iterable[BenchInstance], runs: int, seed: int,
                     group=inst.group, instance=inst.name, mode=mode, run=run, seed=seed + run,
                     scenario_path=inst.scenario_path, planner_overrides=overrides,
                     # The maps of Figures 3-11 are drawn for the one- and four-vehicle runs only.
-                    keep_plan=inst.group in ("single", "four") and mode != "baseline",
+                    keep_plan=inst.group in ("single", "four") and mode in ("paper", "default"),
                 ))
     return cases
 

@@ -63,8 +63,8 @@ def test_tiny_bench_writes_the_files_and_tables(tiny):
     assert "| Method | Detection points | Paper | Δ |" in md
     assert md.count("| Paper (published) | 87 | 111.9 / 108.7 / 96.1 / 109.7 |") == 1
     assert "Planner overrides" in md  # a run with test settings says so
-    assert set(data["single"]["circular"]["modes"]) == {"baseline", "paper", "default"}
-    assert set(data["four"]["circular"]["modes"]) == {"paper", "default"}
+    assert set(data["single"]["circular"]["modes"]) == {"baseline", "paper", "hybrid", "default"}
+    assert set(data["four"]["circular"]["modes"]) == {"paper", "hybrid", "default"}
 
 
 def test_per_run_figures_recomputed_from_the_listed_paths(tiny):
@@ -95,7 +95,7 @@ def test_per_run_figures_recomputed_from_the_listed_paths(tiny):
 
 def test_time_saving_recomputed_from_longest_and_single_path(tiny):
     _, _, data, md = tiny
-    for mode in ("paper", "default"):
+    for mode in ("paper", "hybrid", "default"):
         four = data["four"]["circular"]["modes"][mode]
         one = data["single"]["circular"]["modes"][mode]
         single_path = min(r["longest_nmi"] for r in one["runs"])  # the median of two runs: the shorter
@@ -276,7 +276,7 @@ def test_cases_are_seeded_and_picklable():
     from missionplan.bench import make_cases
 
     cases = make_cases(bench_instances("all", EXAMPLES), runs=3, seed=7)
-    assert len(cases) == 3 * (3 * 3 + 3 * 2 + 15 * 2)
+    assert len(cases) == 3 * (3 * 4 + 3 * 3 + 15 * 2)
     assert {c.seed for c in cases} == {7, 8, 9}
     assert pickle.loads(pickle.dumps(cases)) == cases
     assert all(isinstance(c, BenchCase) for c in cases)
