@@ -22,6 +22,7 @@ from numba import njit
 
 EPS = 1e-9
 ENDURANCE_PENALTY = 100.0
+DOUBLE_BRIDGE_SPAN = 12
 
 
 # ---------------------------------------------------------------- random numbers
@@ -426,7 +427,20 @@ def _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur,
 
 
 @njit(cache=True)
-def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed):
+def _wake(active, a, b, c, d):
+    """Don't-look bits: points next to a change are examined again."""
+    if a >= 0:
+        active[a] = True
+    if b >= 0:
+        active[b] = True
+    if c >= 0:
+        active[c] = True
+    if d >= 0:
+        active[d] = True
+
+
+@njit(cache=True)
+def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
     """Reversal in u's route that makes u and its neighbour v adjacent; returns True if applied."""
     k = route_of[u]
     i = pos_of[u]
@@ -436,6 +450,7 @@ def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed):
         nj = _at(R, cnt, k, j + 1)
         delta = D[u, v] + link(a1, nj, k, D, Ds, closed) - D[u, a1] - link(v, nj, k, D, Ds, closed)
         if delta < -EPS:
+            _wake(active, u, a1, v, nj)
             _reverse(R, k, i + 1, j)
             return True
     elif j < i - 1:  # reverse [j+1..i]: edges (v, u) and (R[j+1], after u)
@@ -443,13 +458,14 @@ def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed):
         ni = _at(R, cnt, k, i + 1)
         delta = D[v, u] + link(b1, ni, k, D, Ds, closed) - D[v, b1] - link(u, ni, k, D, Ds, closed)
         if delta < -EPS:
+            _wake(active, v, b1, u, ni)
             _reverse(R, k, j + 1, i)
             return True
     return False
 
 
 @njit(cache=True)
-def _try_head_reversal(R, cnt, k, D, Ds, closed):
+def _try_head_reversal(R, cnt, k, D, Ds, closed, active):
     """Reverses a leading part of route k where the start then sees a nearer first point."""
     c = cnt[k]
     if c < 2:
@@ -459,13 +475,14 @@ def _try_head_reversal(R, cnt, k, D, Ds, closed):
         nj = _at(R, cnt, k, j + 1)
         delta = Ds[k, R[k, j]] + link(r0, nj, k, D, Ds, closed) - Ds[k, r0] - link(R[k, j], nj, k, D, Ds, closed)
         if delta < -EPS:
+            _wake(active, r0, R[k, j], nj, -1)
             _reverse(R, k, 0, j)
             return True
     return False
 
 
 @njit(cache=True)
-def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg):
+def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active):
     """Moves a segment of 1-3 points that begins or ends at u next to one of u's neighbours,
     in u's route or another; returns the routes changed (a, b) or (-1, -1)."""
     a = route_of[u]
@@ -524,6 +541,8 @@ def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, e
                             continue
                     for t in range(s):
                         seg[t] = R[a, i0 + s - 1 - t] if rev else R[a, i0 + t]
+                    _wake(active, prev, nxt, f, l)
+                    _wake(active, x, y, -1, -1)
                     jr = j if (b != a or j < i0) else j - s
                     q = jr + 1 if side == 0 else jr
                     _remove_segment(R, cnt, a, i0, s)
@@ -533,7 +552,7 @@ def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, e
 
 
 @njit(cache=True)
-def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed):
+def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, active):
     """Exchanges u with the point before or after a neighbour v in another route."""
     a = route_of[u]
     i = pos_of[u]
@@ -558,6 +577,8 @@ def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur
             fa = fval(La, cnt[a], a, inv, dwell, endur)
             fb = fval(Lb, cnt[b], b, inv, dwell, endur)
             if _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
+                _wake(active, pa, na, pb, nb)
+                _wake(active, u, w, -1, -1)
                 R[a, i] = w
                 R[b, kk] = u
                 return b
@@ -565,7 +586,7 @@ def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur
 
 
 @njit(cache=True)
-def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp):
+def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active):
     """2-opt*: u's route keeps its points up to u and continues with a neighbour v and the rest
     of v's route; v's route continues with what followed u."""
     a = route_of[u]
@@ -597,6 +618,7 @@ def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell,
         fa = fval(La, na, a, inv, dwell, endur)
         fb = fval(Lb, nb, b, inv, dwell, endur)
         if _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
+            _wake(active, u, v, _at(R, cnt, a, i + 1), _at(R, cnt, b, j - 1))
             m_ = 0
             for t in range(i + 1, ca):
                 tmp[m_] = R[a, t]
@@ -612,12 +634,14 @@ def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell,
 
 
 @njit(cache=True)
-def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes):
+def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes, active):
     """Granular local search (moves that make a point adjacent to one of its nearest
     neighbours): 2-opt and segment relocation (or-opt) within a route, relocation, swap and
     tail exchange (2-opt*) between routes, until a whole pass finds nothing.  Moves between
     routes are accepted when they shorten the longer of the two routes (or keep it and
-    shorten their sum).  Works in place; returns the largest objective value."""
+    shorten their sum).  Only points flagged in ``active`` are examined, and points next to a
+    change are flagged again (don't-look bits).  Works in place; returns the largest objective
+    value."""
     m = Ds.shape[0]
     n = seq.shape[0]
     R = np.zeros((m, n), dtype=seq.dtype)
@@ -635,16 +659,19 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes)
     for _pass in range(max_passes):
         improved = False
         for k in range(m):
-            while _try_head_reversal(R, cnt, k, D, Ds, closed):
+            while _try_head_reversal(R, cnt, k, D, Ds, closed, active):
                 _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                 improved = True
         for u in range(n):
+            if not active[u]:
+                continue
+            active[u] = False
             for t_ in range(nbr.shape[1]):
                 v = nbr[u, t_]
-                if route_of[v] == route_of[u] and _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed):
+                if route_of[v] == route_of[u] and _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
                     _refresh(R, cnt, route_of[u], pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     improved = True
-            a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg)
+            a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active)
             if a >= 0:
                 _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                 if b != a:
@@ -652,13 +679,13 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes)
                 improved = True
             if m > 1:
                 a = route_of[u]
-                b = _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed)
+                b = _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, active)
                 if b >= 0:
                     _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     improved = True
                 a = route_of[u]
-                b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp)
+                b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active)
                 if b >= 0:
                     _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
@@ -674,9 +701,10 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes)
 
 
 @njit(cache=True)
-def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state):
-    """A random kick for iterated local search: a double bridge inside the worst route, and
-    points moved from it to random places in other routes."""
+def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state, active):
+    """A random kick for iterated local search: a local double bridge (segments of at most
+    ``DOUBLE_BRIDGE_SPAN`` points) inside the worst route, and ``strength`` points moved from it
+    to random places in other routes.  Flags the points next to each change in ``active``."""
     m = Ds.shape[0]
     n = seq.shape[0]
     fk = np.empty(m)
@@ -693,10 +721,12 @@ def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state):
     if c >= 8:
         # double bridge: A B C D -> A C B D on the worst route
         p = np.empty(3, dtype=np.int64)
-        for t in range(3):
-            p[t] = 1 + rand_int(state, c - 1)
-        p.sort()
-        if p[0] < p[1] < p[2]:
+        p[0] = 1 + rand_int(state, c - 3)
+        p[1] = p[0] + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
+        p[2] = p[1] + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
+        if p[2] < c:
+            for t in range(3):
+                _wake(active, R[w, p[t] - 1], R[w, p[t]], -1, -1)
             tmp = np.empty(c, dtype=seq.dtype)
             o = 0
             for t in range(p[0]):
@@ -722,8 +752,11 @@ def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state):
                 b += 1
             i = rand_int(state, cnt[w])
             seg[0] = R[w, i]
+            _wake(active, seg[0], _at(R, cnt, w, i - 1), _at(R, cnt, w, i + 1), -1)
             _remove_segment(R, cnt, w, i, 1)
-            _insert_segment(R, cnt, b, rand_int(state, cnt[b] + 1), seg, 1)
+            q = rand_int(state, cnt[b] + 1)
+            _wake(active, _at(R, cnt, b, q - 1), _at(R, cnt, b, q), -1, -1)
+            _insert_segment(R, cnt, b, q, seg, 1)
     from_routes(R, cnt, seq, splits)
 
 

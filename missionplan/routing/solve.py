@@ -31,8 +31,9 @@ Progress = Callable[[int, int, str], None] | None
 STYLE_PAPER, STYLE_DEFAULT, STYLE_BASELINE = 0, 1, 2
 CHUNK_GENERATIONS = 50
 SEEDS_POLISHED = 4  # default method: seeds improved by local search before the GA
-FINAL_ILS_ITERATIONS = 400  # default method: kicks of the iterated local search at the end
+FINAL_ILS_ITERATIONS = 3000  # default method: kicks of the iterated local search at the end
 FINAL_ILS_STALL = 120
+LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest  # ... stopping after this many without improvement
 
 
@@ -79,6 +80,21 @@ def neighbour_lists(D: np.ndarray, k: int) -> np.ndarray:
     return np.ascontiguousarray(np.take_along_axis(part, order, axis=1).astype(np.int64))
 
 
+def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed) -> float:
+    """Local search from every point, in place; returns the objective."""
+    active = np.ones(len(seq), dtype=np.bool_)
+    return float(K.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
+
+
+def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
+    """One iterated-local-search step on a copy: perturb, then repair around the changes."""
+    s2, p2 = seq.copy(), spl.copy()
+    active = np.zeros(len(seq), dtype=np.bool_)
+    K.perturb(s2, p2, D, Ds, inv, dwell, endur, closed, strength, state, active)
+    val = float(K.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
+    return s2, p2, val
+
+
 def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search):
     pop_seq = np.empty((P, n), dtype=np.int32)
     pop_split = np.empty((P, max(m - 1, 0)), dtype=np.int64)
@@ -98,7 +114,7 @@ def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, r
             K.split_descent(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, pref)
         if local_search:
             for i in range(min(P, max(SEEDS_POLISHED, len(seeds)))):
-                K.local_search(pop_seq[i], pop_split[i], D, Ds, nbr, inv, dwell, endur, closed, 1000)
+                _polish(pop_seq[i], pop_split[i], D, Ds, nbr, inv, dwell, endur, closed)
     pop_obj = np.array([K.evaluate(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, fk) for i in range(P)])
     return pop_seq, pop_split, pop_obj
 
@@ -131,14 +147,12 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
         done += step
         if local_search and done % ls_every == 0:
             b = int(np.argmin(pop_obj))
-            seq, spl = pop_seq[b].copy(), pop_split[b].copy()
-            K.perturb(seq, spl, D, Ds, inv, dwell, endur, closed, 2, state)
-            val = K.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, 1000)
+            seq, spl, val = _kick(pop_seq[b], pop_split[b], 2, D, Ds, nbr, inv, dwell, endur, closed, state)
             w = int(np.argmax(pop_obj))
-            if val < pop_obj[b] - 1e-9 or (val <= pop_obj[b] + 1e-9 and rng.random() < 0.5):
+            if val <= pop_obj[b] + 1e-9:
                 pop_seq[w], pop_split[w], pop_obj[w] = seq, spl, val
             # the incumbent itself, polished in place
-            pop_obj[b] = K.local_search(pop_seq[b], pop_split[b], D, Ds, nbr, inv, dwell, endur, closed, 1000)
+            pop_obj[b] = _polish(pop_seq[b], pop_split[b], D, Ds, nbr, inv, dwell, endur, closed)
             hb[done - 1] = pop_obj.min()
         if progress_cb is not None:
             progress_cb(done, G)
@@ -148,19 +162,17 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
     b = int(np.argmin(pop_obj))
     seq, spl, best = pop_seq[b].copy(), pop_split[b].copy(), float(pop_obj[b])
     if local_search:
-        best = K.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, 1000)
+        best = _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed)
         stall = 0
         for _ in range(FINAL_ILS_ITERATIONS):
             if stall >= FINAL_ILS_STALL or (deadline is not None and time.perf_counter() > deadline):
                 break
-            s2, p2 = seq.copy(), spl.copy()
-            K.perturb(s2, p2, D, Ds, inv, dwell, endur, closed, 1 + int(rng.integers(3)), state)
-            val = K.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, 1000)
+            s2, p2, val = _kick(seq, spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed, state)
             if val < best - 1e-9:
                 seq, spl, best, stall = s2, p2, val, 0
             else:
                 stall += 1
-                if val <= best + 1e-9:
+                if val <= best + 1e-9:  # sideways moves keep the walk going
                     seq, spl = s2, p2
         if len(hb):
             hb[-1] = min(hb[-1], best)
