@@ -22,6 +22,7 @@ from .coverage import (
     uncovered_geometry,
 )
 
+NUDGE_ROUNDS = 4  # exact-check rounds that may move points before new ones are added
 MIN_WATER_AREA = 1e-6  # nmi^2: less than this is a seam artefact, not water to search
 
 
@@ -157,19 +158,68 @@ def prune(points: np.ndarray, samples: Samples, radius: float, keep_first: int =
     return pts[alive]
 
 
+def nudge_towards(points: np.ndarray, targets: np.ndarray, samples: Samples, domain: ClassDomain,
+                  radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Covers small leftover pockets by moving a nearby point instead of adding one.
+
+    For each target (a point of an uncovered pocket) the three nearest points are
+    tried: moved towards it just far enough to reach it, a move is kept when every
+    sample only that point covered stays covered and the point stays in the placement
+    water.  Returns (points, mask of the targets now reached).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2).copy()
+    reached = np.zeros(len(targets), dtype=bool)
+    if len(pts) == 0 or samples.tree is None:
+        return pts, reached
+    s = samples.points
+    lists = [np.asarray(lst, dtype=np.int64) for lst in samples.tree.query_ball_point(pts, radius)]
+    counts = np.zeros(len(s), dtype=np.int64)
+    for lst in lists:
+        counts[lst] += 1
+    r2 = radius * radius
+    for t, u in enumerate(targets):
+        dist, idx = cKDTree(pts).query(u, k=min(3, len(pts)))
+        for d, j in zip(np.atleast_1d(dist), np.atleast_1d(idx)):
+            if d <= radius:
+                reached[t] = True
+                break
+            if d > 1.2 * radius:
+                break
+            for extra in (0.02, 0.05, 0.1):
+                new = pts[j] + (u - pts[j]) / d * (d - radius + extra)
+                if not shapely.intersects_xy(domain.place, new[0], new[1]):
+                    continue
+                own = lists[j][counts[lists[j]] == 1]
+                if np.any(((s[own] - new) ** 2).sum(axis=1) > r2):
+                    continue
+                counts[lists[j]] -= 1
+                lists[j] = np.asarray(samples.tree.query_ball_point(new, radius), dtype=np.int64)
+                counts[lists[j]] += 1
+                pts[j] = new
+                reached[t] = True
+                break
+            if reached[t]:
+                break
+    return pts, reached
+
+
 def ensure_covered(points: np.ndarray, domain: ClassDomain, grid_nmi: float,
                    samples: Samples | None = None, max_rounds: int = 50) -> tuple[np.ndarray, int]:
-    """Makes the coverage check pass: repairs against the check's own samples, then fills
-    any sliver the exact disc-union test still finds.  Returns (points, number added)."""
+    """Makes the coverage check pass: repairs against the check's own samples, then covers
+    any sliver the exact disc-union test still finds -- by moving a nearby point when
+    that keeps the samples covered, else by adding one.  Returns (points, number added)."""
     rd = domain.design_radius
     n0 = len(points)
     samples = samples or Samples(domain, grid_nmi)
     pts = greedy_repair(points, samples, domain, rd)
-    for _ in range(max_rounds):
+    for round_ in range(max_rounds):
         pieces = significant_pieces(uncovered_geometry(domain.water, pts, rd), domain.water.area)
         if not pieces:
             break
         reps = np.array([[p.representative_point().x, p.representative_point().y] for p in pieces])
-        pts = np.concatenate([pts, snap_into(domain.place, reps)])
+        reached = np.zeros(len(reps), dtype=bool)
+        if round_ < NUDGE_ROUNDS:
+            pts, reached = nudge_towards(pts, reps, samples, domain, rd)
+        if not reached.any():
+            pts = np.concatenate([pts, snap_into(domain.place, reps)])
     return pts, len(pts) - n0
-

@@ -54,7 +54,8 @@ from .common import (
 )
 
 ANGLE_STEP_DEG = 15.0
-SCREEN_KEEP = 6  # candidates that get the full repair-and-prune treatment
+SCREEN_KEEP = 6  # candidates repaired and pruned on coarse samples
+FINALISTS = 2  # of those, finished on the fine samples and the exact check
 ROUND_FILL = 0.9  # a piece filling this much of its enclosing circle also gets rings
 COARSE_GRID = 1.0  # nmi: sample grid on which candidates are ranked
 COARSE_SHRINK = 0.0  # nmi taken off the radius while ranking, so coarse winners survive the fine check
@@ -172,7 +173,7 @@ def _ring_keys(points: np.ndarray, centre: np.ndarray, ring_rho: np.ndarray) -> 
 
 def row_candidates(piece, domain: ClassDomain, spacing: float):
     """Raw (unrepaired) row lattices: yields (points, angle, rows, row_y)."""
-    r = domain.design_radius
+    r = domain.design_radius * (1.0 - LATTICE_SLACK)
     for angle in orientations(piece, domain.radius):
         rot = _rotate(np.asarray(piece.exterior.coords), -angle)
         x0, y0 = rot.min(axis=0)
@@ -205,8 +206,13 @@ def _ring(centre: np.ndarray, rho: float, n: int, phase: float) -> np.ndarray:
     return centre + rho * np.column_stack([np.cos(t), np.sin(t)])
 
 
-RING_PHASES = 12  # rotations of a ring tried against the ring outside it
-RING_CHECK_GRID = 0.5
+RING_PHASES = 8  # rotations of a ring tried against the ring outside it
+RING_CHECK_GRID = 0.25
+RING_MARGIN = 0.0  # nmi
+# Lattices are built for a radius this much smaller than the design radius: at the exact
+# critical spacing three discs meet in a single point, and rounding then leaves slivers.
+LATTICE_SLACK = 0.004
+RING_SHIFTS = (0.0, 0.06, -0.06, 0.12, -0.12)  # ring radius nudges, in units of the ring spacing
 
 
 def ring_candidates(piece, domain: ClassDomain, spacing: float):
@@ -223,48 +229,57 @@ def ring_candidates(piece, domain: ClassDomain, spacing: float):
     outer = shapely.minimum_bounding_radius(piece)
     if outer <= 0 or piece.area < ROUND_FILL * math.pi * outer * outer:
         return
-    r = domain.design_radius
-    # Bands are checked on a half-mile grid at a slightly smaller radius, so that pockets
-    # smaller than the grid (phases that only just meet) are not mistaken for coverage.
+    # Rings that only just meet leave pockets smaller than any sample grid, each of
+    # which would cost a point later: they are built for a slightly smaller radius and
+    # their bands checked on a half-mile grid at a smaller one still.
+    r = domain.design_radius * (1.0 - LATTICE_SLACK) - RING_MARGIN
     r_check = r - 0.3 * RING_CHECK_GRID
     samples = np.concatenate([grid_samples(piece, RING_CHECK_GRID), boundary_samples(piece, RING_CHECK_GRID)])
     srho = np.hypot(*(samples - centre).T)
-    k0 = ring_count(outer, r, spacing)
-    ks = (k0 - 1, k0, k0 + 1) if spacing >= 1.0 else (k0,)
-    for k in ks:
+    k = ring_count(outer, r, spacing)
+    for k in (k,):
         geom = ring_geometry(outer, r, k) if k >= 2 else None
         if geom is None:
             continue
         e, s, a = geom
         rho = outer - e - s * np.arange(k)
         rho[-1] = 0.0
-        rings = []
+        rings: list[np.ndarray] = []
+        prev = np.inf  # radius of the ring placed outside this one (the coast: none)
         for i in range(k - 1):
-            p = rho[i]
-            if i == 0:
-                # the coast midway between two ring points is sqrt(R^2 + p^2 - 2 R p cos(pi/n)) from them
-                c = (outer * outer + p * p - r * r) / (2 * outer * p)
-                n_min = int(math.ceil(math.pi / math.acos(c))) if c < 1 else 3
-            else:
-                n_min = int(math.ceil(2 * math.pi * p / a))
-            # the band between this ring and the one outside it (the coast for ring 0);
-            # the innermost ring also answers for the disc around the centre point
-            hi = rho[i - 1] if i > 0 else np.inf
-            lo = 0.0 if i == k - 2 else p
-            band = samples[(srho > lo) & (srho <= hi)]
-            fixed = ([rings[-1]] if rings else []) + ([centre[None, :]] if i == k - 2 else [])
             best = None
-            for n in range(max(3, n_min), max(3, n_min) + 5):
-                for phase in np.arange(RING_PHASES) / RING_PHASES:
-                    ring = _ring(centre, p, n, phase)
-                    miss = int((~covered_mask(band, np.concatenate([ring, *fixed]), r_check)).sum())
-                    if best is None or miss < best[0]:
-                        best = (miss, ring)
-                    if miss == 0:
+            # nudging a ring's radius by a few percent of the spacing lets it mesh
+            # with the ring outside it when the point counts do not stagger
+            for n_extra in range(5):
+                for shift in RING_SHIFTS:
+                    p = rho[i] + shift * s
+                    if not 0 < p < prev:
+                        continue
+                    if i == 0:
+                        # the coast midway between two ring points is sqrt(R^2 + p^2 - 2 R p cos(pi/n)) from them
+                        c = (outer * outer + p * p - r * r) / (2 * outer * p)
+                        n_min = int(math.ceil(math.pi / math.acos(c))) if c < 1 else 3
+                    else:
+                        n_min = int(math.ceil(2 * math.pi * p / a))
+                    n = max(3, n_min) + n_extra
+                    # the band between this ring and the one outside it (the coast for ring 0);
+                    # the innermost ring also answers for the disc around the centre point
+                    lo = 0.0 if i == k - 2 else p
+                    band = samples[(srho > lo) & (srho <= prev)]
+                    fixed = ([rings[-1]] if rings else []) + ([centre[None, :]] if i == k - 2 else [])
+                    for phase in np.arange(RING_PHASES) / RING_PHASES:
+                        ring = _ring(centre, p, n, phase)
+                        miss = int((~covered_mask(band, np.concatenate([ring, *fixed]), r_check)).sum())
+                        if best is None or (miss, n) < (best[0], best[1]):
+                            best = (miss, n, ring, p)
+                        if miss == 0:
+                            break
+                    if best[0] == 0:
                         break
                 if best[0] == 0:
                     break
-            rings.append(best[1])
+            rings.append(best[2])
+            prev = best[3]
         pts = np.concatenate([*rings, centre[None, :]])
         yield pts, centre, rho, k
 
@@ -275,38 +290,55 @@ def _finish(points: np.ndarray, samples: Samples, domain: ClassDomain) -> np.nda
     return prune(pts, samples, rd)
 
 
-def structured_piece_layout(piece, domain: ClassDomain, spacing: float, coarse: Samples) -> Candidate:
-    water = piece  # this piece's water (part of the class's water)
+def _fine_finish(points: np.ndarray, fine: Samples, domain: ClassDomain, grid_nmi: float) -> np.ndarray:
+    rd = domain.design_radius
+    pts = greedy_repair(points, fine, domain, rd)
+    pts = prune(pts, fine, rd)
+    pts, _ = ensure_covered(pts, domain, grid_nmi, samples=fine)
+    return pts
+
+
+def structured_piece_layout(piece, domain: ClassDomain, spacing: float, grid_nmi: float,
+                            finalists: int = FINALISTS) -> Candidate:
+    """The best structured layout of one connected piece of a value class's water.
+
+    Every candidate is clipped; the best ``SCREEN_KEEP`` on raw counts (or sweep
+    lengths) are repaired and pruned on coarse samples; the best ``finalists`` of
+    those are finished on the coverage check's own samples and the exact test, and
+    the winner is the one with the fewest points (spacing 1) or the shortest sweep.
+    """
     raw: list[tuple] = []
     for pts, angle, k, row_y in row_candidates(piece, domain, spacing):
-        pts = _clip(pts, domain, water)
-        raw.append(("rows", pts, angle, k, (angle, row_y)))
+        raw.append(("rows", _clip(pts, domain, piece), angle, k, (angle, row_y)))
     for pts, centre, rho, k in ring_candidates(piece, domain, spacing):
-        pts = _clip(pts, domain, water)
-        raw.append(("rings", pts, 0.0, k, (centre, rho)))
+        raw.append(("rings", _clip(pts, domain, piece), 0.0, k, (centre, rho)))
     if not raw:
         return Candidate(np.empty((0, 2)), np.empty((0, 2)), "rows", 0.0, 0, np.empty((0, 2)), 0.0)
 
     def keys_of(family, pts, meta):
         return _row_keys(pts, *meta) if family == "rows" else _ring_keys(pts, *meta)
 
-    # Screen on the raw counts / sweep lengths, then repair and prune the best few.
-    def raw_score(item):
-        family, pts, angle, k, meta = item
-        if spacing >= 1.0:
-            return (len(pts), 0.0)
-        return (_sweep_length(pts, keys_of(family, pts, meta)), len(pts))
+    def score(pts, sweep):
+        return (len(pts), sweep) if spacing >= 1.0 else (sweep, len(pts))
 
-    raw.sort(key=raw_score)
-    best = None
+    raw.sort(key=lambda item: score(item[1], _sweep_length(item[1], keys_of(item[0], item[1], item[4]))))
+    coarse = Samples(domain, COARSE_GRID, candidate_spacing=0.5)
+    screened = []
     for family, pts, angle, k, meta in raw[:SCREEN_KEEP]:
         done = _finish(pts, coarse, domain)
+        screened.append((score(done, _sweep_length(done, keys_of(family, done, meta))), family, pts, angle, k, meta))
+    screened.sort(key=lambda item: item[0])
+    fine = Samples(domain, grid_nmi, candidate_spacing=0.5)
+    best = None
+    for _, family, pts, angle, k, meta in screened[:finalists]:
+        # The fine stage starts again from the clipped lattice: coarse pruning can drop
+        # a point whose water lies between coarse samples.
+        done = _fine_finish(pts, fine, domain, grid_nmi)
         key = keys_of(family, done, meta)
         cand = Candidate(done, pts, family, angle, k, key, _sweep_length(done, key))
-        score = (len(done), cand.sweep_length) if spacing >= 1.0 else (cand.sweep_length, len(done))
-        if best is None or score < best[0]:
-            best = (score, cand, meta)
-    return best[1]
+        if best is None or score(done, cand.sweep_length) < score(best.points, best.sweep_length):
+            best = cand
+    return best
 
 
 def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float):
@@ -314,19 +346,15 @@ def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float
     pieces = polygons_of(domain.water)
     chosen = []
     for piece in pieces:
-        sub = ClassDomain(domain.value_class, domain.radius, piece, domain.place.intersection(piece.buffer(1e-9))
-                          if len(pieces) > 1 else domain.place)
-        if sub.place.is_empty:
-            sub = ClassDomain(domain.value_class, domain.radius, piece, piece)
-        coarse = Samples(sub, COARSE_GRID, candidate_spacing=0.5)
-        chosen.append(structured_piece_layout(piece, sub, spacing, coarse))
-    # Coarse pruning can drop a point whose water lies between coarse samples, so the
-    # fine stage starts again from the winners' clipped lattices.
-    pts = np.concatenate([c.raw for c in chosen]) if chosen else np.empty((0, 2))
-    fine = Samples(domain, grid_nmi, candidate_spacing=0.5)
-    pts = greedy_repair(pts, fine, domain, domain.design_radius)
-    pts = prune(pts, fine, domain.design_radius)
-    pts, fixed = ensure_covered(pts, domain, grid_nmi, samples=fine)
+        place = domain.place.intersection(piece.buffer(1e-9)) if len(pieces) > 1 else domain.place
+        if place.is_empty or place.area < 1e-3 * piece.area:
+            place = piece
+        sub = ClassDomain(domain.value_class, domain.radius, piece, place)
+        chosen.append(structured_piece_layout(piece, sub, spacing, grid_nmi))
+    pts = np.concatenate([c.points for c in chosen]) if chosen else np.empty((0, 2))
+    # Each piece is covered on its own; the whole class is checked once more (the
+    # pieces' samples and slivers at shared edges).
+    pts, fixed = ensure_covered(pts, domain, grid_nmi)
     stats = {
         "pieces": [
             {"family": c.family, "angle_deg": round(math.degrees(c.angle), 1), "rows": c.rows, "points": len(c.points)}
