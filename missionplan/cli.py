@@ -48,6 +48,25 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_layout(args: argparse.Namespace) -> int:
+    from .atomic import atomic_output_dir
+    from .layout import make_layout
+    from .layout.export import write_layout_files
+    from .progress import note
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    note(f"laying out detection points for {scenario.name} ...", quiet=args.quiet)
+    layout = make_layout(scenario, args.method, seed=args.seed, spacing=args.spacing)
+    with atomic_output_dir(args.output) as tmp:
+        write_layout_files(tmp, scenario, layout)
+    for vc, n in layout.counts().items():
+        radius = float(layout.radius[layout.indices_of(vc)[0]])
+        print(f"{vc:<5} {n:>5} points  r = {radius:g} nmi  coverage {100 * layout.coverage.per_class[vc]:.2f}%")
+    print(f"total {len(layout)} points ({layout.method}, {layout.seconds:.2f} s); {layout.coverage}; wrote {args.output}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="missionplan",
@@ -67,6 +86,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip plan.png and convergence.png")
     p.set_defaults(func=cmd_plan)
 
+    p = sub.add_parser("layout", help="lay out detection points, prove coverage, write layout.geojson/.png")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("-o", "--output", required=True, help="output folder (replaced atomically)")
+    p.add_argument("--method", choices=("default", "paper", "baseline"), default=None,
+                   help="layout method (default: the scenario's planner.layout)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--spacing", type=float, default=None,
+                   help="structured layout spacing in (0, 1]: 1 = fewest points, lower = fewer rows, shorter path")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=cmd_layout)
+
     p = sub.add_parser("convert", help="convert a mission file between .plan, .waypoints/.txt and .geojson")
     p.add_argument("input", help="mission file to read (.plan, .waypoints or .txt)")
     p.add_argument("output", help="file to write (.plan, .waypoints, .txt or .geojson), by extension")
@@ -76,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .bench.cli import add_parser as add_bench_parser  # the bench's options live with the bench
 
     add_bench_parser(sub)
+
+    from .routing.standalone import add_route_parser  # the router on its own: CSV in, JSON out
+
+    add_route_parser(sub)
 
     return parser
 
