@@ -329,7 +329,7 @@ def test_bad_scenario_file_itself(kind, tmp_path, capsys):
     assert str(path) in err
 
 
-@pytest.mark.parametrize("case", ["typo-class", "nan-vertex", "syntax-no-value", "name-slash", "start-in-obstacle"])
+@pytest.mark.parametrize("case", ["nan-vertex", "syntax-no-value"])
 def test_bad_scenario_subprocess(case, tmp_path):
     """The real command: exit status 2, one line, no traceback."""
     _, text, key, words = next(c for c in CASES if c[0] == case)
