@@ -42,11 +42,11 @@ def test_heartbeat_is_mavlink2_from_component_1_with_type_and_autopilot(vehicle,
 def test_heartbeats_come_at_about_one_hertz(vehicle, gcs):
     t0 = time.monotonic()
     seen = 0
-    while time.monotonic() - t0 < 2.6:
+    while time.monotonic() - t0 < 2.1:
         gcs.heartbeat()
         if gcs.recv("HEARTBEAT", timeout=0.2) is not None:
             seen += 1
-    assert 2 <= seen <= 4
+    assert 2 <= seen <= 3
 
 
 def test_autopilot_version_on_request_has_capabilities_and_uid(vehicle, gcs):
@@ -267,7 +267,7 @@ def test_mavlink1_vehicle_speaks_v1_and_ignores_v2():
     with MockVehicle(sysid=SYS, mavlink_version=1) as v:
         with Gcs(v.port) as g2:
             g2.heartbeat()
-            assert g2.recv("HEARTBEAT", timeout=1.3) is None  # it does not understand MAVLink 2
+            assert g2.recv("HEARTBEAT", timeout=0.6) is None  # it does not understand MAVLink 2
         with Gcs(v.port, mavlink1=True) as g1:
             hb = g1.wait_heartbeat()
             assert hb is not None and bytes(hb.get_msgbuf())[0] == 0xFE

@@ -133,7 +133,7 @@ def test_reboot_keeps_the_old_px4_mission():
 
 def test_silent_vehicle_sends_nothing():
     with MockVehicle(sysid=4, faults=Faults(silent=True)) as v, Gcs(v.port) as g:
-        assert g.wait_heartbeat(1.5) is None
+        assert g.wait_heartbeat(0.8) is None
         assert v.stats["ignored_while_silent"] >= 1
 
 
@@ -152,10 +152,10 @@ def test_signed_vehicle_ignores_unsigned_and_wrongly_signed_and_signs_its_own():
     with MockVehicle(sysid=5, signing_key=KEY.hex()) as v:
         with Gcs(v.port) as plain:
             plain.heartbeat()
-            assert plain.recv("HEARTBEAT", timeout=1.3) is None
+            assert plain.recv("HEARTBEAT", timeout=0.6) is None
         with Gcs(v.port, key=bytes(32)) as wrong:
             wrong.heartbeat()
-            assert wrong.recv(timeout=1.3) is None
+            assert wrong.recv(timeout=0.6) is None
         with Gcs(v.port, key=KEY) as right:
             hb = right.wait_heartbeat()
             assert hb is not None

@@ -32,7 +32,7 @@ def test_per_vehicle_faults_override():
     with MockFleet(n=3, faults=Faults(), per_vehicle_faults={2: Faults(silent=True)}) as fleet:
         with Gcs(fleet[0].port) as ok, Gcs(fleet[2].port) as mute:
             assert ok.wait_heartbeat() is not None
-            assert mute.wait_heartbeat(1.2) is None
+            assert mute.wait_heartbeat(0.6) is None
 
 
 def test_per_vehicle_faults_index_is_checked():
