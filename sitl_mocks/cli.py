@@ -58,6 +58,13 @@ def _mav_type(text: str) -> int:
         raise argparse.ArgumentTypeError(f"unknown MAV_TYPE {text!r}: a number or one of {', '.join(MAV_TYPES)}") from None
 
 
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"--gcs-address must be HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="sitl-mocks", description="MAVLink mock vehicles on 127.0.0.1")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
@@ -74,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--duration", type=_non_negative, help="stop after this many seconds")
     serve.add_argument("--time-scale", type=_non_negative, default=1.0, help="simulated seconds per wall second")
     serve.add_argument("--mavlink1", action="store_true", help="speak MAVLink 1 only")
+    serve.add_argument("--gcs-address", type=_host_port, metavar="HOST:PORT",
+                       help="also send to this ground station from the start (as SITL --out does)")
     return parser
 
 
@@ -96,7 +105,7 @@ def _serve(args: argparse.Namespace) -> int:
         fleet = MockFleet(n=args.vehicles, base_port=args.base_port, sysid_base=args.sysid_base,
                           flavour=args.flavour, mav_type=args.mav_type, faults=faults, seed=args.seed,
                           store_dir=args.store, signing_key=args.signing_key, time_scale=args.time_scale,
-                          mavlink_version=1 if args.mavlink1 else 2)
+                          mavlink_version=1 if args.mavlink1 else 2, gcs_address=args.gcs_address)
     except OSError as exc:
         if exc.errno == errno.EADDRINUSE:
             print(f"sitl-mocks: a port in {args.base_port}..{args.base_port + args.vehicles - 1} is already in use",

@@ -149,7 +149,7 @@ def test_no_space_above_655(vehicle, gcs):
     ack = gcs.recv("MISSION_ACK", timeout=1.0)
     assert ack.type == 4  # NO_SPACE
     text = gcs.recv("STATUSTEXT", timeout=1.0)
-    assert b"655" in bytes(text.text, "ascii") if isinstance(text.text, str) else b"655" in text.text
+    assert "655" in str(text.text)
     ack, requested = gcs.upload(with_home(waypoints(654)), SYS)
     assert ack.type == 0 and len(requested) == 655
 

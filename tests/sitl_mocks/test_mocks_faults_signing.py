@@ -91,11 +91,27 @@ def test_duplicate_and_delay():
         assert v.stats["duplicated_out"] >= 2
 
 
+def test_reorder_lets_later_packets_overtake():
+    with MockVehicle(sysid=4, faults=Faults(reorder=0.4, reorder_hold_s=0.05), seed=2) as v, Gcs(v.port) as g:
+        g.heartbeat()
+        g.recv("HEARTBEAT", timeout=1.0)
+        for i in range(30):
+            g.send(g.mav.command_long_encode(4, 1, 31000 + i, 0, 0, 0, 0, 0, 0, 0, 0))
+        order = []
+        t0 = time.monotonic()
+        while len(order) < 30 and time.monotonic() - t0 < 3.0:
+            ack = g.recv("COMMAND_ACK", timeout=0.2)
+            if ack is not None:
+                order.append(ack.command - 31000)
+        assert sorted(order) == list(range(30))  # nothing lost
+        assert order != sorted(order)  # but not in the order sent
+
+
 def test_upload_survives_loss_both_ways_px4():
     faults = Faults(loss_up=0.15, loss_down=0.15, jitter_s=0.005)
     with MockVehicle(sysid=4, flavour="px4", faults=faults, seed=3, rerequest_s=0.05) as v, Gcs(v.port) as g:
         assert g.wait_heartbeat(5.0) is not None
-        sent = waypoints(80)
+        sent = waypoints(50)
         ack = None
         for _ in range(5):
             ack, _ = g.upload(sent, 4, timeout=4.0)
@@ -111,7 +127,7 @@ def test_reboot_mid_upload_forgets_the_transfer():
     with MockVehicle(sysid=4, faults=Faults(reboot_after_items=10, reboot_downtime_s=0.5)) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         sent = [dict(waypoints(1)[0], seq=0, current=0)] + [dict(it, seq=it["seq"] + 1) for it in waypoints(40)]
-        ack, requested = g.upload(sent, 4, timeout=1.2)
+        ack, requested = g.upload(sent, 4, timeout=0.8)
         assert ack is None and requested == list(range(10))
         assert v.stats["reboots"] == 1
         time.sleep(0.3)

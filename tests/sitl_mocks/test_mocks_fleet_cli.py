@@ -112,18 +112,31 @@ def run_cli(*args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
     (["serve", "--vehicles", "300", "--base-port", "0"], "system ids"),
     (["serve"], "--vehicles"),
 ])
-def test_cli_user_mistakes_are_one_line_exit_2(args, needle):
-    proc = run_cli(*args)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+def test_cli_user_mistakes_are_one_line_exit_2(args, needle, capsys):
+    from sitl_mocks.cli import main
+
+    try:
+        code = main(args)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
 
 
-def test_cli_port_in_use_is_one_line_exit_2():
+def test_cli_module_entry_point_reports_errors_without_traceback():
+    proc = run_cli("serve", "--vehicles", "2", "--flavour", "inav")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def test_cli_port_in_use_is_one_line_exit_2(capsys):
+    from sitl_mocks.cli import main
+
     with MockVehicle(sysid=1) as v:
-        proc = run_cli("serve", "--vehicles", "1", "--base-port", str(v.port), "--duration", "0.1")
-    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
-    assert "in use" in proc.stderr
+        code = main(["serve", "--vehicles", "1", "--base-port", str(v.port), "--duration", "0.1"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "in use" in err
 
 
 def test_cli_serve_runs_a_fleet_that_takes_uploads(tmp_path):
