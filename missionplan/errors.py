@@ -27,7 +27,14 @@ class UserInputError(MissionPlanError, ValueError):
 
     def _format(self) -> str:
         where = ": ".join(p for p in (self.file, self.key) if p)
-        return f"{where}: {self.problem}" if where else self.problem
+        return _one_line(f"{where}: {self.problem}" if where else self.problem)
+
+
+def _one_line(text: str) -> str:
+    """Escapes control characters (a key or file name may hold a newline): the CLI prints one line."""
+    return "".join(
+        ch if ch.isprintable() or ch == " " else ch.encode("unicode_escape").decode("ascii") for ch in text
+    )
 
 
 class ScenarioError(UserInputError):

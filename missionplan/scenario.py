@@ -5,6 +5,28 @@ from a TOML file and validates every key; a script can build the same objects
 directly (every class validates itself in ``__post_init__``).
 
 Local coordinates are nautical miles, x east and y north of ``origin``.
+
+The file (every key is checked; unknown keys are refused as typos)::
+
+    name = "irregular"            # optional (default: the file's stem); letters, digits, - and _
+    seed = 1                      # optional, >= 0
+    [origin]                      # lat, lon in degrees (WGS84)
+    [area]                        # exactly one of: polygon = [[x, y], ...] | polygon_latlon = [[lat, lon], ...]
+                                  #                 | circle = { center = [x, y], radius = r }
+    [[obstacles]]                 # optional, repeated: name, and polygon or polygon_latlon
+    [value_map]                   # optional (default: uniform 1.0 on 1-nmi cells); cell_size, origin = [x0, y0]
+                                  # and one of: values = [[...], ...] (row 0 south) | file = "v.npy" or "v.csv"
+                                  # | uniform = v | [value_map.generator] kind = "gaussian", background, noise,
+                                  #   seed, [[value_map.generator.hotspots]] center, sigma, weight
+    [subregions]                  # optional: nx, ny (default 4 x 4)
+    [[vehicle_classes]]           # name, count, detection_radius_nmi; optional speed_kn, depth_m, altitude_m,
+                                  # endurance_nmi, dwell_s, firmware, vehicle_type, serves, names = [...]
+    [start]                       # one of: position = [x, y] | latlon = [lat, lon] | vehicles = { name = [x, y] }
+                                  # optional: return = bool, end_action = "hold" | "return" | "surface"
+    [planner]                     # optional: PlannerParams fields (defaults: the paper's Table 2)
+
+Limits: everything within 600 nmi of the origin, at most 4 000 000 value-map cells and 254
+vehicles; one class serving "all", or classes serving "high" and "low".
 """
 
 from __future__ import annotations
@@ -533,6 +555,8 @@ class Scenario:
             raise ScenarioError(f"seed must be an integer >= 0, got {self.seed!r}", key="seed")
         area = self.area.polygon
         _check_reach(area, "area")
+        if area.area <= 1e-6:
+            raise ScenarioError(f"the sea area is degenerate ({area.area:.3g} nmi^2)", key="area")
         names = set()
         for i, obs in enumerate(self.obstacles):
             key = f"obstacles[{i}]"

@@ -49,6 +49,7 @@ CASES = [
     ("typo-start", irregular("return = false", "retrun = false"), "start.retrun", "unknown key"),
     ("typo-hotspot", irregular("sigma = 15.0", "sigma = 15.0\nsigam = 1.0"),
      "value_map.generator.hotspots[0].sigam", "unknown key"),
+    ("typo-newline-key", irregular("seed = 1", 'seed = 1\n"se\\ned" = 2'), r"se\ned", "unknown key"),  # one line
     # missing keys
     ("missing-lat", irregular("lat = 19.5\n", ""), "origin.lat", "missing"),
     ("missing-origin", irregular("[origin]\nlat = 19.5\nlon = 114.5\n", ""), "origin", "missing"),
@@ -118,6 +119,7 @@ CASES = [
      "obstacles[0].circle", "polygons"),
     # radius <= 0, count < 1
     ("zero-circle", circular("radius = 30.0", "radius = 0.0"), "area.circle.radius", "> 0"),
+    ("tiny-circle", circular("radius = 30.0", "radius = 1e-200"), "area", "degenerate"),
     ("negative-circle", circular("radius = 30.0", "radius = -30"), "area.circle.radius", "> 0"),
     ("zero-detection", irregular("detection_radius_nmi = 5.0", "detection_radius_nmi = 0"),
      "vehicle_classes.fine.detection_radius_nmi", "> 0"),
@@ -184,6 +186,8 @@ CASES = [
     # missing value-map file
     ("missing-npy", irregular(VALUE_MAP, '[value_map]\ncell_size = 1.0\nfile = "nope.npy"\n\n'), "value_map.file",
      "does not exist"),
+    ("nul-in-file-name", irregular(VALUE_MAP, '[value_map]\ncell_size = 1.0\nfile = "v\\u0000.npy"\n\n'),
+     "value_map.file", r"v\x00.npy' does not exist"),  # shown escaped: no raw NUL on the terminal
     ("wrong-suffix", irregular(VALUE_MAP, '[value_map]\ncell_size = 1.0\nfile = "values.json"\n\n'),
      "value_map.file", ".npy or .csv"),
     # TOML syntax errors (the key is the line)
