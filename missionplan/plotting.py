@@ -128,3 +128,41 @@ def render_map(scenario, *, size: tuple[float, float] = (8.0, 8.0), dpi: int = 1
 
 def save_map(path: str | Path, scenario, **kw) -> None:
     write_bytes_atomic(path, render_map(scenario, **kw))
+
+
+def plot_plan(plan, path: str | Path) -> None:
+    """The whole plan like the paper's Figures 4/7/10: area, obstacles, discs, each vehicle's route, the start."""
+    routes = {v.name: v.route.path_xy for v in plan.vehicles}
+    starts = {}
+    for v in plan.vehicles:  # one label per distinct start
+        key = tuple(np.round(v.vehicle.start, 6))
+        starts.setdefault(key, []).append(v.name)
+    start_labels = {"/".join(names) if len(names) < 3 else "start": key for key, names in starts.items()}
+    title = (f"{plan.scenario.name}: {len(plan.layout.points)} detection points, longest path "
+             f"{plan.longest_path_nmi:.1f} nmi, total {plan.total_path_nmi:.1f} nmi")
+    save_map(path, plan.scenario, layout=plan.layout, routes=routes, starts=start_labels, title=title)
+
+
+def plot_convergence(history, path: str | Path, *, title: str | None = None) -> None:
+    """Best, mean and worst objective per generation (the paper's Figures 5, 8, 11)."""
+    fig, ax = plt.subplots(figsize=(7.0, 4.0), dpi=120)
+    try:
+        gens = np.arange(1, len(history.best) + 1)
+        ax.plot(gens, history.worst, color="#bbbbbb", linewidth=0.8, label="worst")
+        ax.plot(gens, history.mean, color="#1f77b4", linewidth=0.8, label="mean")
+        ax.plot(gens, history.best, color="#d62728", linewidth=1.4, label="best")
+        unit = getattr(history, "unit", "nmi")
+        ax.set_xlabel("generation")
+        ax.set_ylabel(f"longest {'path (nmi)' if unit == 'nmi' else 'mission time (' + unit + ')'}")
+        if len(gens) and np.nanmax(history.worst) > 5 * np.nanmin(history.best):
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        if title:
+            ax.set_title(f"{title}: convergence", fontsize=10)
+        fig.tight_layout()
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png")
+    finally:
+        plt.close(fig)
+    write_bytes_atomic(path, buf.getvalue())
