@@ -204,14 +204,16 @@ def nudge_towards(points: np.ndarray, targets: np.ndarray, samples: Samples, dom
 
 
 def ensure_covered(points: np.ndarray, domain: ClassDomain, grid_nmi: float,
-                   samples: Samples | None = None, max_rounds: int = 50) -> tuple[np.ndarray, int]:
+                   samples: Samples | None = None, max_rounds: int = 50,
+                   repaired: bool = False) -> tuple[np.ndarray, int]:
     """Makes the coverage check pass: repairs against the check's own samples, then covers
     any sliver the exact disc-union test still finds -- by moving a nearby point when
     that keeps the samples covered, else by adding one.  Returns (points, number added)."""
     rd = domain.design_radius
     n0 = len(points)
     samples = samples or Samples(domain, grid_nmi)
-    pts = greedy_repair(points, samples, domain, rd)
+    # (``repaired``: the caller has just repaired against these very samples)
+    pts = points if repaired else greedy_repair(points, samples, domain, rd)
     for round_ in range(max_rounds):
         pieces = significant_pieces(uncovered_geometry(domain.water, pts, rd), domain.water.area)
         if not pieces:

@@ -91,8 +91,10 @@ def covered_mask(samples: np.ndarray, points: np.ndarray, radius: float) -> np.n
         return np.ones(0, dtype=bool)
     if len(points) == 0:
         return np.zeros(len(samples), dtype=bool)
-    dist, _ = cKDTree(points).query(samples, k=1)
-    return dist <= radius * (1.0 + 1e-12)
+    bound = radius * (1.0 + 1e-12)
+    # distance_upper_bound lets the tree stop early; farther samples come back as inf
+    dist, _ = cKDTree(points).query(samples, k=1, distance_upper_bound=bound * (1.0 + 1e-9))
+    return dist <= bound
 
 
 def uncovered_geometry(geom, points: np.ndarray, radius: float):

@@ -294,7 +294,7 @@ def _fine_finish(points: np.ndarray, fine: Samples, domain: ClassDomain, grid_nm
     rd = domain.design_radius
     pts = greedy_repair(points, fine, domain, rd)
     pts = prune(pts, fine, rd)
-    pts, _ = ensure_covered(pts, domain, grid_nmi, samples=fine)
+    pts, _ = ensure_covered(pts, domain, grid_nmi, samples=fine, repaired=True)
     return pts
 
 
@@ -351,15 +351,13 @@ def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float
             place = piece
         sub = ClassDomain(domain.value_class, domain.radius, piece, place)
         chosen.append(structured_piece_layout(piece, sub, spacing, grid_nmi))
+    # Each piece is proven covered on its own (samples and exact test), so their union
+    # covers the class's water; make_layout checks the whole once more.
     pts = np.concatenate([c.points for c in chosen]) if chosen else np.empty((0, 2))
-    # Each piece is covered on its own; the whole class is checked once more (the
-    # pieces' samples and slivers at shared edges).
-    pts, fixed = ensure_covered(pts, domain, grid_nmi)
     stats = {
         "pieces": [
             {"family": c.family, "angle_deg": round(math.degrees(c.angle), 1), "rows": c.rows, "points": len(c.points)}
             for c in chosen
         ],
-        "fixed": fixed,
     }
     return pts, stats
