@@ -5,6 +5,8 @@ Normalised (../shared/reference/mavlink-missions.md §7, observed on ArduSub SIT
 - ArduPilot replaces seq 0 with its own home, cuts param1 to an integer, returns
   params 2-4 as 0 for commands that do not store them, keeps altitude in whole
   centimetres and reports autocontinue as 1;
+- PX4 returns params it does not store as 0 and the yaw (param4) wrapped to
+  [0, 360);
 - params and z travel as float32; x/y as int32 (degE7, exact).
 Anything else (a different count, command, position, or a parameter a vehicle
 does store) is a mismatch: that is how an interrupted or mixed-up upload shows.
@@ -33,6 +35,13 @@ def _same_float(sent: float, got: float) -> bool:
     return f32(sent) == f32(got) or abs(sent - got) <= 1e-6 * max(1.0, abs(sent))
 
 
+def _same_angle(sent: float, got: float) -> bool:
+    if not (math.isfinite(sent) and math.isfinite(got)):
+        return False
+    d = (sent - got) % 360.0
+    return min(d, 360.0 - d) <= 1e-3
+
+
 def _ardupilot_param(index: int, sent: float, got: float) -> bool:
     if _same_float(sent, got):
         return True
@@ -43,7 +52,14 @@ def _ardupilot_param(index: int, sent: float, got: float) -> bool:
     return index > 1 and got == 0.0
 
 
-def item_difference(sent: WireItem, got: WireItem, *, ardupilot: bool) -> str | None:
+def _px4_param(index: int, sent: float, got: float) -> bool:
+    """PX4 keeps a mission_item_s: unused params come back 0, yaw (param4) wrapped to [0, 360)."""
+    if _same_float(sent, got) or got == 0.0:
+        return True
+    return index == 4 and _same_angle(sent, got)
+
+
+def item_difference(sent: WireItem, got: WireItem, *, ardupilot: bool, px4: bool = False) -> str | None:
     """None when ``got`` is ``sent`` as the vehicle would store it, else what differs."""
     if FRAME_FAMILY.get(sent.frame, sent.frame) != FRAME_FAMILY.get(got.frame, got.frame):
         return f"frame: sent {sent.frame}, vehicle has {got.frame}"
@@ -58,7 +74,7 @@ def item_difference(sent: WireItem, got: WireItem, *, ardupilot: bool) -> str | 
         return f"z: sent {sent.z:g}, vehicle has {got.z:g}"
     for i, (a, b) in enumerate(((sent.param1, got.param1), (sent.param2, got.param2),
                                 (sent.param3, got.param3), (sent.param4, got.param4)), start=1):
-        ok = _ardupilot_param(i, a, b) if ardupilot else _same_float(a, b)
+        ok = _ardupilot_param(i, a, b) if ardupilot else _px4_param(i, a, b) if px4 else _same_float(a, b)
         if not ok:
             return f"param{i}: sent {a:g}, vehicle has {b:g}"
     if not ardupilot and bool(sent.autocontinue) != bool(got.autocontinue):
@@ -72,12 +88,13 @@ def mission_difference(sent: list[WireItem], got: list[WireItem], *, autopilot: 
     if len(sent) != len(got):
         return f"vehicle holds {len(got)} items, the plan has {len(sent)}"
     ardupilot = int(autopilot) == Autopilot.ARDUPILOT
+    px4 = int(autopilot) == Autopilot.PX4
     for s, g in zip(sent, got):
         if g.seq != s.seq:
             return f"item {s.seq}: vehicle returned seq {g.seq}"
         if ardupilot and int(mission_type) == MissionType.MISSION and s.seq == 0:
             continue  # ArduPilot's home: the vehicle writes its own
-        diff = item_difference(s, g, ardupilot=ardupilot)
+        diff = item_difference(s, g, ardupilot=ardupilot, px4=px4)
         if diff is not None:
             return f"item {s.seq} differs ({diff})"
     return None

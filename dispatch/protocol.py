@@ -5,22 +5,23 @@ request arrives; every MISSION_REQUEST or MISSION_REQUEST_INT is answered with
 MISSION_ITEM_INT (duplicates too); an ArduPilot INVALID_SEQUENCE ack is noise
 from a duplicated request; any other error ack ends the upload with its
 MAV_MISSION_RESULT name.  When the vehicle goes quiet mid-upload the item it
-was last sent is resent together with the next one (the vehicle's request for
-it may be what was lost), up to ``retries`` times in a row.
+last asked for is resent together with the next ones (the vehicle's request
+may be what was lost), up to ``retries`` times in a row.
 
 Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT one item at a time,
 re-requested on timeout, then the final MISSION_ACK.
 
 Timeouts: fixed (QGroundControl's 1.5 s by default) or adaptive, where the
-wait is derived from measured round trips like TCP's retransmission timer
-(srtt + 4 rttvar), which is what a slow radio link needs and what keeps a
-lossy fast link from idling.
+wait is derived from measured round trips (see :class:`RetryTimer`), which is
+what a slow radio link needs and what keeps a lossy fast link from idling.
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Callable
 
@@ -41,7 +42,7 @@ MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_IN_PROGRESS = 5
 MAV_RESULT_UNSUPPORTED = 3
 
-ADAPTIVE_FLOOR_S = 0.1
+ADAPTIVE_FLOOR_S = 0.01
 ADAPTIVE_CEILING_S = 30.0
 
 ProgressFn = Callable[[str, int, int], None]  # (phase, done, total)
@@ -73,33 +74,46 @@ class TransferError(Exception):
 
 
 class RetryTimer:
-    """How long to wait for the vehicle's next message."""
+    """How long to wait for the vehicle's next message.
+
+    Fixed: ``timeout``.  Adaptive: four times the median of the last 16 round trips
+    (never under ``ADAPTIVE_FLOOR_S``), growing 1.5 times with each timeout until the vehicle
+    answers again (a gentler back-off than TCP's doubling: here loss is noise on the
+    link, not congestion).  The median, not a mean: on a lossy link a share of the
+    samples include the vehicle's own re-request interval, and they must not set the pace.
+    Until three samples are in, the wait is at most ``timeout``.
+    """
 
     def __init__(self, timeout: float, adaptive: bool):
         self.base = float(timeout)
         self.adaptive = adaptive
-        self.srtt: float | None = None
-        self.rttvar = 0.0
+        self.samples: deque[float] = deque(maxlen=16)
+        self.factor = 1.0
 
     def sample(self, rtt: float) -> None:
-        if rtt < 0:
-            return
-        if self.srtt is None:
-            self.srtt, self.rttvar = rtt, rtt / 2
-        else:
-            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
-            self.srtt = 0.875 * self.srtt + 0.125 * rtt
+        if rtt >= 0:
+            self.samples.append(rtt)
+            self.factor = 1.0
 
     def backoff(self) -> None:
-        """After a timeout: widen the estimate so a link that slowed down is not flooded."""
-        if self.srtt is not None:
-            self.rttvar = max(self.rttvar * 2, self.srtt)
+        self.factor = min(self.factor * 1.5, 16.0)
+
+    def answered(self) -> None:
+        """The vehicle answered (a round trip too ambiguous to sample): the link is alive, stop backing off."""
+        self.factor = 1.0
+
+    @property
+    def srtt(self) -> float | None:
+        return statistics.median(self.samples) if self.samples else None
 
     @property
     def value(self) -> float:
-        if not self.adaptive or self.srtt is None:
+        if not self.adaptive or not self.samples:
             return self.base
-        return min(ADAPTIVE_CEILING_S, max(ADAPTIVE_FLOOR_S, self.srtt + 4 * self.rttvar, 2 * self.srtt))
+        value = max(ADAPTIVE_FLOOR_S, 4.0 * statistics.median(self.samples)) * self.factor
+        if len(self.samples) < 3:  # too few to trust above the configured timeout
+            value = min(value, self.base)
+        return min(ADAPTIVE_CEILING_S, value)
 
 
 @dataclass
@@ -163,7 +177,8 @@ class MissionClient:
         self.ch.drain()
         count_msg = mavlink2.MAVLink_mission_count_message(self.sysid, self.compid, count, mission_type)
         self.ch.send(count_msg)
-        sent_at: dict[int, float] = {}
+        sent_at: dict[int, float] = {-1: time.monotonic()}  # -1: the MISSION_COUNT
+        resent: set[int] = set()  # seqs sent more than once: their round trips are ambiguous (Karn)
         highest_requested = -1  # highest seq the vehicle has asked for
         last_sent = -1
         timeouts_in_row = 0
@@ -178,7 +193,7 @@ class MissionClient:
                     if highest_requested < 0:
                         raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
                                             f"{self.retries + 1} tries", "timeout", at_item=0)
-                    if last_sent == count - 1:
+                    if (count - 1) in sent_at:
                         raise TransferError(f"{name} upload: no MISSION_ACK after the last item "
                                             f"({count} items sent)", "timeout", at_item=count)
                     raise TransferError(f"{name} upload: timeout at item {highest_requested + 1} of {count} "
@@ -187,13 +202,17 @@ class MissionClient:
                 self.stats.retries += 1
                 if highest_requested < 0:
                     self.ch.send(count_msg)
+                    resent.add(-1)
                 else:
-                    # Resend the last item and the one after it: either our item or its next
-                    # request was lost; a vehicle ignores (or INVALID_SEQUENCE-acks) the other one.
-                    self.ch.send(self._item_msg(items[last_sent]))
-                    if last_sent + 1 < count:
-                        self.ch.send(self._item_msg(items[last_sent + 1]))
-                        sent_at.setdefault(last_sent + 1, now)
+                    # Either our item or the vehicle's next request was lost, perhaps more than
+                    # once: send the last requested item and, growing with each timeout in a row,
+                    # the ones after it.  A vehicle takes the item it expects whether or not it
+                    # asked for it and drops (or INVALID_SEQUENCE-acks) the others.
+                    window = min(timeouts_in_row + 1, count - highest_requested)
+                    for seq in range(highest_requested, highest_requested + window):
+                        self.ch.send(self._item_msg(items[seq]))
+                        resent.add(seq)
+                        sent_at.setdefault(seq, now)
                 deadline = now + self.timer.value
                 continue
             if not self._is_from_vehicle(msg):
@@ -207,10 +226,10 @@ class MissionClient:
                     raise TransferError(f"{name} upload: vehicle requested item {seq} of a {count}-item "
                                         f"upload", "protocol", at_item=seq)
                 if seq > highest_requested:
-                    if seq - 1 in sent_at and seq - 1 >= 0:
+                    if seq == highest_requested + 1 and seq - 1 in sent_at and seq - 1 not in resent:
                         self.timer.sample(now - sent_at[seq - 1])
-                    elif seq == 0 and -1 in sent_at:
-                        self.timer.sample(now - sent_at[-1])
+                    else:
+                        self.timer.answered()
                     highest_requested = seq
                     timeouts_in_row = 0
                     if progress is not None:
@@ -218,13 +237,16 @@ class MissionClient:
                 else:
                     self.stats.duplicates += 1
                 self.ch.send(self._item_msg(items[seq]))
+                if seq in sent_at:
+                    resent.add(seq)
                 sent_at[seq] = now
                 last_sent = seq
                 deadline = now + self.timer.value
             elif mtype == "MISSION_ACK":
                 result = msg.type
                 if result == MAV_MISSION_ACCEPTED:
-                    if count == 0 or highest_requested == count - 1:
+                    # Complete once every item went out, requested or sent ahead after a loss.
+                    if count == 0 or highest_requested == count - 1 or (count - 1) in sent_at:
                         if progress is not None:
                             progress(f"{name} upload", count, count)
                         return highest_requested + 1
@@ -287,7 +309,10 @@ class MissionClient:
                 if not self._is_from_vehicle(msg) or getattr(msg, "mission_type", 0) != mission_type:
                     continue
                 if matches(msg):
-                    self.timer.sample(time.monotonic() - sent)
+                    if attempt == 0:  # Karn: a reply to a resent request has no clear round trip
+                        self.timer.sample(time.monotonic() - sent)
+                    else:
+                        self.timer.answered()
                     return msg
                 if msg.get_type() == "MISSION_ACK" and msg.type not in (MAV_MISSION_ACCEPTED,
                                                                           MAV_MISSION_INVALID_SEQUENCE):
