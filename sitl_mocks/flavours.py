@@ -75,7 +75,21 @@ _KINDS = {
     "bool": lambda v: 1.0 if v > 0 else 0.0,
     "yaw": lambda v: _px4_yaw(v),
     "vcount": lambda v: float(_trunc(f32(v) + 0.5, 0, 65535)),
+    # ArduPilot loiter details: direction kept as -1/+1, LOITER_TURNS in the two bytes of p1
+    "ccw": lambda v: -1.0 if v < 0 else 1.0,
+    "ccw_nan1": lambda v: -1.0 if (math.isfinite(v) and v < 0) else 1.0,
+    "turns": lambda v: float(_trunc(v, 0, 255)),
+    "turns_radius": lambda v: _ap_turns_radius(v),
 }
+
+
+def _ap_turns_radius(radius: float) -> float:
+    """Radii up to 255 m in a byte; larger ones stored /10 with a flag and multiplied back."""
+    if not math.isfinite(radius):
+        return 0.0
+    magnitude = abs(radius)
+    stored = float(_trunc(magnitude, 0, 255)) if magnitude <= 255 else float(_trunc(magnitude * 0.1, 0, 255)) * 10
+    return -stored if radius < 0 else stored
 
 
 def _px4_yaw(deg: float) -> float:
@@ -145,72 +159,86 @@ class Flavour:
         raise NotImplementedError
 
 
-# ArduPilot: (param kinds, carries a location) per command it knows (AP_Mission).
+# ArduPilot: (param kinds as a download gives them back, carries a location) per command AP_Mission
+# knows (mavlink_int_to_mission_cmd / mission_cmd_to_mavlink_int); any other command is UNSUPPORTED.
 _AP_MISSION = {
-    16: (("u16", None, None, None), True),  # NAV_WAYPOINT: p1 hold time, whole seconds
-    17: ((None, None, "radius", None), True),  # NAV_LOITER_UNLIM
-    18: (("u8", None, "radius8", None), True),  # NAV_LOITER_TURNS
-    19: (("u16", None, None, None), True),  # NAV_LOITER_TIME
+    16: (("u16", None, None, None), True),  # NAV_WAYPOINT: p1 hold time, whole seconds; params 2-4 lost
+    17: ((None, None, "radius", None), True),  # NAV_LOITER_UNLIM: radius as uint16 + ccw flag
+    18: (("turns", None, "turns_radius", "bool"), True),  # NAV_LOITER_TURNS: turns, radius byte, xtrack
+    19: (("u16", None, "ccw", "bool"), True),  # NAV_LOITER_TIME: time, direction only, xtrack
     20: ((None, None, None, None), False),  # NAV_RETURN_TO_LAUNCH
-    21: ((None, None, None, None), True),  # NAV_LAND (ArduSub: surface)
-    22: ((None, None, None, None), True),  # NAV_TAKEOFF
+    21: (("u16", None, None, "ccw_nan1"), True),  # NAV_LAND (ArduSub: surface): abort alt, yaw direction
+    22: (("u16", None, None, None), True),  # NAV_TAKEOFF: minimum pitch
+    30: (("u16", None, None, None), True),  # NAV_CONTINUE_AND_CHANGE_ALT
+    31: ((None, "radius", None, "bool"), True),  # NAV_LOITER_TO_ALT
     82: (("u16", None, None, None), True),  # NAV_SPLINE_WAYPOINT
-    92: (("u8", None, None, None), False),  # NAV_GUIDED_ENABLE
+    92: (("u16", None, None, None), True),  # NAV_GUIDED_ENABLE
     93: (("f", "i8", "i8", "i8"), False),  # NAV_DELAY
     112: (("f", None, None, None), False),  # CONDITION_DELAY
     114: (("f", None, None, None), False),  # CONDITION_DISTANCE
     115: (("f", "f", "i8", "u8"), False),  # CONDITION_YAW
     177: (("u16", "i16", None, None), False),  # DO_JUMP
     178: (("u8", "f", "f", None), False),  # DO_CHANGE_SPEED
-    179: (("u8", None, None, None), True),  # DO_SET_HOME
+    179: (("u16", None, None, None), True),  # DO_SET_HOME
     181: (("u8", "u8", None, None), False),  # DO_SET_RELAY
     182: (("u8", "i16", "f", None), False),  # DO_REPEAT_RELAY
     183: (("u8", "u16", None, None), False),  # DO_SET_SERVO
     184: (("u8", "u16", "i16", "f"), False),  # DO_REPEAT_SERVO
     189: ((None, None, None, None), True),  # DO_LAND_START
+    191: ((None, None, None, None), True),  # DO_GO_AROUND
+    193: (("u16", None, None, None), False),  # DO_PAUSE_CONTINUE
     195: ((None, None, None, None), True),  # DO_SET_ROI_LOCATION
     197: ((None, None, None, None), False),  # DO_SET_ROI_NONE
-    201: ((None, None, None, None), True),  # DO_SET_ROI
-    205: (("f", "f", None, None), False),  # DO_MOUNT_CONTROL (yaw in z)
-    206: (("f", "u8", "u8", None), False),  # DO_SET_CAM_TRIGG_DIST
+    201: (("u16", None, None, None), True),  # DO_SET_ROI
+    205: (("f", "f", "f", None), False),  # DO_MOUNT_CONTROL: pitch, roll, yaw
+    206: (("f", None, "u8", None), False),  # DO_SET_CAM_TRIGG_DIST: distance, trigger now
+    207: (("u16", None, None, None), False),  # DO_FENCE_ENABLE
     211: (("u8", "u8", None, None), False),  # DO_GRIPPER
     222: (("u16", "f", "f", "f"), False),  # DO_GUIDED_LIMITS
+    42600: (("u8", "u8", "f", "f"), False),  # DO_WINCH
 }
+_AP_NAN_ALLOWED = {16: (4,), 17: (4,), 21: (4,), 22: (4,), 84: (4,), 85: (3, 4)}
 _AP_ALT_FRAME = {F_GLOBAL: F_GLOBAL, F_MISSION: F_GLOBAL, F_GLOBAL_INT: F_GLOBAL, F_REL: F_REL, F_REL_INT: F_REL,
                  F_TERRAIN: F_TERRAIN, F_TERRAIN_INT: F_TERRAIN}
 
 
-def _ap_alt_cm(z: float) -> float:
+def ap_alt_cm(z: float) -> float:
     """ArduPilot keeps altitude as int32 centimetres computed in float32: -5.123 -> -5.12."""
     cm = int(_F32(z) * _F32(100.0))
-    return float(_F32(cm) / _F32(100.0))
+    return float(_F32(cm) * _F32(0.01))
 
 
 class ArduPilotFlavour(Flavour):
     def legacy_xy_to_int(self, frame: int, x: float, y: float) -> tuple[int, int]:
-        # AP_Mission::convert_MISSION_ITEM_to_MISSION_ITEM_INT scales in float32
-        if frame in GLOBAL_FRAMES or frame == F_MISSION:
-            return int(_F32(x) * _F32(1e7)), int(_F32(y) * _F32(1e7))
-        return int(x), int(y)
+        # AP_Mission::convert_MISSION_ITEM_to_MISSION_ITEM_INT scales x/y in float32 for every command it
+        # keeps (those with other meanings in x/y are not in this mock's table), whatever the frame
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return 2**31 - 1, 2**31 - 1  # refused later as out of range
+        return int(_F32(x) * _F32(1e7)), int(_F32(y) * _F32(1e7))
 
     def store(self, item: dict, mission_type: int) -> tuple[int, dict | None]:
         command = item["command"]
         if mission_type == MISSION:
+            # AP_Mission::sanity_check_params runs before anything else: NaN only where allowed, never inf
+            nan_ok = _AP_NAN_ALLOWED.get(command, ())
+            for i in range(1, 5):
+                value = item[f"param{i}"]
+                if math.isinf(value) or (math.isnan(value) and i not in nan_ok):
+                    return INVALID_PARAM1 + i - 1, None
             rule = _AP_MISSION.get(command)
             if rule is None:
                 return UNSUPPORTED, None
             kinds, has_location = rule
             params = _apply_kinds(item, kinds)
             if not has_location:
-                z = f32(item["z"]) if command == 205 else 0.0
-                return ACCEPTED, make_item(item["seq"], F_GLOBAL, command, params=params, z=z)
+                return ACCEPTED, make_item(item["seq"], F_GLOBAL, command, params=params)
             if item["frame"] not in _AP_ALT_FRAME:
                 return UNSUPPORTED_FRAME, None
             bad = _check_position(item)
             if bad != ACCEPTED:
                 return bad, None
             return ACCEPTED, make_item(item["seq"], _AP_ALT_FRAME[item["frame"]], command, params=params,
-                                       x=item["x"], y=item["y"], z=_ap_alt_cm(item["z"]))
+                                       x=item["x"], y=item["y"], z=ap_alt_cm(item["z"]))
         if mission_type == FENCE:
             if command not in FENCE_COMMANDS:
                 return UNSUPPORTED, None
@@ -222,7 +250,7 @@ class ArduPilotFlavour(Flavour):
                 p1 = _KINDS["u8"](item["param1"])
             elif command in (5003, 5004):
                 p1 = _KINDS["u32"](item["param1"])
-            z = _ap_alt_cm(item["z"]) if command == 5000 else 0.0
+            z = ap_alt_cm(item["z"]) if command == 5000 else 0.0
             return ACCEPTED, make_item(item["seq"], F_GLOBAL, command, params=(p1, 0.0, 0.0, 0.0), x=item["x"],
                                        y=item["y"], z=z, mission_type=FENCE)
         if mission_type == RALLY:

@@ -667,7 +667,7 @@ class MockVehicle:
     def _home_item(self) -> dict:
         lat, lon, alt = self.home
         return fl.make_item(0, fl.F_GLOBAL, 16, x=int(round(lat * 1e7)), y=int(round(lon * 1e7)),
-                            z=fl.f32(round(alt, 2)))
+                            z=fl.ap_alt_cm(alt))
 
     # ------------------------------------------------------------------------------------------------
     # periodic work

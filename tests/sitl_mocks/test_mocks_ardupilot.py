@@ -354,3 +354,30 @@ def test_write_partial_list_replaces_a_range(vehicle, gcs):
     assert held[4:] == [it["x"] for it in old[4:]] and held[1] == old[1]["x"]
     gcs.send(gcs.mav.mission_write_partial_list_encode(SYS, 1, 5, 99, 0))
     assert gcs.recv("MISSION_ACK", timeout=1.0).type == 1  # past the end: rejected
+
+
+@pytest.mark.parametrize("change,result", [
+    ({"param1": float("nan")}, 6),  # NaN hold time: INVALID_PARAM1 (sanity_check_params)
+    ({"param2": float("inf")}, 7),
+    ({"param4": float("nan")}, 0),  # NaN yaw is allowed on NAV_WAYPOINT
+    ({"command": 178, "frame": 2, "param4": float("nan")}, 9),  # ... but not on DO_CHANGE_SPEED
+])
+def test_nan_and_inf_params(vehicle, gcs, change, result):
+    ack, _ = gcs.upload(with_home([dict(waypoints(1)[0], **change)]), SYS)
+    assert ack.type == result
+
+
+def test_loiter_land_and_do_commands_keep_what_ardupilot_keeps(vehicle, gcs):
+    base = waypoints(1)[0]
+    items = with_home([
+        dict(base, command=19, param1=30.9, param3=-25.0, param4=1.0),  # LOITER_TIME: ccw flag only
+        dict(base, seq=1, command=21, param1=0.0, param4=0.0),  # NAV_LAND: yaw direction comes back +1
+        dict(base, seq=2, command=205, frame=2, param1=-30.0, param2=5.0, param3=90.0, x=0, y=0, z=0.0),
+        dict(base, seq=3, command=178, frame=2, param1=1.0, param2=1.25, param3=-1.0, x=0, y=0, z=0.0),
+    ])
+    assert gcs.upload(items, SYS)[0].type == 0
+    got, _ = gcs.download(SYS)
+    assert (got[1]["param1"], got[1]["param3"], got[1]["param4"]) == (30.0, -1.0, 1.0)
+    assert got[2]["param4"] == 1.0
+    assert (got[3]["frame"], got[3]["param1"], got[3]["param2"], got[3]["param3"]) == (0, -30.0, 5.0, 90.0)
+    assert (got[4]["frame"], got[4]["param1"], got[4]["param2"], got[4]["param3"]) == (0, 1.0, 1.25, -1.0)
