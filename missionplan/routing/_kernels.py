@@ -23,6 +23,8 @@ from numba import njit
 EPS = 1e-9
 ENDURANCE_PENALTY = 100.0
 DOUBLE_BRIDGE_SPAN = 12
+SPLIT_WINDOW = 8  # split descent looks this many points either side of a split point
+SPLIT_DESCENT_ROUNDS = 2  # enough to follow a child's sequence; more rounds cost more than they give
 
 
 # ---------------------------------------------------------------- random numbers
@@ -212,8 +214,8 @@ def split_mutation(seq, splits, D, Ds, inv, dwell, endur, closed, fk, state):
 
 @njit(cache=True)
 def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
-    """Moves each split point to where the larger of its two neighbouring routes is least,
-    until none moves (prefix sums make each candidate O(1))."""
+    """Moves each split point, within SPLIT_WINDOW points, to where the larger of its two
+    neighbouring routes is least (prefix sums make each candidate O(1)); a few rounds."""
     m = Ds.shape[0]
     n = seq.shape[0]
     if m < 2:
@@ -221,7 +223,7 @@ def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
     pref[0] = 0.0
     for t in range(1, n):
         pref[t] = pref[t - 1] + D[seq[t - 1], seq[t]]
-    for _round in range(20):
+    for _round in range(SPLIT_DESCENT_ROUNDS):
         moved = False
         for i in range(m - 1):
             a = 0 if i == 0 else splits[i - 1]
@@ -229,7 +231,7 @@ def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
             best_s = splits[i]
             best_max = 1e300
             best_sum = 1e300
-            for s in range(a + 1, e):
+            for s in range(max(a + 1, splits[i] - SPLIT_WINDOW), min(e, splits[i] + SPLIT_WINDOW + 1)):
                 L1 = Ds[i, seq[a]] + pref[s - 1] - pref[a]
                 L2 = Ds[i + 1, seq[s]] + pref[e - 1] - pref[s]
                 if closed:

@@ -32,7 +32,7 @@ STYLE_PAPER, STYLE_DEFAULT, STYLE_BASELINE = 0, 1, 2
 CHUNK_GENERATIONS = 50
 SEEDS_POLISHED = 4  # default method: seeds improved by local search before the GA
 FINAL_ILS_ITERATIONS = 3000  # default method: kicks of the iterated local search at the end
-FINAL_ILS_STALL = 120
+FINAL_ILS_STALL = 1000  # ... stopping after this many kicks without improvement
 LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest  # ... stopping after this many without improvement
 

@@ -1,0 +1,155 @@
+"""The router on its own: a CSV of points in, routes as JSON out (``missionplan route``).
+
+The CSV has the header ``x,y`` and one point a row; distances are plain Euclidean.  The JSON
+holds ``routes`` (per vehicle, 0-based row numbers in visiting order), ``lengths`` and
+``longest`` (in the CSV's units), with the settings used.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_text_atomic
+from ..errors import UserInputError
+from ..scenario import PlannerParams
+from .problem import RouteVehicle, RoutingProblem, RoutingResult
+from .solve import Progress, solve_routes
+
+
+def read_points_csv(path: str | Path) -> np.ndarray:
+    """Reads an ``x,y`` CSV.  Raises UserInputError naming the file and line of any mistake."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise UserInputError("file not found", file=path) from None
+    except IsADirectoryError:
+        raise UserInputError("is a directory, not a CSV file", file=path) from None
+    except UnicodeDecodeError as exc:
+        raise UserInputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=path) from None
+    except OSError as exc:
+        raise UserInputError(f"cannot read: {exc.strerror}", file=path) from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or not any(c.strip() for c in rows[0]):
+        raise UserInputError("empty file: expected the header 'x,y' and one point a row", file=path, key="line 1")
+    header = [c.strip().lower() for c in rows[0]]
+    if header != ["x", "y"]:
+        raise UserInputError(f"the first line must be the header 'x,y', got {','.join(rows[0])!r}", file=path,
+                             key="line 1")
+    pts = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue  # blank lines are allowed
+        if len(row) != 2:
+            raise UserInputError(f"expected 2 values (x,y), got {len(row)}", file=path, key=f"line {lineno}")
+        vals = []
+        for name, cell in zip(("x", "y"), row):
+            try:
+                v = float(cell)
+            except ValueError:
+                raise UserInputError(f"{name} {cell.strip()!r} is not a number", file=path, key=f"line {lineno}") from None
+            if not math.isfinite(v):
+                raise UserInputError(f"{name} is {cell.strip()!r}, not a finite number", file=path, key=f"line {lineno}")
+            vals.append(v)
+        pts.append(vals)
+    if not pts:
+        raise UserInputError("no points: the file holds only the header", file=path, key="line 2")
+    return np.array(pts, dtype=float)
+
+
+def route_points(points, vehicles: int, *, start=(0.0, 0.0), closed: bool = False, seed: int = 0,
+                 params: PlannerParams | None = None, progress: Progress = None) -> RoutingResult:
+    """Min-max routes for ``vehicles`` identical vehicles from one start over Euclidean distances."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if isinstance(vehicles, bool) or not isinstance(vehicles, (int, np.integer)) or vehicles < 1:
+        raise UserInputError(f"the number of vehicles must be an integer >= 1, got {vehicles!r}", key="vehicles")
+    if vehicles > len(pts):
+        raise UserInputError(f"{vehicles} vehicles but only {len(pts)} point(s): every vehicle needs a point",
+                             key="vehicles")
+    fleet = tuple(RouteVehicle(f"v{i + 1}", tuple(start)) for i in range(int(vehicles)))
+    problem = RoutingProblem(pts, fleet, (), closed=closed, objective="distance")
+    params = params or replace(PlannerParams(), decomposition="joint")
+    return solve_routes(problem, params, seed=seed, progress=progress)
+
+
+def result_json(result: RoutingResult, *, start, closed: bool, seed: int) -> str:
+    doc = {
+        "routes": [list(r.order) for r in result.routes],
+        "lengths": [round(r.length_nmi, 9) for r in result.routes],
+        "longest": round(result.longest_nmi, 9),
+        "total": round(result.total_nmi, 9),
+        "start": list(start),
+        "closed": closed,
+        "seed": seed,
+        "seconds": round(result.seconds, 3),
+    }
+    # one line per route keeps the file readable at hundreds of points
+    lines = [f'  "{k}": {json.dumps(v)}' for k, v in doc.items() if k != "routes"]
+    routes = ",\n".join("    " + json.dumps(r) for r in doc["routes"])
+    return "{\n  \"routes\": [\n" + routes + "\n  ],\n" + ",\n".join(lines) + "\n}\n"
+
+
+def parse_start(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise UserInputError(f"--start must be X,Y (two numbers), got {text!r}", key="--start") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise UserInputError(f"--start must be finite, got {text!r}", key="--start")
+    return (x, y)
+
+
+def cmd_route(args) -> int:
+    from ..progress import Progress as Bar
+
+    pts = read_points_csv(args.points)
+    start = parse_start(args.start) if args.start else (0.0, 0.0)
+    kw = {"decomposition": args.decomposition}
+    if args.generations is not None:
+        kw["generations"] = args.generations
+    if args.population is not None:
+        kw["population"] = args.population
+        kw["elite"] = min(PlannerParams().elite, args.population - 1)
+    if args.time_limit is not None:
+        kw["time_limit_s"] = args.time_limit
+    try:
+        params = replace(PlannerParams(), **kw)
+    except UserInputError as exc:
+        raise UserInputError(exc.problem, key=(exc.key or "").replace("planner.", "--")) from None
+    bar = Bar("route", 1, quiet=args.quiet)
+
+    def progress(done, total, note=""):
+        bar.total = max(1, total)
+        bar.update(done, note)
+
+    result = route_points(pts, args.vehicles, start=start, closed=args.closed, seed=args.seed, params=params,
+                          progress=progress)
+    write_text_atomic(args.output, result_json(result, start=start, closed=args.closed, seed=args.seed))
+    if not args.quiet:
+        print(f"{len(pts)} points, {args.vehicles} vehicle(s): longest {result.longest_nmi:.3f}, "
+              f"total {result.total_nmi:.3f} in {result.seconds:.1f}s -> {args.output}")
+    return 0
+
+
+def add_route_parser(sub) -> None:
+    p = sub.add_parser("route", help="min-max routes for M vehicles through the points of a CSV (x,y)")
+    p.add_argument("points", help="CSV file with the header x,y and one point a row")
+    p.add_argument("--vehicles", "-m", type=int, required=True, help="number of vehicles")
+    p.add_argument("--closed", action="store_true", help="routes return to the start")
+    p.add_argument("--start", help="common start X,Y (default 0,0)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--generations", type=int, help="GA generations (default 3000)")
+    p.add_argument("--population", type=int, help="GA population (default 120)")
+    p.add_argument("--decomposition", choices=("joint", "kmeans"), default="joint",
+                   help="joint: the GA shares the points out (default); kmeans: one cluster per vehicle")
+    p.add_argument("--time-limit", type=float, help="stop after this many seconds (results then depend on speed)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
+    p.add_argument("-o", "--output", required=True, help="output JSON file")
+    p.set_defaults(func=cmd_route)
