@@ -1,15 +1,22 @@
 """Run a fleet of mock vehicles and time N concurrent uploads through plain pymavlink.
 
     python examples/mock_fleet.py --vehicles 16 --items 500 [--flavour px4] [--loss 0.05]
+    python examples/mock_fleet.py --serve     # vehicles in a `sitl-mocks serve` process, CPU measured
 
 Prints the wall time for all uploads together and the slowest single one, as the
-vehicles measured them (MISSION_COUNT -> final MISSION_ACK).
+vehicles measured them (MISSION_COUNT -> final MISSION_ACK).  With ``--serve`` the
+vehicles run in their own process, so the ground stations here do not share its
+interpreter, and the vehicle process's CPU time per item is printed.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import socket
+import subprocess
+import sys
 import threading
 import time
 
@@ -61,6 +68,36 @@ def upload(port: int, sysid: int, items: int, flavour: str, timeout: float = 60.
         sock.close()
 
 
+def serve_and_measure(args: argparse.Namespace) -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "sitl_mocks", "serve", "--vehicles", str(args.vehicles),
+                             "--base-port", "0", "--flavour", args.flavour, "--loss", str(args.loss),
+                             "--seed", str(args.seed), "--duration", "120"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        ports = [int(re.search(r":(\d+)$", proc.stdout.readline().strip()).group(1)) for _ in range(args.vehicles)]
+
+        def cpu_s() -> float:
+            fields = open(f"/proc/{proc.pid}/stat").read().rsplit(")", 1)[1].split()
+            return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+        results: dict[int, int | None] = {}
+        threads = [threading.Thread(target=lambda i=i, p=p: results.__setitem__(
+            i, upload(p, i + 1, args.items, args.flavour))) for i, p in enumerate(ports)]
+        cpu0, t0 = cpu_s(), time.monotonic()
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        wall, cpu = time.monotonic() - t0, cpu_s() - cpu0
+        accepted = sum(1 for r in results.values() if r == 0)
+        print(f"{args.vehicles} vehicles x {args.items} items ({args.flavour}, loss {args.loss}, own process): "
+              f"{accepted}/{args.vehicles} accepted in {wall:.2f} s wall; vehicle process CPU {cpu:.2f} s = "
+              f"{cpu / (args.vehicles * args.items) * 1e6:.0f} us per item")
+    finally:
+        proc.terminate()
+        proc.wait()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicles", type=int, default=16)
@@ -68,7 +105,11 @@ def main() -> None:
     parser.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot")
     parser.add_argument("--loss", type=float, default=0.0)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--serve", action="store_true", help="run the vehicles in a sitl-mocks serve process")
     args = parser.parse_args()
+    if args.serve:
+        serve_and_measure(args)
+        return
     faults = Faults(loss_up=args.loss, loss_down=args.loss)
     with MockFleet(n=args.vehicles, flavour=args.flavour, faults=faults, seed=args.seed, rerequest_s=0.1) as fleet:
         results: dict[int, int | None] = {}
