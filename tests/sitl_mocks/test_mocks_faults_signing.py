@@ -60,14 +60,15 @@ def lossy_run(seed: int) -> tuple[list[int], int]:
     with MockFleet(n=2, seed=seed, per_vehicle_faults={1: Faults(loss_up=0.3)}) as fleet:
         v = fleet.vehicles[1]
         with Gcs(v.port) as g:
-            answered = []
+            answered = set()
             for i in range(40):
                 g.send(g.mav.command_long_encode(v.sysid, 1, 31000 + i, 0, 0, 0, 0, 0, 0, 0, 0))
                 ack = g.recv("COMMAND_ACK", timeout=0.03)
                 if ack is not None:
-                    answered.append(ack.command - 31000)
-            time.sleep(0.05)
-            return answered, v.stats["dropped_in"]
+                    answered.add(ack.command - 31000)
+            while (ack := g.recv("COMMAND_ACK", timeout=0.3)) is not None:  # late ones on a busy machine
+                answered.add(ack.command - 31000)
+            return sorted(answered), v.stats["dropped_in"]
 
 
 def test_loss_on_the_network_is_reproducible_from_the_seed():
