@@ -22,10 +22,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from .pipeline import plan
+    from .pipeline import check_output_dir, plan
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    check_output_dir(args.output)  # before the planning, not after it
     result = plan(scenario, seed=args.seed, quiet=args.quiet)
     out = result.write(args.output, plots=not args.no_plots)
     if not args.quiet:

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from .atomic import atomic_output_dir, safe_child
+from .errors import UserInputError
 from .frame import geodesic_length_nmi
 from .mission import Mission
 from .progress import Progress, note
@@ -121,6 +122,7 @@ class Plan:
         from .files.geojson import feature, feature_collection
 
         out_dir = Path(out_dir)
+        check_output_dir(out_dir)
         t0 = time.perf_counter()
         with atomic_output_dir(out_dir) as tmp:
             for v in self.vehicles:
@@ -176,6 +178,35 @@ class Plan:
                     feats.append(feature({"type": "Point", "coordinates": [lon, lat]}, kind="detour", vehicle=v.name))
             feats.append(feature({"type": "Point", "coordinates": path[0].tolist()}, kind="start", vehicle=v.name))
         return feature_collection(feats)
+
+
+# What a plan output folder holds; Plan.write replaces only a folder of these (see check_output_dir).
+OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "convergence.png")
+OUTPUT_SUFFIXES = (".plan", ".waypoints")
+
+
+def check_output_dir(out_dir: str | Path) -> None:
+    """Refuses an output path whose replacement would destroy something that is not a plan output.
+
+    The output folder is replaced whole, so ``-o .`` or ``-o ~/missions`` would otherwise delete
+    the user's own files: an existing path must be an empty folder or a previous plan output
+    (summary.json and nothing but the files a plan writes).
+    """
+    path = Path(out_dir)
+    if not path.exists() and not path.is_symlink():
+        return
+    if path.is_symlink() or not path.is_dir():
+        raise UserInputError("exists and is not a folder; choose another output folder", file=path)
+    entries = sorted(path.iterdir())
+    if not entries:
+        return
+    foreign = [e.name for e in entries
+               if e.is_symlink() or not e.is_file()
+               or not (e.name in OUTPUT_NAMES or e.suffix in OUTPUT_SUFFIXES)]
+    if foreign or not (path / "summary.json").is_file():
+        what = f"it holds {foreign[0]!r}" if foreign else "it has no summary.json"
+        raise UserInputError(f"exists and is not a plan output folder ({what}); it would be replaced whole, "
+                             "so choose a new folder or empty this one", file=path)
 
 
 def _polygons(geom):
