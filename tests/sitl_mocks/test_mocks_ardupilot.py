@@ -327,17 +327,20 @@ def test_boot_no_space_window_like_a_fresh_sitl():
 
 
 def test_time_boot_ms_restarts_after_reboot(vehicle, gcs):
-    before = gcs.recv("GLOBAL_POSITION_INT", timeout=2.0).time_boot_ms
+    def next_boot_ms(timeout: float = 2.5):
+        msg = gcs.recv("GLOBAL_POSITION_INT", timeout=timeout)
+        return None if msg is None else msg.time_boot_ms
+
+    before = next_boot_ms()
+    while before is not None and before < 1200:  # let it be up for a while first
+        before = next_boot_ms()
     vehicle.reboot(0.3)
-    time.sleep(0.5)
+    time.sleep(0.4)
     gcs.heartbeat()
-    after = None
-    t0 = time.monotonic()
-    while after is None and time.monotonic() - t0 < 2.5:
-        msg = gcs.recv("GLOBAL_POSITION_INT", timeout=0.5)
-        after = msg.time_boot_ms if msg is not None else None
-    assert after is not None and after < before + 300
-    assert math.isfinite(after)
+    after = next_boot_ms()
+    assert before is not None and after is not None
+    assert after < before - 200  # the clock started again
+    assert vehicle.stats["reboots"] == 1
 
 
 def test_write_partial_list_replaces_a_range(vehicle, gcs):

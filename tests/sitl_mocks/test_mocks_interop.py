@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -207,14 +208,21 @@ def test_mavproxy_wp_load(tmp_path):
         cmd = [sys.executable, MAVPROXY, f"--master={v.connection}", "--no-state", "--non-interactive",
                "--target-system=12", "--target-component=1", f"--cmd=wp load {FIXTURE_WPL}"]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+        reader.start()
         try:
-            assert v.wait_for(lambda veh: veh.stats["uploads_accepted"] >= 1, timeout=40.0)
+            # MAVProxy's exit status is always 1: judge by its ACK line and by what the vehicle holds (§8)
+            deadline = time.monotonic() + 40
+            while time.monotonic() < deadline and not any("MISSION_ACK" in ln and "ACCEPTED" in ln for ln in lines):
+                time.sleep(0.05)
         finally:
             proc.terminate()
             try:
-                out, _ = proc.communicate(timeout=10)
+                proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
-                out, _ = proc.communicate()
-        assert "ACCEPTED" in out
-        assert len(v.mission_items()) == 6
+                proc.wait()
+            reader.join(5)
+        assert any("Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in ln for ln in lines), "".join(lines)[-2000:]
+        assert v.stats["uploads_accepted"] == 1 and len(v.mission_items()) == 6
