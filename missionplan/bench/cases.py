@@ -38,6 +38,7 @@ class BenchCase:
 class VehicleOutcome:
     name: str
     vehicle_class: str
+    serves: str  # the value class its class serves: "high", "low" or "all"
     points: int
     path_nmi: float
     time_h: float
@@ -66,6 +67,10 @@ class CaseResult:
     @property
     def total_nmi(self) -> float:
         return float(sum(self.paths))
+
+    @property
+    def longest_time_h(self) -> float:
+        return max(v.time_h for v in self.vehicles)
 
     @property
     def path_std_nmi(self) -> float:
@@ -111,7 +116,8 @@ def run_case(case: BenchCase) -> CaseResult:
     result = plan(scenario, seed=case.seed, quiet=True)
     layout = result.layout
     vehicles = tuple(
-        VehicleOutcome(v.name, v.vehicle.vehicle_class.name, v.detection_points, v.path_nmi, v.mission_time_h)
+        VehicleOutcome(v.name, v.vehicle.vehicle_class.name, v.vehicle.vehicle_class.serves, v.detection_points,
+                       v.path_nmi, v.mission_time_h)
         for v in result.vehicles
     )
     seconds = {k: float(v) for k, v in result.seconds.items()}
@@ -151,7 +157,8 @@ def _run_baseline(case: BenchCase, scenario, t0: float) -> CaseResult:
         points_by_class=_count_classes(layout.value_class),
         coverage=float(layout.coverage.fraction),
         coverage_verified=bool(layout.coverage.verified),
-        vehicles=(VehicleOutcome(vehicle.name, vehicle.vehicle_class.name, len(route.order), length, time_h),),
+        vehicles=(VehicleOutcome(vehicle.name, vehicle.vehicle_class.name, vehicle.vehicle_class.serves,
+                                 len(route.order), length, time_h),),
         history_best=_history_best(routed),
         seconds={"layout": t_layout, "routing": t_routing, "total": time.perf_counter() - t0},
         plan=None,

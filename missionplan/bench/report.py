@@ -59,13 +59,14 @@ def run_record(r: CaseResult) -> dict:
         "coverage": r.coverage,
         "coverage_verified": r.coverage_verified,
         "vehicles": [
-            {"name": v.name, "class": v.vehicle_class, "points": v.points, "path_nmi": round(v.path_nmi, 4),
-             "time_h": round(v.time_h, 5)}
+            {"name": v.name, "class": v.vehicle_class, "serves": v.serves, "points": v.points,
+             "path_nmi": round(v.path_nmi, 4), "time_h": round(v.time_h, 5)}
             for v in r.vehicles
         ],
         "longest_nmi": round(r.longest_nmi, 4),
         "total_nmi": round(r.total_nmi, 4),
         "path_std_nmi": round(r.path_std_nmi, 4),
+        "longest_time_h": round(r.longest_time_h, 5),
         "seconds": {k: round(v, 3) for k, v in r.seconds.items()},
     }
 
@@ -265,11 +266,11 @@ def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
             f"### {AREA_TITLE[area].capitalize()}",
             "",
             "| Run | Points (high / low value) | UUV paths (nmi) | Total | Std of paths | Longest "
-            "| Time saved vs one vehicle |",
-            "|---|---|---|---|---|---|---|",
+            "| Time saved vs one vehicle | Longest mission time (h) |",
+            "|---|---|---|---|---|---|---|---|",
             f"| Paper (published) | {paper['points']} | {' / '.join(f'{p:.1f}' for p in paper['paths'])} | "
             f"{paper['total']:.1f} | {paper['std']:.1f} | {max(paper['paths']):.1f} | "
-            f"{_pct(paper['time_saving_vs_single'], False)} |",
+            f"{_pct(paper['time_saving_vs_single'], False)} | — |",
         ]
         for mode, m in entry["modes"].items():
             med = m["median"]
@@ -278,7 +279,7 @@ def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
                 f"| {MODE_TITLE[mode]} (median run) | {med['points']} ({_by_class(med)}) | "
                 f"{' / '.join(f'{p:.1f}' for p in paths)} | "
                 f"{med['total_nmi']:.1f} | {med['path_std_nmi']:.1f} | {med['longest_nmi']:.1f} | "
-                f"{_pct(m['time_saving'], False)} |"
+                f"{_pct(m['time_saving'], False)} | {med['longest_time_h']:.2f} |"
             )
             d = {
                 "points": rel(med["points"], paper["points"]),
@@ -293,7 +294,7 @@ def _four_tables(summary: dict, flagged: list[str]) -> list[str]:
                         flagged.append(f"four vehicles, {area}: {what} {_pct(d[what])}")
             lines.append(
                 f"| Δ {mode} vs published | {_pct(d['points'])} | | {_pct(d['total'])} | {_pct(d['std'])} | "
-                f"{_pct(d['longest'])} | {'—' if ts is None else f'{100 * ts:+.1f} points'} |"
+                f"{_pct(d['longest'])} | {'—' if ts is None else f'{100 * ts:+.1f} points'} | |"
             )
         for mode, m in entry["modes"].items():
             lines.append(
@@ -419,7 +420,11 @@ def _why(summary: dict, flagged: list[str]) -> list[str]:
         "the irregular area's islands, as in a baseline that knows no obstacles).",
         "- **Load split between the classes.** With two vehicles per class, each class's pair carries its own "
         "class's points; the longest path follows the class with more work (points per class are shown above), "
-        "and that split comes from the value map.",
+        "and that split comes from the value map.  The paper's four nearly equal paths imply that its value maps "
+        "gave the two classes about equal work." + _class_split(summary),
+        "- **Objectives.** The paper's and the hybrid mode minimise the longest path; the default minimises the "
+        "longest mission time (path / speed + 120 s dwell per detection point in the examples), so its longest "
+        "*path* is not what it optimises.",
         "- **Randomness.** The paper reports one run (the median of several) per area; here the median of the runs "
         "above.  With five runs, run-to-run spread is itself several per cent (see the ± figures).",
         "",
@@ -434,6 +439,24 @@ def _why(summary: dict, flagged: list[str]) -> list[str]:
                      f"{100 * FAITHFUL_BAND:.0f}% of the paper's.")
     lines.append("")
     return lines
+
+
+def _class_split(summary: dict) -> str:
+    """Mean path of each class's vehicles in the median four-vehicle runs, as one sentence."""
+    parts = []
+    for area, entry in summary["four"].items():
+        for mode in ("paper", "default"):
+            m = entry["modes"].get(mode)
+            if m is None:
+                continue
+            by: dict[str, list[float]] = {}
+            for v in m["median"]["vehicles"]:
+                by.setdefault(v["serves"], []).append(v["path_nmi"])
+            if "high" in by and "low" in by:
+                parts.append(f"{area} ({mode}) {statistics.fmean(by['high']):.0f} / {statistics.fmean(by['low']):.0f}")
+    if not parts:
+        return ""
+    return "  Mean path of the high-value pair / the low-value pair (nmi, median runs): " + "; ".join(parts) + "."
 
 
 def _ga_share(summary: dict) -> list[str]:

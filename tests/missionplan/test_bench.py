@@ -80,6 +80,7 @@ def test_per_run_figures_recomputed_from_the_listed_paths(tiny):
                 mean = paths.mean()
                 assert run["path_std_nmi"] == pytest.approx(math.sqrt(((paths - mean) ** 2).mean()), abs=1e-3)
                 assert sum(v["points"] for v in run["vehicles"]) == run["points"]
+                assert run["longest_time_h"] == pytest.approx(max(v["time_h"] for v in run["vehicles"]), abs=1e-4)
                 assert sum(run["points_by_class"].values()) == run["points"]
                 assert run["coverage"] == 1.0 and run["coverage_verified"]
             # mean ± sample std over the runs
@@ -130,6 +131,10 @@ def test_reported_paths_and_coverage_match_the_plans(tiny):
             xy = np.asarray(v.route.path_xy, dtype=float)
             assert listed[v.name]["path_nmi"] == pytest.approx(np.hypot(*np.diff(xy, axis=0).T).sum(), rel=1e-6, abs=1e-3)
             visited += list(v.route.order)
+            cls = v.vehicle.vehicle_class  # mission time = path / speed + dwell per detection point
+            expected_h = listed[v.name]["path_nmi"] / cls.speed_kn + cls.dwell_s * len(v.route.order) / 3600
+            assert listed[v.name]["time_h"] == pytest.approx(expected_h, rel=1e-4)
+            assert listed[v.name]["serves"] == cls.serves
         assert sorted(visited) == list(range(len(plan.layout.points)))  # every point exactly once
         # Independent coverage check: discs buffered with shapely cover the water (0.05 nmi tolerance).
         discs = shapely.union_all([shapely.Point(p).buffer(rad, 64) for p, rad in zip(plan.layout.points, plan.layout.radius)])
