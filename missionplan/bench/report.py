@@ -482,11 +482,19 @@ def _ga_share(summary: dict) -> list[str]:
              "(the paper's GA; this project's router, the \"hybrid\" rows):", ""]
     lines += [f"  - {r}" for r in rows]
     if gap_is_routing and all(gap_is_routing):
-        lines += ["", "  The paper's mode runs the GA with the operators the paper describes and nothing else "
-                  "(no local search).  Its paths are far longer than the paper's, while the same kind of points "
+        lines += ["", "  In Tables 3–5 the paper's mode runs the GA with the operators the paper describes and nothing "
+                  "else (no local search).  Its paths are far longer than the paper's, while the same kind of points "
                   "routed by a strong solver come much closer: the published lengths are those of near-optimal "
                   "tours, which the described GA at Table 2's population and generations does not reach here.  "
                   "The paper describes no further improvement step."]
+    bounds = []
+    for area, entry in summary["single"].items():
+        ref = entry["paper"]["proposed"]
+        bounds.append(f"{area} {(ref['points'] - 1) * 5:g} nmi for {ref['points']} points against the published "
+                      f"{ref['path']:g} nmi")
+    if bounds:
+        lines += ["", "  For scale: a path through n points that lie at least 5 nmi apart (the Poisson-disk rule at "
+                  "r = 5 nmi) is at least (n − 1) · 5 nmi long: " + "; ".join(bounds) + "."]
     lines.append("")
     return lines
 
