@@ -59,6 +59,9 @@ FINALISTS = 2  # of those, finished on the fine samples and the exact check
 ROUND_FILL = 0.9  # a piece filling this much of its enclosing circle also gets rings
 COARSE_GRID = 1.0  # nmi: sample grid on which candidates are ranked
 COARSE_SHRINK = 0.0  # nmi taken off the radius while ranking, so coarse winners survive the fine check
+# Lattices are built for a radius this much smaller than the design radius: at the exact
+# critical spacing three discs meet in a single point, and rounding then leaves slivers.
+LATTICE_SLACK = 0.004
 
 
 @dataclass(frozen=True)
@@ -206,82 +209,85 @@ def _ring(centre: np.ndarray, rho: float, n: int, phase: float) -> np.ndarray:
     return centre + rho * np.column_stack([np.cos(t), np.sin(t)])
 
 
-RING_PHASES = 8  # rotations of a ring tried against the ring outside it
-RING_CHECK_GRID = 0.25
-RING_MARGIN = 0.0  # nmi
-# Lattices are built for a radius this much smaller than the design radius: at the exact
-# critical spacing three discs meet in a single point, and rounding then leaves slivers.
-LATTICE_SLACK = 0.004
-RING_SHIFTS = (0.0, 0.06, -0.06, 0.12, -0.12)  # ring radius nudges, in units of the ring spacing
+def ring_for_annulus(lo: float, hi: float, radius: float) -> tuple[int, float] | None:
+    """The fewest points n (and their radius rho) of one ring that covers lo <= |x| <= hi
+    whatever the rotation of the rings inside and outside it.
+
+    Midway between two ring points (half-angle phi = pi/n) a point at distance t from
+    the centre is sqrt(rho^2 + t^2 - 2 rho t cos(phi)) from them, convex in t: the
+    annulus is covered when both its edges are.  Balancing the two edges puts the ring
+    at rho = (lo + hi) / (2 cos(phi)).
+    """
+    if hi - lo >= 2 * radius:
+        return None
+    r2 = radius * radius
+    for n in range(3, 100000):
+        c = math.cos(math.pi / n)
+        rho = (lo + hi) / (2 * c)
+        if rho * rho + hi * hi - 2 * rho * hi * c <= r2:
+            return n, rho
+    return None
+
+
+def ring_plan(outer: float, radius: float, rings: int, step: float = 0.25):
+    """Split [radius, outer] into ``rings`` annuli (the centre point covers the disc of
+    ``radius``) with the fewest ring points, by dynamic programming over annulus edges
+    ``step`` apart; returns [(n, rho), ...] from the coast inwards, or None."""
+    inner = radius
+    width = outer - inner
+    if rings < 1 or width <= 0 or width >= 2 * radius * rings:
+        return None
+    edges = np.linspace(inner, outer, max(2, int(math.ceil(width / step))) + 1)
+    m = len(edges)
+    INF = 1 << 30
+    cost: dict[tuple[int, int], tuple[int, float]] = {}
+    for b in range(1, m):
+        for a in range(b - 1, -1, -1):
+            ring = ring_for_annulus(edges[a], edges[b], radius)
+            if ring is None:
+                break  # wider annuli cannot be covered either
+            cost[a, b] = ring
+    best = np.full((rings + 1, m), INF, dtype=np.int64)
+    back = np.full((rings + 1, m), -1, dtype=np.int64)
+    best[0, 0] = 0
+    for i in range(1, rings + 1):
+        for (a, b), (n, _) in cost.items():
+            if best[i - 1, a] + n < best[i, b]:
+                best[i, b] = best[i - 1, a] + n
+                back[i, b] = a
+    if best[rings, m - 1] >= INF:
+        return None
+    plan, b = [], m - 1
+    for i in range(rings, 0, -1):
+        a = int(back[i, b])
+        plan.append(cost[a, b])
+        b = a
+    return plan  # from the coast inwards
 
 
 def ring_candidates(piece, domain: ClassDomain, spacing: float):
     """Ring layouts for round water: yields (points, centre, ring_rho, rings).
 
-    Ring radii follow the row rule (the coast ring e inside the coast, then r + e
-    apart, a centre point last).  Neighbouring rings cannot be staggered exactly
-    (their point counts differ), so each ring, from the coast inwards, gets the
-    fewest points and the rotation for which it and the ring outside it cover the
-    band between them, checked on samples of that band.
+    Concentric rings from the coast in and a centre point.  Neighbouring rings cannot
+    be staggered (their point counts differ), so each ring covers its own annulus
+    whatever the rotation of the others (:func:`ring_for_annulus`); the annuli are
+    chosen for the fewest points.  The ring count follows the row rule for
+    ``spacing`` (one ring per row across the radius).
     """
     mbc = shapely.minimum_bounding_circle(piece)
     centre = np.asarray(mbc.centroid.coords[0])
     outer = shapely.minimum_bounding_radius(piece)
     if outer <= 0 or piece.area < ROUND_FILL * math.pi * outer * outer:
         return
-    # Rings that only just meet leave pockets smaller than any sample grid, each of
-    # which would cost a point later: they are built for a slightly smaller radius and
-    # their bands checked on a half-mile grid at a smaller one still.
-    r = domain.design_radius * (1.0 - LATTICE_SLACK) - RING_MARGIN
-    r_check = r - 0.3 * RING_CHECK_GRID
-    samples = np.concatenate([grid_samples(piece, RING_CHECK_GRID), boundary_samples(piece, RING_CHECK_GRID)])
-    srho = np.hypot(*(samples - centre).T)
-    k = ring_count(outer, r, spacing)
-    for k in (k,):
-        geom = ring_geometry(outer, r, k) if k >= 2 else None
-        if geom is None:
-            continue
-        e, s, a = geom
-        rho = outer - e - s * np.arange(k)
-        rho[-1] = 0.0
-        rings: list[np.ndarray] = []
-        prev = np.inf  # radius of the ring placed outside this one (the coast: none)
-        for i in range(k - 1):
-            best = None
-            # nudging a ring's radius by a few percent of the spacing lets it mesh
-            # with the ring outside it when the point counts do not stagger
-            for n_extra in range(5):
-                for shift in RING_SHIFTS:
-                    p = rho[i] + shift * s
-                    if not 0 < p < prev:
-                        continue
-                    if i == 0:
-                        # the coast midway between two ring points is sqrt(R^2 + p^2 - 2 R p cos(pi/n)) from them
-                        c = (outer * outer + p * p - r * r) / (2 * outer * p)
-                        n_min = int(math.ceil(math.pi / math.acos(c))) if c < 1 else 3
-                    else:
-                        n_min = int(math.ceil(2 * math.pi * p / a))
-                    n = max(3, n_min) + n_extra
-                    # the band between this ring and the one outside it (the coast for ring 0);
-                    # the innermost ring also answers for the disc around the centre point
-                    lo = 0.0 if i == k - 2 else p
-                    band = samples[(srho > lo) & (srho <= prev)]
-                    fixed = ([rings[-1]] if rings else []) + ([centre[None, :]] if i == k - 2 else [])
-                    for phase in np.arange(RING_PHASES) / RING_PHASES:
-                        ring = _ring(centre, p, n, phase)
-                        miss = int((~covered_mask(band, np.concatenate([ring, *fixed]), r_check)).sum())
-                        if best is None or (miss, n) < (best[0], best[1]):
-                            best = (miss, n, ring, p)
-                        if miss == 0:
-                            break
-                    if best[0] == 0:
-                        break
-                if best[0] == 0:
-                    break
-            rings.append(best[2])
-            prev = best[3]
-        pts = np.concatenate([*rings, centre[None, :]])
-        yield pts, centre, rho, k
+    r = domain.design_radius * (1.0 - LATTICE_SLACK)
+    k = ring_count(outer, r, spacing) - 1  # rows across the radius, the centre point being the last
+    plan = ring_plan(outer, r, k)
+    if plan is None:
+        return
+    pts = [_ring(centre, rho, n, 0.5 * (i % 2)) for i, (n, rho) in enumerate(plan)]
+    pts.append(centre[None, :])
+    rho = np.array([rho for _, rho in plan] + [0.0])
+    yield np.concatenate(pts), centre, rho, k + 1
 
 
 def _finish(points: np.ndarray, samples: Samples, domain: ClassDomain) -> np.ndarray:
