@@ -51,6 +51,22 @@ class PymavlinkVehicle:
                     f"{self.link.connection} (from {shown}); cannot tell which one holds the mission")
         return None
 
+    def wait_clash(self, timeout: float):
+        """Job: on a listening link, give a second sender with this system id a heartbeat period to show."""
+        if not self.link.endpoint.listens:
+            return None
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            clash = self.clash()
+            if clash:
+                return clash
+            yield 0.05
+        return self.clash()
+
+    def expect_readback(self, on: bool) -> None:
+        """With a read-back to follow, a lost final MISSION_ACK is worth only two nudges."""
+        self.client.ack_retries = min(2, self.client.retries) if on else self.client.retries
+
     def upload(self, items, mission_type, progress=None):
         return (yield from self.client.upload(items, mission_type, progress))
 

@@ -2,9 +2,10 @@
 
 Normalised (../shared/reference/mavlink-missions.md §7, observed on ArduSub SITL):
 - frames 5/6/11 (the _INT variants) come back as 0/3/10, on every firmware;
-- ArduPilot replaces seq 0 with its own home, cuts param1 to an integer, returns
-  params 2-4 as 0 for commands that do not store them, keeps altitude in whole
-  centimetres and reports autocontinue as 1;
+- ArduPilot replaces seq 0 with its own home, keeps params in small integer
+  fields (truncated, 0 when not stored, +1/-1 for a direction), keeps altitude in whole
+  centimetres, reports autocontinue as 1 and items sent in MAV_FRAME_MISSION
+  (no position) in frame 0;
 - PX4 returns params it does not store as 0 and the yaw (param4) wrapped to
   [0, 360);
 - params and z travel as float32; x/y as int32 (degE7, exact).
@@ -43,13 +44,17 @@ def _same_angle(sent: float, got: float) -> bool:
 
 
 def _ardupilot_param(index: int, sent: float, got: float) -> bool:
+    """ArduPilot keeps each command's params in small integer fields, or not at all (AP_Mission's
+    Mission_Command): a param may come back truncated, as 0, or as a direction (+1/-1) or flag (0/1)."""
     if _same_float(sent, got):
         return True
-    if math.isnan(sent) and got == 0.0:
-        return True  # ArduPilot stores no NaN
-    if index == 1 and math.isfinite(sent) and got == float(math.trunc(sent)):
+    if got == 0.0:
+        return True  # not stored for this command (also: ArduPilot stores no NaN)
+    if not math.isfinite(sent):
+        return False
+    if got == float(math.trunc(sent)):
         return True
-    return index > 1 and got == 0.0
+    return got == (1.0 if sent >= 0 else -1.0) or got == (1.0 if sent > 0 else 0.0)
 
 
 def _px4_param(index: int, sent: float, got: float) -> bool:
@@ -61,7 +66,10 @@ def _px4_param(index: int, sent: float, got: float) -> bool:
 
 def item_difference(sent: WireItem, got: WireItem, *, ardupilot: bool, px4: bool = False) -> str | None:
     """None when ``got`` is ``sent`` as the vehicle would store it, else what differs."""
-    if FRAME_FAMILY.get(sent.frame, sent.frame) != FRAME_FAMILY.get(got.frame, got.frame):
+    sent_frame, got_frame = FRAME_FAMILY.get(sent.frame, sent.frame), FRAME_FAMILY.get(got.frame, got.frame)
+    if ardupilot and sent_frame == 2 and got_frame == 0:
+        pass  # ArduPilot reports items without a position (MAV_FRAME_MISSION) in frame 0
+    elif sent_frame != got_frame:
         return f"frame: sent {sent.frame}, vehicle has {got.frame}"
     if sent.command != got.command:
         return f"command: sent {sent.command}, vehicle has {got.command}"

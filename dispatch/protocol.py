@@ -96,7 +96,7 @@ class RetryTimer:
             self.factor = 1.0
 
     def backoff(self) -> None:
-        self.factor = min(self.factor * 1.5, 16.0)
+        self.factor = min(self.factor * 1.5, 4.0)
 
     def answered(self) -> None:
         """The vehicle answered (a round trip too ambiguous to sample): the link is alive, stop backing off."""
@@ -141,8 +141,11 @@ def _f32(value: float) -> float:
 class MissionClient:
     """Mission transfers with one vehicle.  Not thread-safe: one client per vehicle thread."""
 
-    def __init__(self, channel: Channel, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
+    def __init__(self, channel: Channel, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False,
+                 ack_retries: int | None = None):
         self.ch = channel
+        # How often to nudge for a missing final MISSION_ACK; the runner lowers it when a read-back follows.
+        self.ack_retries = retries if ack_retries is None else ack_retries
         self.sysid = channel.vehicle.system_id
         self.compid = channel.vehicle.component_id
         self.timer = RetryTimer(timeout, adaptive)
@@ -189,7 +192,9 @@ class MissionClient:
             if msg is None:
                 timeouts_in_row += 1
                 self.timer.backoff()
-                if timeouts_in_row > self.retries:
+                # Waiting for the final ACK: every item went out, so a read-back settles it sooner.
+                limit = min(self.retries, self.ack_retries) if (count - 1) in sent_at else self.retries
+                if timeouts_in_row > limit:
                     if highest_requested < 0:
                         raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
                                             f"{self.retries + 1} tries", "timeout", at_item=0)

@@ -173,6 +173,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         clash = vehicle.clash()
         if clash:
             raise _Failed(clash)
+        vehicle.expect_readback(verify)
         items = wire_items(mission, MissionType.MISSION)
         acc.items = len(items)
         ack_missing = False
@@ -216,8 +217,14 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         prog("done", 1, 1)
         return acc.report(vehicle, True, "", time.perf_counter() - t0)
     except _Failed as exc:
+        reason = str(exc)
+        if not reason.startswith("system id clash"):
+            # Two vehicles answering as one id make transfers fail in odd ways: name the cause.
+            clash = yield from vehicle.wait_clash(1.2)
+            if clash:
+                reason = f"{clash} ({reason})"
         prog("failed", 1, 1)
-        return acc.report(vehicle, False, str(exc), time.perf_counter() - t0)
+        return acc.report(vehicle, False, reason, time.perf_counter() - t0)
     except Exception as exc:  # a bug or an OS error for one vehicle must not take the fleet down
         prog("failed", 1, 1)
         return acc.report(vehicle, False, f"internal error: {type(exc).__name__}: {exc}", time.perf_counter() - t0)

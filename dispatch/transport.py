@@ -222,6 +222,7 @@ class Channel:
         self.statustext: list[str] = []
         # Set by the mavsdk backend: every message from this vehicle, as bytes, goes to MAVSDK.
         self.raw_sink = None
+        self._last_poke = 0.0
         # Set by dispatch.jobs.run_jobs: messages go straight to the vehicle's job, not the queue.
         self.job = None
 
@@ -289,6 +290,10 @@ class Channel:
             now = time.monotonic()
             if now >= deadline:
                 return None
+            # Ours may be what was lost (a udpout vehicle only answers once it has heard us).
+            if now - self._last_poke >= 0.25:
+                self._last_poke = now
+                self.link.hub.poke_heartbeat(self.link, force=True)
             yield min(0.02, deadline - now)  # heartbeats are not routed to jobs: poll
 
     def other_systems(self) -> list[int]:

@@ -1,0 +1,231 @@
+"""Uploads to sitl_mocks vehicles: a full fleet, faults, refusals, identity problems, signing, both backends.
+
+Every "it worked" is checked against the mock's own store (``holds_plan``),
+not only against dispatch's read-back.
+"""
+
+from __future__ import annotations
+
+import socket
+
+import numpy as np
+import pytest
+
+from dispatch import Fleet, VehicleLink, upload_fleet
+from dispatch_helpers import fleet_of, holds_plan, make_mission
+from missionplan.mission import Autopilot
+from sitl_mocks import Faults, MockFleet, MockVehicle
+
+FAST = dict(adaptive=True, timeout=0.5, heartbeat_timeout=3.0)
+
+
+def test_sixteen_vehicles_500_items_with_fence_and_rally():
+    rng = np.random.default_rng(7)
+    missions = {f"uuv{k + 1}": make_mission(500, rng, fence=k % 2 == 0, rally=2 if k % 4 == 0 else 0)
+                for k in range(16)}
+    with MockFleet(n=16, seed=3) as mocks:
+        fleet = fleet_of(mocks.vehicles)
+        report = upload_fleet(missions, fleet, **FAST)
+        assert report.ok, [v.line() for v in report.failed()]
+        for v, mock in zip(fleet.vehicles, mocks.vehicles):
+            r = report.by_name()[v.name]
+            m = missions[v.name]
+            assert r.verified and r.items == 501 and r.sysid == mock.sysid
+            assert r.bytes_sent > 500 * 35 and r.bytes_received > 500 * 30 and r.seconds > 0
+            assert holds_plan(mock, m)  # its own plan, not a neighbour's
+            assert r.fence == ("verified" if m.fence_polygons else "none")
+            assert r.rally == ("verified" if m.rally_points else "none")
+            if m.rally_points:
+                assert len(mock.mission_items(2)) == 2
+
+
+def test_px4_fleet_has_no_home_item():
+    rng = np.random.default_rng(8)
+    missions = {f"uuv{k + 1}": make_mission(120, rng, autopilot=Autopilot.PX4, fence=True) for k in range(3)}
+    with MockFleet(n=3, flavour="px4", seed=4) as mocks:
+        report = upload_fleet(missions, fleet_of(mocks.vehicles), **FAST)
+        assert report.ok, [v.line() for v in report.failed()]
+        for name, mock in zip(missions, mocks.vehicles):
+            assert report.by_name()[name].items == 120
+            assert holds_plan(mock, missions[name])
+
+
+def test_200_seeded_fault_trials_never_report_a_wrong_vehicle_as_done():
+    """10 % loss each way plus duplication and reordering (and a few reboots mid-upload):
+    whenever a vehicle is reported verified, the mock holds exactly that round's plan."""
+    n_vehicles, rounds = 100, 2
+    rng = np.random.default_rng(2026)
+    faults = {}
+    for k in range(n_vehicles):
+        faults[k] = Faults(loss_up=0.1, loss_down=0.1, duplicate=0.1, reorder=0.1,
+                           reboot_after_items=int(rng.integers(3, 12)) if k % 10 == 9 else None,
+                           reboot_downtime_s=0.3)
+    outcomes = {"ok": 0, "failed": 0}
+    with MockFleet(n=n_vehicles, seed=11, per_vehicle_faults=faults) as mocks:
+        fleet = fleet_of(mocks.vehicles)
+        for _ in range(rounds):
+            missions = {v.name: make_mission(15, rng) for v in fleet.vehicles}
+            report = upload_fleet(missions, fleet, adaptive=True, timeout=0.3, retries=8, heartbeat_timeout=3.0)
+            for v, mock in zip(fleet.vehicles, mocks.vehicles):
+                r = report.by_name()[v.name]
+                if r.ok:
+                    assert r.verified
+                    assert holds_plan(mock, missions[v.name]), (v.name, r.line(), mock.mission_items(0)[:3])
+                    outcomes["ok"] += 1
+                else:
+                    assert r.reason and not r.verified or "verification failed" in r.reason
+                    outcomes["failed"] += 1
+    assert outcomes["ok"] + outcomes["failed"] == 200
+    # the lossy links still get nearly everything through; the reboots may fail their round
+    assert outcomes["ok"] >= 180, outcomes
+
+
+def test_reboot_silence_and_refusal_fail_only_their_vehicle():
+    rng = np.random.default_rng(9)
+    per = {1: Faults(reboot_after_items=40, reboot_downtime_s=0.5), 2: Faults(silent=True),
+           3: Faults(refuse=14), 4: Faults(boot_no_space_s=60.0), 5: Faults(silent_after_items=10)}
+    with MockFleet(n=7, seed=5, per_vehicle_faults=per) as mocks:
+        fleet = fleet_of(mocks.vehicles)
+        missions = {v.name: make_mission(100, rng) for v in fleet.vehicles}
+        report = upload_fleet(missions, fleet, adaptive=True, timeout=0.3, heartbeat_timeout=2.0)
+        by = report.by_name()
+        assert by["uuv1"].ok and by["uuv7"].ok
+        assert holds_plan(mocks.vehicles[0], missions["uuv1"]) and holds_plan(mocks.vehicles[6], missions["uuv7"])
+        assert not by["uuv2"].ok and "timeout at item" in by["uuv2"].reason
+        assert not by["uuv3"].ok and "no heartbeat from system 3" in by["uuv3"].reason
+        assert not by["uuv4"].ok and "MAV_MISSION_DENIED" in by["uuv4"].reason
+        assert not by["uuv5"].ok and "NO_SPACE" in by["uuv5"].reason and "just booted" in by["uuv5"].reason
+        assert not by["uuv6"].ok and "timeout at item" in by["uuv6"].reason
+        assert not report.ok and len(report.failed()) == 5
+
+
+def test_too_many_items_is_no_space():
+    rng = np.random.default_rng(1)
+    with MockFleet(n=1, seed=1) as mocks:
+        report = upload_fleet({"uuv1": make_mission(700, rng)}, fleet_of(mocks.vehicles), **FAST)
+        assert not report.ok and "MAV_MISSION_NO_SPACE" in report.vehicles[0].reason
+
+
+def test_wrong_firmware_is_refused_before_upload():
+    rng = np.random.default_rng(2)
+    with MockFleet(n=1, flavour="px4", seed=1) as mocks:
+        report = upload_fleet({"uuv1": make_mission(20, rng, autopilot=Autopilot.ARDUPILOT)},
+                              fleet_of(mocks.vehicles), **FAST)
+        r = report.vehicles[0]
+        assert not r.ok and "wrong firmware" in r.reason and "PX4" in r.reason
+        assert mocks.vehicles[0].mission_items(0) == []  # nothing was sent
+
+
+def test_vehicle_without_fence_support_is_reported_not_failed():
+    rng = np.random.default_rng(3)
+    with MockFleet(n=1, seed=1, supports_fence_rally=False) as mocks:
+        m = make_mission(30, rng, fence=True, rally=2)
+        report = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles), **FAST)
+        r = report.vehicles[0]
+        assert r.ok and r.verified and r.fence == "unsupported" and r.rally == "unsupported"
+        assert any("fence not supported" in n for n in r.notes)
+        assert holds_plan(mocks.vehicles[0], m.__class__(items=m.items, home=m.home))
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_vehicles_sharing_one_listening_port_are_told_apart_by_sysid():
+    rng = np.random.default_rng(4)
+    port = _free_port()
+    mocks = [MockVehicle(sysid=s, gcs_address=("127.0.0.1", port), seed=s) for s in (11, 12, 13)]
+    for m in mocks:
+        m.start()
+    try:
+        fleet = Fleet(tuple(VehicleLink(f"uuv{s}", f"udpin:127.0.0.1:{port}", s) for s in (11, 12, 13)))
+        missions = {v.name: make_mission(150, rng) for v in fleet.vehicles}
+        report = upload_fleet(missions, fleet, **FAST)
+        assert report.ok, [v.line() for v in report.failed()]
+        for v, m in zip(fleet.vehicles, mocks):
+            assert holds_plan(m, missions[v.name])
+    finally:
+        for m in mocks:
+            m.stop()
+
+
+def test_two_vehicles_with_one_sysid_on_a_link_fail_as_a_clash():
+    rng = np.random.default_rng(5)
+    port = _free_port()
+    mocks = [MockVehicle(sysid=21, gcs_address=("127.0.0.1", port), seed=s) for s in (1, 2)]
+    for m in mocks:
+        m.start()
+    try:
+        fleet = Fleet((VehicleLink("uuv1", f"udpin:127.0.0.1:{port}", 21),))
+        report = upload_fleet({"uuv1": make_mission(150, rng)}, fleet, **FAST)
+        r = report.vehicles[0]
+        assert not r.ok and "system id clash" in r.reason
+    finally:
+        for m in mocks:
+            m.stop()
+
+
+def test_same_sysid_on_two_links_is_a_warning():
+    rng = np.random.default_rng(6)
+    with MockFleet(n=1, seed=1, sysid_base=30) as a, MockFleet(n=1, seed=2, sysid_base=30) as b:
+        fleet = Fleet((VehicleLink("uuv1", a.vehicles[0].connection, 30),
+                       VehicleLink("uuv2", b.vehicles[0].connection, 30)))
+        missions = {"uuv1": make_mission(20, rng), "uuv2": make_mission(20, rng)}
+        report = upload_fleet(missions, fleet, **FAST)
+        assert report.ok
+        assert any("system id 30 answers on 2 links" in w for w in report.warnings)
+        assert holds_plan(a.vehicles[0], missions["uuv1"]) and holds_plan(b.vehicles[0], missions["uuv2"])
+
+
+def test_signing():
+    rng = np.random.default_rng(7)
+    key = bytes(range(32))
+    with MockFleet(n=2, seed=1, signing_key=key) as mocks:
+        m = make_mission(40, rng)
+        good = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles[:1], signing_key=key), **FAST)
+        assert good.ok and holds_plan(mocks.vehicles[0], m)
+        wrong = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"], signing_key=bytes(32)),
+                             adaptive=True, timeout=0.2, retries=2, heartbeat_timeout=1.5)
+        assert not wrong.ok and "no heartbeat" in wrong.vehicles[0].reason  # its signatures do not check out
+        unsigned = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"]), adaptive=True, timeout=0.2,
+                                retries=2, heartbeat_timeout=1.5)
+        assert not unsigned.ok and "no heartbeat" in unsigned.vehicles[0].reason  # it ignores unsigned us
+        assert mocks.vehicles[1].mission_items(0)[1:] == []
+
+
+def test_start_sets_the_mission_running():
+    rng = np.random.default_rng(8)
+    with MockFleet(n=2, seed=1) as mocks:
+        missions = {"uuv1": make_mission(20, rng), "uuv2": make_mission(20, rng)}
+        report = upload_fleet(missions, fleet_of(mocks.vehicles), start=True, **FAST)
+        assert report.ok and all(v.started for v in report.vehicles), [v.line() for v in report.vehicles]
+        for mock in mocks.vehicles:
+            assert mock.wait_for(lambda v: v.mission_state == 3, timeout=3.0)  # MISSION_STATE_ACTIVE
+
+
+def test_lossy_fixed_timeout_defaults_still_verify():
+    """QGroundControl's 1.5 s / 5 retries, no adaptive timer, on a link losing 5 % each way."""
+    rng = np.random.default_rng(9)
+    with MockFleet(n=2, seed=5, faults=Faults(loss_up=0.05, loss_down=0.05)) as mocks:
+        missions = {"uuv1": make_mission(12, rng), "uuv2": make_mission(12, rng)}
+        report = upload_fleet(missions, fleet_of(mocks.vehicles))
+        assert report.ok, [v.line() for v in report.failed()]
+        assert all(holds_plan(m, missions[n]) for n, m in zip(missions, mocks.vehicles))
+
+
+def test_mavsdk_backend_against_mocks():
+    pytest.importorskip("mavsdk")
+    rng = np.random.default_rng(10)
+    with MockFleet(n=3, seed=2) as mocks:
+        missions = {f"uuv{k + 1}": make_mission(120, rng, fence=k == 0) for k in range(3)}
+        report = upload_fleet(missions, fleet_of(mocks.vehicles), backend="mavsdk", timeout=0.5,
+                              heartbeat_timeout=3.0)
+        assert report.ok, [v.line() for v in report.failed()]
+        assert report.backend == "mavsdk"
+        for name, mock in zip(missions, mocks.vehicles):
+            assert holds_plan(mock, missions[name])
+            assert report.by_name()[name].bytes_sent > 120 * 35
