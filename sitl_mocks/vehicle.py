@@ -252,6 +252,8 @@ class MockVehicle:
 
     def mission_items(self, mission_type: int = MISSION) -> list[dict]:
         """What the vehicle holds, as a MISSION_ITEM_INT download would give it (ArduPilot: home at seq 0)."""
+        if mission_type not in (MISSION, FENCE, RALLY):
+            raise ValueError(f"mission_type must be 0 (mission), 1 (fence) or 2 (rally), got {mission_type!r}")
         with self._lock:
             items = [dict(item) for item in self._plans[mission_type]]
             for item in items:
@@ -1081,6 +1083,9 @@ class MockVehicle:
         src = self._src(msg)
         if self.flavour.name == "px4":
             return self._px4_request_item(msg, addr, src, mission_type, legacy)
+        if mission_type not in self._plans:
+            self._send_ack(addr, src, UNSUPPORTED, mission_type)
+            return
         if mission_type in (FENCE, RALLY) and not self.supports_fence_rally:
             self._send_ack(addr, src, UNSUPPORTED, mission_type)
             return
