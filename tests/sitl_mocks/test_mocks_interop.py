@@ -226,3 +226,18 @@ def test_mavproxy_wp_load(tmp_path):
             reader.join(5)
         assert any("Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in ln for ln in lines), "".join(lines)[-2000:]
         assert v.stats["uploads_accepted"] == 1 and len(v.mission_items()) == 6
+
+
+def test_mavsdk_start_mission_runs_it_on_px4():
+    sent = mission_for("px4", 6)
+    home = (sent[0]["x"] / 1e7, sent[0]["y"] / 1e7, 0.0)
+    with MockVehicle(sysid=7, flavour="px4", home=home, time_scale=50.0) as v:
+        instance, system = mavsdk_system(v)
+        try:
+            raw = MissionRaw(system)
+            raw.upload_mission(to_mavsdk(sent))
+            raw.start_mission()  # DO_SET_MODE to AUTO.MISSION
+            assert v.wait_for(lambda veh: veh.reached == list(range(6)), timeout=5.0), v.reached
+            assert v.wait_for(lambda veh: veh.mission_state == 5, timeout=2.0)
+        finally:
+            instance.destroy()
