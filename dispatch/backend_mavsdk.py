@@ -25,10 +25,23 @@ _NO_SPACE_TEXT = ("refused with TOO_MANY_MISSION_ITEMS (MAV_MISSION_NO_SPACE): e
                   "items, or it has just booted and its mission storage is not ready yet - wait and upload again")
 
 
+_quiet = False
+
+
+def _quiet_log(level, message, file, line) -> bool:
+    # MAVSDK's own log lines on stderr would drown dispatch's; keep only warnings and errors, and drop
+    # the one it prints while a raw:// connection has no subscriber yet.
+    return int(level) < 2 or "Sending message failed" in message
+
+
 def _import():
+    global _quiet
     import mavsdk
     from mavsdk.plugins.mission_raw import mission_raw
 
+    if not _quiet:
+        mavsdk.log_subscribe(_quiet_log)
+        _quiet = True
     return mavsdk, mission_raw
 
 

@@ -334,10 +334,18 @@ class MissionClient:
         msg = mavlink2.MAVLink_mission_clear_all_message(self.sysid, self.compid, mission_type)
         ack = yield from self._exchange(msg, lambda m: m.get_type() == "MISSION_ACK", mission_type,
                              f"{mission_type_name(mission_type)} clear: no MISSION_ACK")
-        if ack.type != MAV_MISSION_ACCEPTED:
-            kind = "unsupported" if ack.type == MAV_MISSION_UNSUPPORTED else "nack"
+        if ack.type == MAV_MISSION_ACCEPTED:
+            return
+        if ack.type == MAV_MISSION_UNSUPPORTED:
             raise TransferError(f"{mission_type_name(mission_type)} clear: vehicle answered "
-                                f"{mission_result_name(ack.type)}", kind, result=ack.type)
+                                f"{mission_result_name(ack.type)}", "unsupported", result=ack.type)
+        # ArduPilot refuses CLEAR_ALL while a mission runs but takes an empty upload (MAVSDK clears so too).
+        try:
+            yield from self.upload([], mission_type)
+        except TransferError as exc:
+            raise TransferError(f"{mission_type_name(mission_type)} clear: vehicle answered "
+                                f"{mission_result_name(ack.type)}, and an empty upload failed too "
+                                f"({exc.reason})", "nack", result=ack.type) from None
 
     def command(self, command: int, *params: float):
         """COMMAND_LONG with retries (confirmation counts up); returns the MAV_RESULT."""

@@ -11,7 +11,7 @@ import socket
 import numpy as np
 import pytest
 
-from dispatch import Fleet, VehicleLink, upload_fleet
+from dispatch import Fleet, VehicleLink, clear_fleet, upload_fleet
 from dispatch_helpers import fleet_of, holds_plan, make_mission
 from missionplan.mission import Autopilot
 from sitl_mocks import Faults, MockFleet, MockVehicle
@@ -205,6 +205,9 @@ def test_start_sets_the_mission_running():
         assert report.ok and all(v.started for v in report.vehicles), [v.line() for v in report.vehicles]
         for mock in mocks.vehicles:
             assert mock.wait_for(lambda v: v.mission_state == 3, timeout=3.0)  # MISSION_STATE_ACTIVE
+        # ArduPilot refuses MISSION_CLEAR_ALL while running; clear falls back to an empty upload
+        assert clear_fleet(fleet_of(mocks.vehicles), heartbeat_timeout=3.0) == {"uuv1": "", "uuv2": ""}
+        assert all(len(m.mission_items(0)) == 1 for m in mocks.vehicles)
 
 
 def test_lossy_fixed_timeout_defaults_still_verify():
