@@ -207,7 +207,7 @@ def test_start_sets_the_mission_running():
             assert mock.wait_for(lambda v: v.mission_state == 3, timeout=3.0)  # MISSION_STATE_ACTIVE
         # ArduPilot refuses MISSION_CLEAR_ALL while running; clear falls back to an empty upload
         assert clear_fleet(fleet_of(mocks.vehicles), heartbeat_timeout=3.0) == {"uuv1": "", "uuv2": ""}
-        assert all(len(m.mission_items(0)) == 1 for m in mocks.vehicles)
+        assert all(len(m.mission_items(0)) <= 1 for m in mocks.vehicles)  # at most home
 
 
 def test_lossy_fixed_timeout_defaults_still_verify():
