@@ -240,8 +240,11 @@ class ArduPilotFlavour(Flavour):
             return ACCEPTED, make_item(item["seq"], _AP_ALT_FRAME[item["frame"]], command, params=params,
                                        x=item["x"], y=item["y"], z=ap_alt_cm(item["z"]))
         if mission_type == FENCE:
+            # AC_PolyFence keeps lat/lng and a vertex count or radius; downloads have frame 0 and z 0
             if command not in FENCE_COMMANDS:
                 return UNSUPPORTED, None
+            if item["frame"] not in GLOBAL_FRAMES:
+                return UNSUPPORTED_FRAME, None
             bad = _check_position(item)
             if bad != ACCEPTED:
                 return bad, None
@@ -249,17 +252,21 @@ class ArduPilotFlavour(Flavour):
             if command in (5001, 5002):
                 p1 = _KINDS["u8"](item["param1"])
             elif command in (5003, 5004):
-                p1 = _KINDS["u32"](item["param1"])
-            z = ap_alt_cm(item["z"]) if command == 5000 else 0.0
+                p1 = f32(item["param1"])
             return ACCEPTED, make_item(item["seq"], F_GLOBAL, command, params=(p1, 0.0, 0.0, 0.0), x=item["x"],
-                                       y=item["y"], z=z, mission_type=FENCE)
+                                       y=item["y"], z=0.0, mission_type=FENCE)
         if mission_type == RALLY:
+            # RallyLocation: lat, lng and an int16 altitude in metres above home
             if command != RALLY_COMMAND:
                 return UNSUPPORTED, None
+            if item["frame"] not in (F_REL, F_REL_INT):
+                return UNSUPPORTED_FRAME, None
             bad = _check_position(item)
             if bad != ACCEPTED:
                 return bad, None
-            alt_m = float(_trunc(item["z"], -32768, 32767))  # RallyLocation.alt is int16 metres
+            if not -32768 <= item["z"] <= 32767:
+                return INVALID_PARAM7, None
+            alt_m = float(_trunc(item["z"], -32768, 32767))
             return ACCEPTED, make_item(item["seq"], F_REL, command, x=item["x"], y=item["y"], z=alt_m,
                                        mission_type=RALLY)
         return UNSUPPORTED, None

@@ -808,8 +808,10 @@ class MockVehicle:
             self._statustext(4, f"Only {self.capacity[mission_type]} items are supported")
             self._log_upload(None, mission_type, count, NO_SPACE, src)
             return
-        # not atomic: the stored plan is cut to the new count straight away (§7)
-        del self._plans[mission_type][count:]
+        # mission and rally points are not atomic: the stored plan is cut to the new count straight away
+        # (§7); the fence is collected apart and written when complete (MissionItemProtocol_Fence)
+        if mission_type != FENCE:
+            del self._plans[mission_type][count:]
         upload = _Upload(mission_type, src, addr, count, started=self._now(), last_recv=self._now())
         if count == 0:
             self._finish_upload(upload)
@@ -837,6 +839,8 @@ class MockVehicle:
             return
         upload = _Upload(mission_type, src, addr, count, started=self._now(), next_seq=start, last_seq=end,
                          last_recv=self._now())
+        if mission_type == FENCE:
+            upload.buffer = [dict(item) for item in self._plans[FENCE]]
         self._uploads[mission_type] = upload
         self._send_request(upload)
         self._arm_upload_timer(upload)
@@ -919,7 +923,7 @@ class MockVehicle:
         stored["mission_type"] = mission_type
         if mission_type == MISSION and item["seq"] == 0:
             stored = self._home_item()  # seq 0 is home, whatever was sent
-        plan = self._plans[mission_type]
+        plan = upload.buffer if mission_type == FENCE else self._plans[mission_type]
         if item["seq"] < len(plan):
             plan[item["seq"]] = stored
         else:
@@ -962,6 +966,8 @@ class MockVehicle:
                     self.runner.reset()
                     self.runner.current = max(0, upload.current_seq)
             self._px4_transfer_crc = upload.crc
+        elif mission_type == FENCE:
+            self._plans[FENCE] = upload.buffer
         elif mission_type == MISSION and self.runner.state in (COMPLETE, NOT_STARTED):
             self.runner.reset()
         # stored and written before the ACK goes out, so whoever sees the ACK sees the file

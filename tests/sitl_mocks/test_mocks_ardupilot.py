@@ -384,3 +384,27 @@ def test_loiter_land_and_do_commands_keep_what_ardupilot_keeps(vehicle, gcs):
     assert got[2]["param4"] == 1.0
     assert (got[3]["frame"], got[3]["param1"], got[3]["param2"], got[3]["param3"]) == (0, -30.0, 5.0, 90.0)
     assert (got[4]["frame"], got[4]["param1"], got[4]["param2"], got[4]["param3"]) == (0, 1.0, 1.25, -1.0)
+
+
+def fence_items(n: int, lat0: float) -> list[dict]:
+    return [{"seq": i, "frame": 0, "command": 5001, "current": 0, "autocontinue": 1, "param1": float(n),
+             "param2": 0.0, "param3": 0.0, "param4": 0.0, "x": int((lat0 + 0.001 * (i % 2)) * 1e7),
+             "y": int((149.16 + 0.001 * (i // 2)) * 1e7), "z": 0.0, "mission_type": 1} for i in range(n)]
+
+
+def test_fence_upload_is_atomic_but_rally_is_not(vehicle, gcs):
+    old = fence_items(4, -35.0)
+    assert gcs.upload(old, SYS, mission_type=1)[0].type == 0
+    new = fence_items(4, -36.0)
+    new[2] = dict(new[2], frame=1)
+    assert gcs.upload(new, SYS, mission_type=1)[0].type == 2
+    assert [f["x"] for f in vehicle.mission_items(1)] == [f["x"] for f in old]  # untouched
+    rally = [{"seq": i, "frame": 6, "command": 5100, "current": 0, "autocontinue": 1, "param1": 0.0, "param2": 0.0,
+              "param3": 0.0, "param4": 0.0, "x": -353600000 + 1000 * i, "y": 1491600000, "z": 10.0,
+              "mission_type": 2} for i in range(3)]
+    assert gcs.upload(rally, SYS, mission_type=2)[0].type == 0
+    bad = [dict(r, x=r["x"] + 5000) for r in rally]
+    bad[2] = dict(bad[2], frame=0)  # ArduPilot rally points must be relative to home
+    assert gcs.upload(bad, SYS, mission_type=2)[0].type == 2
+    held = [r["x"] for r in vehicle.mission_items(2)]
+    assert held == [bad[0]["x"], bad[1]["x"], rally[2]["x"]]  # written as they came
