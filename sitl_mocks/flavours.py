@@ -323,7 +323,8 @@ class PX4Flavour(Flavour):
             bad = _check_position(item)
             if bad != ACCEPTED:
                 return bad, None
-            relative = frame in (F_REL, F_REL_INT)
+            # fence points come back from PX4's dataman without the relative flag: always GLOBAL_INT
+            relative = frame in (F_REL, F_REL_INT) and mission_type != FENCE
             stored = make_item(item["seq"], F_REL_INT if relative else F_GLOBAL_INT, command,
                                current=item["current"], autocontinue=1 if item["autocontinue"] else 0,
                                params=_apply_kinds(item, kinds), x=item["x"], y=item["y"], z=f32(item["z"]),
