@@ -12,3 +12,19 @@ def mavsdk_importers():
     from mavsdk_oracle import importer_pair
 
     yield from importer_pair()
+
+
+@pytest.fixture(scope="session")
+def planned(tmp_path_factory):
+    """name -> (scenario, Plan, output folder) for each scenario of pipeline_cases, planned once."""
+    from pipeline_cases import CASES
+
+    from missionplan import plan
+
+    out = {}
+    for name, make in CASES.items():
+        scenario = make()
+        result = plan(scenario, quiet=True)
+        folder = result.write(tmp_path_factory.mktemp("planned") / name)
+        out[name] = (scenario, result, folder)
+    return out
