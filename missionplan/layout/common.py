@@ -225,3 +225,4 @@ def ensure_covered(points: np.ndarray, domain: ClassDomain, grid_nmi: float,
         if not reached.any():
             pts = np.concatenate([pts, snap_into(domain.place, reps)])
     return pts, len(pts) - n0
+

@@ -21,16 +21,19 @@ sigma -> 0) and packs points closer along them: fewer rows, a shorter path, more
 points; there the candidate with the shortest sweep path wins.
 
 Round water (a piece that nearly fills its smallest enclosing circle) also gets
-concentric rings, the outermost following the coast, then inner rings r + e apart
-and a centre point; the same e, sigma and selection rules apply.
+concentric rings: one ring per row the rule above would put across the radius, the
+outermost following the coast, and a centre point.  Rings cannot be staggered (their
+point counts differ), so each covers its own annulus whatever the others' rotation;
+the annuli are chosen by dynamic programming for the fewest points.
 
 Every candidate (orientation x row count x phase, plus rings) is clipped to the
-water: points outside the placement water whose disc still reaches water are moved
-to its nearest point (onto the coast, the obstacle edge or the seam with the other
-value class), the others dropped; then uncovered water is repaired greedily and
-points whose water others cover are pruned.  Candidates are ranked on a coarse
-sample set; the winner is repaired, pruned and verified on the coverage check's
-own samples and the exact disc-union test.
+water: points outside the placement water but within 0.6 r of the water are moved
+to its nearest point (onto the coast, the obstacle edge or the seam
+with the other value class), the others dropped; then uncovered water is repaired
+greedily and points whose water others cover are pruned.  Candidates are ranked on
+coarse samples; the best two are finished on the coverage check's own samples and
+the exact disc-union test (slivers closed by moving a point where possible), and the
+better one wins.
 """
 
 from __future__ import annotations
@@ -40,9 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely import affinity
 
-from .coverage import boundary_samples, covered_mask, grid_samples
 from .common import (
     ClassDomain,
     Samples,
@@ -56,12 +57,12 @@ from .common import (
 ANGLE_STEP_DEG = 15.0
 SCREEN_KEEP = 6  # candidates repaired and pruned on coarse samples
 FINALISTS = 2  # of those, finished on the fine samples and the exact check
+SNAP_REACH = 0.6  # lattice points outside the water but within this many r of it are moved in
 ROUND_FILL = 0.9  # a piece filling this much of its enclosing circle also gets rings
 COARSE_GRID = 1.0  # nmi: sample grid on which candidates are ranked
-COARSE_SHRINK = 0.0  # nmi taken off the radius while ranking, so coarse winners survive the fine check
 # Lattices are built for a radius this much smaller than the design radius: at the exact
 # critical spacing three discs meet in a single point, and rounding then leaves slivers.
-LATTICE_SLACK = 0.004
+LATTICE_SLACK = 0.002
 
 
 @dataclass(frozen=True)
@@ -89,14 +90,6 @@ def row_geometry(width: float, radius: float, rows: int) -> tuple[float, float, 
     e = (width - (rows - 1) * radius) / (rows + 1)
     if rows == 1:
         e = width / 2.0
-    if not (0.0 < e < radius):
-        return None
-    return e, radius + e, 2.0 * math.sqrt(radius * radius - e * e)
-
-
-def ring_geometry(outer: float, radius: float, rings: int) -> tuple[float, float, float] | None:
-    """Rings at outer - e - i s, i < rings, the last one the centre point."""
-    e = (outer - (rings - 1) * radius) / rings
     if not (0.0 < e < radius):
         return None
     return e, radius + e, 2.0 * math.sqrt(radius * radius - e * e)
@@ -144,7 +137,7 @@ def _clip(points: np.ndarray, domain: ClassDomain, water) -> np.ndarray:
     rest = points[~inside]
     if len(rest):
         dist = shapely.distance(water, shapely.points(rest))
-        rest = rest[dist < domain.design_radius * 0.95]
+        rest = rest[dist < domain.design_radius * SNAP_REACH]
         if len(rest):
             out = np.concatenate([out, snap_into(domain.place, rest)])
     return out
@@ -291,7 +284,7 @@ def ring_candidates(piece, domain: ClassDomain, spacing: float):
 
 
 def _finish(points: np.ndarray, samples: Samples, domain: ClassDomain) -> np.ndarray:
-    rd = domain.design_radius - COARSE_SHRINK
+    rd = domain.design_radius
     pts = greedy_repair(points, samples, domain, rd)
     return prune(pts, samples, rd)
 
