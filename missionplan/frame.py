@@ -38,10 +38,14 @@ class GeoPoint:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ScenarioError(f"expected a number of degrees, got {value!r}", key=f"origin.{name}")
-            if not (math.isfinite(value) and -limit <= value <= limit):
+            try:
+                degrees = float(value)
+            except OverflowError:  # a Python int beyond float range
+                degrees = math.inf
+            if not (math.isfinite(degrees) and -limit <= degrees <= limit):
                 what = "latitude" if name == "lat" else "longitude"
                 raise ScenarioError(f"{what} {value!r} is outside [-{limit:g}, {limit:g}]", key=f"origin.{name}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, degrees)
 
 
 @dataclass(frozen=True)

@@ -92,9 +92,13 @@ def check_name(name: object, key: str) -> str:
 def _finite(value: float, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ScenarioError(f"expected a number, got {type(value).__name__}", key=key)
-    if not math.isfinite(value):
+    try:
+        v = float(value)
+    except OverflowError:  # a Python int beyond float range
+        raise ScenarioError("the number is too large", key=key) from None
+    if not math.isfinite(v):
         raise ScenarioError(f"{value!r} is not a finite number", key=key)
-    return float(value)
+    return v
 
 
 def _positive(value: float, key: str) -> float:
@@ -119,14 +123,12 @@ def _is_int(value: object) -> bool:
 
 
 def _xy(value: object, key: str) -> tuple[float, float]:
-    """A pair of finite numbers (from Python: any 2-sequence)."""
-    try:
-        n = len(value)  # type: ignore[arg-type]
-    except TypeError:
-        n = -1
-    if isinstance(value, (str, bytes)) or n != 2:
+    """A pair of finite numbers (from Python: a list, tuple or array of two)."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise ScenarioError(f"expected a pair of numbers (x, y), got {value!r}", key=key)
-    return (_finite(value[0], f"{key}[0]"), _finite(value[1], f"{key}[1]"))  # type: ignore[index]
+    return (_finite(value[0], f"{key}[0]"), _finite(value[1], f"{key}[1]"))
 
 
 def _polygon(vertices: Iterable[Iterable[float]], key: str) -> Polygon:
@@ -249,7 +251,7 @@ class ValueMap:
     def __post_init__(self) -> None:
         try:
             v = np.array(self.values, dtype=float)
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ScenarioError(f"the value map must be a 2-D grid of numbers ({exc})", key="value_map") from None
         if v.ndim != 2 or v.shape[0] < 1 or v.shape[1] < 1:
             raise ScenarioError(f"the value map must be a 2-D grid, got shape {v.shape}", key="value_map")

@@ -116,7 +116,7 @@ def test_vectorised_shapes_and_scalars():
 
 
 @pytest.mark.parametrize("lat,lon", [(90.5, 0.0), (-91.0, 0.0), (0.0, 180.5), (0.0, -181.0), (float("nan"), 0.0),
-                                     (0.0, float("inf")), ("19.5", 114.5), (None, 0.0), (True, 0.0)])
+                                     (0.0, float("inf")), ("19.5", 114.5), (None, 0.0), (True, 0.0), (10**400, 0.0)])
 def test_bad_origins_are_refused(lat, lon):
     with pytest.raises(ScenarioError, match="origin"):
         GeoPoint(lat, lon)

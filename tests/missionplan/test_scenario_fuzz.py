@@ -328,3 +328,46 @@ def test_raw_bytes(raw, tmp_path):
     path = tmp_path / "raw.toml"
     path.write_bytes(raw)
     check_file(path)
+
+
+# ------------------------------------------------------------------ the Python API
+
+anything = st.one_of(toml_values, st.none(), st.tuples(numbers, numbers), st.just(np.nan), st.just(np.int64(3)),
+                     st.just(np.float32(2.5)), st.just(["px4"]))
+
+
+@FUZZ
+@given(args=st.lists(anything, min_size=3, max_size=3), kwargs=st.dictionaries(
+    st.sampled_from(["speed_kn", "depth_m", "altitude_m", "endurance_nmi", "dwell_s", "firmware", "vehicle_type",
+                     "serves", "names"]), anything, max_size=4))
+def test_python_vehicle_class(args, kwargs):
+    from missionplan.scenario import VehicleClass
+
+    try:
+        VehicleClass(*args, **kwargs)
+    except ScenarioError as exc:
+        assert "\n" not in str(exc)
+
+
+@FUZZ
+@given(kind=st.sampled_from(["planner", "value_map", "polygon", "circle", "origin", "hotspots"]),
+       a=anything, b=anything, c=anything)
+def test_python_building_blocks(kind, a, b, c):
+    from missionplan.frame import GeoPoint
+    from missionplan.scenario import Circle, PlannerParams, SeaArea, ValueMap
+
+    try:
+        if kind == "planner":
+            PlannerParams(**{"population": a, "elite": b, "layout_spacing": c})
+        elif kind == "value_map":
+            ValueMap(a, b, c, 0.0)
+        elif kind == "polygon":
+            SeaArea.from_vertices(a)
+        elif kind == "circle":
+            Circle(a, b)
+        elif kind == "origin":
+            GeoPoint(a, b)
+        else:
+            ValueMap.gaussian_hotspots((0.0, 0.0, 10.0, 10.0), 1.0, [(a, b, c)])
+    except ScenarioError as exc:
+        assert "\n" not in str(exc)
