@@ -204,3 +204,41 @@ def test_incomplete_coverage_raises_unless_accepted(monkeypatch):
     lenient = two_class_scenario(voronoi_fill_max_iterations=1, min_coverage=0.5)
     lay = make_layout(lenient, "paper")
     assert 0.5 <= lay.coverage.fraction < 1.0 and not lay.coverage.verified
+
+
+def test_a_ring_covers_its_annulus_at_any_rotation():
+    from missionplan.layout.structured import ring_for_annulus
+
+    rng = np.random.default_rng(8)
+    for lo, hi, r in ((10.0, 17.0, 5.0), (22.0, 30.0, 5.0), (3.0, 9.0, 7.0)):
+        n, rho = ring_for_annulus(lo, hi, r)
+        t = rng.uniform(0, 2 * np.pi, 20000)
+        d = np.sqrt(rng.uniform(lo * lo, hi * hi, 20000))
+        probe = np.column_stack([d * np.cos(t), d * np.sin(t)])
+        phase = rng.uniform(0, 2 * np.pi)
+        ang = phase + 2 * np.pi * np.arange(n) / n
+        ring = rho * np.column_stack([np.cos(ang), np.sin(ang)])
+        assert cKDTree(ring).query(probe)[0].max() <= r + 1e-9
+        # one point fewer, spread evenly, leaves a gap somewhere in the annulus
+        ang = phase + 2 * np.pi * np.arange(n - 1) / (n - 1)
+        fewer = rho * np.column_stack([np.cos(ang), np.sin(ang)])
+        best = min(cKDTree(rho2 * fewer / rho).query(probe)[0].max() for rho2 in np.linspace(lo, hi, 41))
+        assert best > r
+
+
+def test_row_spacing_formula_covers_the_staggered_lattice():
+    from missionplan.layout.structured import row_geometry
+
+    r = 5.0
+    for width, rows in ((60.0, 8), (60.0, 7), (90.0, 12), (120.0, 16)):
+        e, s, a = row_geometry(width, r, rows)
+        assert 2 * e + (rows - 1) * s == pytest.approx(width)
+        # a staggered lattice on those rows over a long strip, probed at random
+        ys = e + s * np.arange(rows)
+        pts = np.concatenate([np.column_stack([np.arange(-2, 40) * a + 0.5 * a * (i % 2), np.full(42, y)])
+                              for i, y in enumerate(ys)])
+        probe = np.random.default_rng(rows).uniform((20, 0), (60, width), size=(40000, 2))
+        assert cKDTree(pts).query(probe)[0].max() <= r + 1e-9
+        # and 3 % wider along the rows it no longer covers
+        wider = pts * np.array([1.03, 1.0])
+        assert cKDTree(wider).query(probe)[0].max() > r
