@@ -84,6 +84,23 @@ def cmd_ping(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import run_demo
+
+    return run_demo(args.scenario, args.output, seed=args.seed, quiet=args.quiet, backend=args.backend,
+                    loss=args.loss)
+
+
+def _loss(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1): {text!r}")
+    return value
+
+
 def _positive(text: str) -> float:
     try:
         value = float(text)
@@ -145,6 +162,15 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p, transfers=False)
     p.add_argument("--wait", type=_positive, default=3.0, metavar="S", help="listen this long (default 3)")
     p.set_defaults(func=cmd_ping)
+
+    p = sub.add_parser("demo", help="plan a scenario, start a mock fleet on loopback, upload to it and verify")
+    p.add_argument("scenario", help="scenario TOML file (for instance examples/irregular.toml)")
+    p.add_argument("-o", "--output", required=True, help="plan output folder (replaced atomically)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--loss", type=_loss, default=0.0, help="packet loss each way on the mock links (default 0)")
+    p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=cmd_demo)
     return parser
 
 

@@ -1,0 +1,93 @@
+"""The whole main job for a user with no vehicles: plan, write files, upload to a mock fleet, verify.
+
+``dispatch demo SCENARIO -o OUT`` plans the scenario (as ``missionplan plan``
+does), writes OUT, starts one mock vehicle per planned vehicle on loopback
+(flavour and MAV_TYPE from the vehicle's class, home at its start), uploads
+every mission, fence and rally set concurrently, verifies each by read-back,
+and prints a table.  The mocks come from :mod:`sitl_mocks`, an implementation
+of the vehicle side independent of this package; after the upload the demo
+also compares what each mock holds with the plan, outside dispatch's own
+verification.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+from missionplan.mission import MissionType, wire_items
+from missionplan.pipeline import plan
+from missionplan.scenario import load_scenario
+
+from .fleet import Fleet, VehicleLink
+from .runner import _stderr_progress, upload_fleet
+
+FLAVOURS = {"ardupilot": "ardupilot", "px4": "px4"}
+
+
+def fleet_toml(fleet: Fleet) -> str:
+    """The fleet file that reaches these vehicles (written beside the plan for reference)."""
+    lines = ["# Written by `dispatch demo`: the mock vehicles it started (gone when it ended).",
+             "[gcs]", f"system_id = {fleet.gcs_system_id}", ""]
+    for link in fleet.vehicles:
+        lines += [f"[vehicles.{link.name}]", f'connection = "{link.connection}"', f"system_id = {link.system_id}", ""]
+    return "\n".join(lines)
+
+
+def _held_matches_plan(mock, mission) -> bool:
+    """What the mock holds has the plan's commands and coordinates, item for item (home at seq 0 aside)."""
+    sent = wire_items(mission, MissionType.MISSION)
+    held = mock.mission_items(MissionType.MISSION)
+    if len(held) != len(sent):
+        return False
+    first = 1 if mission.has_home_item else 0
+    return all(
+        h["command"] == s.command and abs(h["x"] - s.x) <= 1 and abs(h["y"] - s.y) <= 1
+        for h, s in zip(held[first:], sent[first:])
+    )
+
+
+def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None = None, quiet: bool = False,
+             backend: str = "pymavlink", loss: float = 0.0, timeout: float = 1.5, retries: int = 5) -> int:
+    from sitl_mocks import Faults, MockVehicle
+    from sitl_mocks.loop import EventLoop
+
+    scenario = load_scenario(scenario_path)
+    result = plan(scenario, seed=seed, quiet=quiet)
+    out = result.write(out_dir)
+    faults = Faults(loss_up=loss, loss_down=loss) if loss else None
+    loop = EventLoop(name="demo-fleet")
+    loop.start()
+    with contextlib.ExitStack() as stack:
+        stack.callback(loop.stop)
+        mocks = {}
+        for i, vp in enumerate(result.vehicles):
+            cls = vp.vehicle.vehicle_class
+            lat, lon = vp.mission.home[:2] if vp.mission.home else (0.0, 0.0)
+            mock = MockVehicle(sysid=i + 1, port=0, flavour=FLAVOURS[cls.firmware], mav_type=cls.mav_type,
+                               faults=faults, seed=result.seed + i, home=(lat, lon, 0.0), loop=loop)
+            stack.enter_context(mock)
+            mocks[vp.name] = mock
+        fleet = Fleet(tuple(VehicleLink(name, m.connection, m.sysid) for name, m in mocks.items()))
+        (out / "demo-fleet.toml").write_text(fleet_toml(fleet))
+        missions = {vp.name: vp.mission for vp in result.vehicles}
+        report = upload_fleet(missions, fleet, backend=backend, timeout=timeout, retries=retries,
+                              progress=_stderr_progress(quiet))
+        held_ok = {name: _held_matches_plan(mocks[name], missions[name]) for name in missions}
+
+    by_name = report.by_name()
+    print(f"\nplan written to {out} ({len(result.layout.points)} detection points, longest path "
+          f"{result.longest_path_nmi:.1f} nmi); uploaded to {len(mocks)} mock vehicles on 127.0.0.1:")
+    header = f"{'vehicle':<10} {'sysid':>5} {'firmware':<9} {'points':>6} {'items':>6} {'fence':>6} {'rally':>6} " \
+             f"{'retries':>7} {'seconds':>8}  verified"
+    print(header)
+    print("-" * len(header))
+    for vp in result.vehicles:
+        r = by_name[vp.name]
+        verdict = "yes" if (r.ok and r.verified and held_ok[vp.name]) else f"NO: {r.reason or 'mock holds other items'}"
+        print(f"{vp.name:<10} {r.sysid:>5} {vp.vehicle.vehicle_class.firmware:<9} {vp.detection_points:>6} "
+              f"{r.items:>6} {r.fence_items:>6} {r.rally_items:>6} {r.retries:>7} {r.seconds:>8.2f}  {verdict}")
+    ok = report.ok and all(held_ok.values())
+    print(f"{'all vehicles verified' if ok else 'SOME VEHICLES FAILED'} in {report.seconds:.2f} s "
+          f"(backend {report.backend}{f', {loss:.0%} loss each way' if loss else ''})")
+    return 0 if ok else 1
