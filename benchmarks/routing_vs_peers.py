@@ -3,8 +3,9 @@
 Instances: hexagonal covers (radius r = 5 nmi: spacing r*sqrt(3), rows 1.5*r apart), clipped to
 open water and repaired at the edges until every water point lies within r of a point, of the
 areas in examples/paper/*-r5.toml; 4 vehicles, the scenario's start for all of them, open
-paths, plain Euclidean distances (the paper's obstacles are not in the way of these peers'
-legs either: every solver sees the same matrix).
+paths.  Every solver sees the same travel costs: this project's obstacle-avoiding matrix
+(shortest paths around the islands inflated by the scenario's safety margin; plain distances
+where there are no obstacles), and every result is measured with that matrix.
 
 Peers (pip install elkai pyvrp ortools; the project does not depend on them):
   * LKH-3: the LKH-3 engine that ships inside the ``elkai`` wheel, called directly with LKH-3's
@@ -23,6 +24,7 @@ import argparse
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +34,7 @@ from scipy.spatial import cKDTree
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from missionplan.routing import RouteVehicle, RoutingProblem, solve_routes  # noqa: E402
+from missionplan.routing import RouteVehicle, RoutingProblem, build_cost_matrix, solve_routes  # noqa: E402
 from missionplan.scenario import load_scenario  # noqa: E402
 
 SCALE = 1000  # integer solvers: distances in 1/1000 nmi
@@ -64,8 +66,12 @@ def hex_cover(water, r: float, grid: float = 0.25) -> np.ndarray:
     for p in pts[~inside]:
         q = shapely.Point(p)
         if water.distance(q) < r:
-            near = shapely.shortest_line(water, q).coords[0]
-            kept.append(tuple(near))
+            near = np.array(shapely.shortest_line(water, q).coords[0])
+            # a hair further in, so that rounding cannot leave the point on land
+            step = near - p
+            near = near + 1e-4 * step / max(np.linalg.norm(step), 1e-12)
+            if shapely.contains_xy(water, near[0], near[1]):
+                kept.append(tuple(near))
     kept = np.array(kept)
     # drop near-duplicates made by the projection
     out = []
@@ -91,14 +97,18 @@ def hex_cover(water, r: float, grid: float = 0.25) -> np.ndarray:
 def instance(area: str):
     sc = load_scenario(ROOT / "examples" / "paper" / f"{area}-r5.toml")
     pts = hex_cover(sc.water, sc.vehicle_classes[0].detection_radius_nmi)
-    return sc, pts, np.array(sc.vehicles[0].start)
+    start = np.array(sc.vehicles[0].start)
+    xy = np.vstack([start, pts])  # node 0: the start
+    cm = build_cost_matrix(xy, [o.polygon for o in sc.obstacles], margin_nmi=sc.planner.safety_margin_nmi)
+    return sc, pts, start, cm.cost
 
 
-def route_lengths(start, pts, routes) -> list[float]:
+def route_lengths(M, routes) -> list[float]:
+    """Open path lengths from node 0 over the matrix M (points are nodes 1..n)."""
     out = []
     for r in routes:
-        path = np.vstack([start, pts[list(r)]]) if len(r) else start.reshape(1, 2)
-        out.append(float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+        nodes = [0] + [p + 1 for p in r]
+        out.append(float(sum(M[a, b] for a, b in zip(nodes[:-1], nodes[1:]))))
     return out
 
 
@@ -108,12 +118,11 @@ def check_partition(routes, n):
 
 
 # ------------------------------------------------------------------ peers
-def run_lkh3(start, pts, m, time_limit):
+def run_lkh3(M, m, time_limit):
     from elkai import _elkai  # LKH-3 compiled into the elkai wheel
 
-    xy = np.vstack([start, pts])
-    n = len(xy)
-    D = np.rint(np.sqrt(((xy[:, None] - xy[None]) ** 2).sum(-1)) * SCALE).astype(np.int64)
+    n = len(M)
+    D = np.rint(M * SCALE).astype(np.int64)
     D[:, 0] = 0  # the way back to the depot is free: open paths
     params = (
         f"RUNS = 1\nPROBLEM_FILE = :stdin:\nSALESMEN = {m}\nMTSP_OBJECTIVE = MINMAX\nMTSP_MIN_SIZE = 1\n"
@@ -138,12 +147,11 @@ def run_lkh3(start, pts, m, time_limit):
     return routes
 
 
-def run_ortools(start, pts, m, time_limit):
+def run_ortools(M, m, time_limit):
     from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-    xy = np.vstack([start, pts])
-    n = len(xy)
-    D = np.rint(np.sqrt(((xy[:, None] - xy[None]) ** 2).sum(-1)) * SCALE).astype(np.int64)
+    n = len(M)
+    D = np.rint(M * SCALE).astype(np.int64)
     D[:, 0] = 0  # open paths
     manager = pywrapcp.RoutingIndexManager(n, m, 0)
     routing = pywrapcp.RoutingModel(manager)
@@ -171,13 +179,23 @@ def run_ortools(start, pts, m, time_limit):
     return routes
 
 
-def run_pyvrp(start, pts, m, time_limit):
+def _is_client(activity) -> bool:
+    c = activity.is_client
+    return bool(c() if callable(c) else c)
+
+
+def _client(activity) -> int:
+    return int(activity.idx)  # PyVRP numbers clients 0.. in the order given: the points
+
+
+def run_pyvrp(M, m, time_limit):
     import pyvrp
     from pyvrp.stop import MaxRuntime
 
-    xy = np.vstack([start, start, pts])  # depot 0: the start, depot 1: a free end (open paths)
-    n = len(xy)
-    D = np.rint(np.sqrt(((xy[:, None] - xy[None]) ** 2).sum(-1)) * SCALE).astype(np.int64)
+    # depot 0: the start, depot 1: a free end (open paths), then the points
+    idx = np.concatenate([[0, 0], np.arange(1, len(M))])
+    n = len(idx)
+    D = np.rint(M[np.ix_(idx, idx)] * SCALE).astype(np.int64)
     D[:, 1] = 0
     D[1, :] = 0
     deadline = time.perf_counter() + time_limit
@@ -189,17 +207,19 @@ def run_pyvrp(start, pts, m, time_limit):
             break
         bound = hi if best is None and step == 0 else (lo + hi) // 2
         data = pyvrp.ProblemData(
-            clients=[pyvrp.Client(x=0, y=0) for _ in range(n - 2)],
-            depots=[pyvrp.Depot(x=0, y=0), pyvrp.Depot(x=0, y=0)],
+            locations=[pyvrp.Location(x=0, y=0) for _ in range(n)],  # positions play no part: the matrix does
+            clients=[pyvrp.Client(location=i) for i in range(2, n)],
+            depots=[pyvrp.Depot(location=0), pyvrp.Depot(location=1)],
             vehicle_types=[pyvrp.VehicleType(m, start_depot=0, end_depot=1, max_distance=bound)],
             distance_matrices=[D],
             duration_matrices=[np.zeros_like(D)],
         )
         res = pyvrp.solve(data, stop=MaxRuntime(left / (steps - step)), seed=step, display=False)
         sol = res.best
-        if sol.is_feasible() and sol.num_routes() == m:
-            routes = [[c - 2 for c in r.visits()] for r in sol.routes()]
-            longest = max(route_lengths(start, pts, routes))
+        if sol.is_feasible():  # it may leave vehicles unused: they get empty routes
+            routes = [[_client(a) for a in r if _is_client(a)] for r in sol.routes()]
+            routes += [[] for _ in range(m - len(routes))]
+            longest = max(route_lengths(M, routes))
             if best is None or longest < best[0]:
                 best = (longest, routes)
             hi = min(bound, int(longest * SCALE))
@@ -212,7 +232,9 @@ def run_ours(sc, start, pts, m, time_limit):
     from dataclasses import replace
 
     vehicles = tuple(RouteVehicle(f"uuv{i + 1}", tuple(start)) for i in range(m))
-    problem = RoutingProblem(pts, vehicles, (), objective="distance", safety_margin_nmi=0.0)
+    problem = RoutingProblem(pts, vehicles, tuple(o.polygon for o in sc.obstacles), objective="distance",
+                             safety_margin_nmi=sc.planner.safety_margin_nmi)
+    # the paper's settings (Table 2), the GA sharing the points out; the time limit only caps it
     params = replace(sc.planner, decomposition="joint", time_limit_s=time_limit)
     res = solve_routes(problem, params, seed=sc.seed)
     return [list(r.order) for r in res.routes]
@@ -225,23 +247,24 @@ def main(argv=None) -> int:
     ap.add_argument("--vehicles", type=int, default=4)
     ap.add_argument("--solvers", nargs="+", default=["ours", "lkh3", "ortools", "pyvrp"])
     args = ap.parse_args(argv)
+    warnings.filterwarnings("ignore", module="pyvrp")  # its penalty-bound warnings at tight max_distance
     runners = {"lkh3": run_lkh3, "ortools": run_ortools, "pyvrp": run_pyvrp}
     print(f"{'area':12s} {'pts':>4s} {'solver':8s} {'longest':>8s} {'total':>8s} {'seconds':>8s}   quoted LKH-3 / OR-Tools / paper")
     for area in args.areas:
-        sc, pts, start = instance(area)
+        sc, pts, start, M = instance(area)
         for name in args.solvers:
             t = time.perf_counter()
             try:
                 if name == "ours":
                     routes = run_ours(sc, start, pts, args.vehicles, args.time_limit)
                 else:
-                    routes = runners[name](start, pts, args.vehicles, args.time_limit)
+                    routes = runners[name](M, args.vehicles, args.time_limit)
             except ImportError as exc:
                 print(f"{area:12s} {len(pts):4d} {name:8s} not installed ({exc.name})")
                 continue
             secs = time.perf_counter() - t
             check_partition(routes, len(pts))
-            lengths = route_lengths(start, pts, routes)
+            lengths = route_lengths(M, routes)
             ref = " / ".join(f"{x:g}" for x in REFERENCE.get(area, ()))
             print(f"{area:12s} {len(pts):4d} {name:8s} {max(lengths):8.1f} {sum(lengths):8.1f} {secs:8.2f}   {ref}",
                   flush=True)

@@ -703,10 +703,11 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
 
 
 @njit(cache=True)
-def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state, active):
+def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active):
     """A random kick for iterated local search: a local double bridge (segments of at most
-    ``DOUBLE_BRIDGE_SPAN`` points) inside the worst route, and ``strength`` points moved from it
-    to random places in other routes.  Flags the points next to each change in ``active``."""
+    ``DOUBLE_BRIDGE_SPAN`` points) inside the worst route, and ``strength`` random points of it
+    moved next to one of their nearest neighbours that another vehicle visits (or to a random
+    place in another route).  Flags the points next to each change in ``active``."""
     m = Ds.shape[0]
     n = seq.shape[0]
     fk = np.empty(m)
@@ -746,17 +747,33 @@ def perturb(seq, splits, D, Ds, inv, dwell, endur, closed, strength, state, acti
             for t in range(c):
                 R[w, t] = tmp[t]
     if m > 1:
+        route_of = np.empty(n, dtype=np.int64)
+        pos_of = np.empty(n, dtype=np.int64)
         for _ in range(strength):
             if cnt[w] <= 1:
                 break
-            b = rand_int(state, m - 1)
-            if b >= w:
-                b += 1
+            for k in range(m):
+                for t in range(cnt[k]):
+                    route_of[R[k, t]] = k
+                    pos_of[R[k, t]] = t
             i = rand_int(state, cnt[w])
-            seg[0] = R[w, i]
-            _wake(active, seg[0], _at(R, cnt, w, i - 1), _at(R, cnt, w, i + 1), -1)
+            u = R[w, i]
+            b = -1
+            q = 0
+            for t in range(nbr.shape[1]):
+                v = nbr[u, t]
+                if route_of[v] != w:
+                    b = route_of[v]
+                    q = pos_of[v] + rand_int(state, 2)  # before or after v
+                    break
+            if b < 0:
+                b = rand_int(state, m - 1)
+                if b >= w:
+                    b += 1
+                q = rand_int(state, cnt[b] + 1)
+            seg[0] = u
+            _wake(active, u, _at(R, cnt, w, i - 1), _at(R, cnt, w, i + 1), -1)
             _remove_segment(R, cnt, w, i, 1)
-            q = rand_int(state, cnt[b] + 1)
             _wake(active, _at(R, cnt, b, q - 1), _at(R, cnt, b, q), -1, -1)
             _insert_segment(R, cnt, b, q, seg, 1)
     from_routes(R, cnt, seq, splits)

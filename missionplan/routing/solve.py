@@ -31,8 +31,12 @@ Progress = Callable[[int, int, str], None] | None
 STYLE_PAPER, STYLE_DEFAULT, STYLE_BASELINE = 0, 1, 2
 CHUNK_GENERATIONS = 50
 SEEDS_POLISHED = 4  # default method: seeds improved by local search before the GA
-FINAL_ILS_ITERATIONS = 3000  # default method: kicks of the iterated local search at the end
-FINAL_ILS_STALL = 1000  # ... stopping after this many kicks without improvement
+# Default method: the iterated local search at the end makes one kick per generation of the
+# GA at most, and stops after a third of that many kicks without improvement.
+FINAL_ILS_PER_GENERATION = 1.0
+FINAL_ILS_STALL_SHARE = 1 / 3
+ILS_DEVIATION = 0.01
+ILS_WALKS = 3  # the walk may wander this far (relative) above the best solution
 LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest  # ... stopping after this many without improvement
 
@@ -90,9 +94,28 @@ def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
     """One iterated-local-search step on a copy: perturb, then repair around the changes."""
     s2, p2 = seq.copy(), spl.copy()
     active = np.zeros(len(seq), dtype=np.bool_)
-    K.perturb(s2, p2, D, Ds, inv, dwell, endur, closed, strength, state, active)
+    K.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
     val = float(K.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
     return s2, p2, val
+
+
+def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, rng, state, deadline):
+    """Record-to-record travel over kicks: the walk accepts a kicked-and-repaired solution
+    within ILS_DEVIATION of the best one found; stops after a share of the kicks without a new best."""
+    cur_seq, cur_spl = seq, spl
+    stall = 0
+    kicks = int(FINAL_ILS_PER_GENERATION * G)
+    for _ in range(kicks):
+        if stall >= max(20, int(FINAL_ILS_STALL_SHARE * kicks)) or (deadline is not None and time.perf_counter() > deadline):
+            break
+        s2, p2, val = _kick(cur_seq, cur_spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed, state)
+        if val < best - 1e-9:
+            seq, spl, best, stall = s2, p2, val, 0
+        else:
+            stall += 1
+        if val <= best * (1 + ILS_DEVIATION) + 1e-9:
+            cur_seq, cur_spl = s2, p2
+    return seq, spl, best
 
 
 def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search):
@@ -162,18 +185,24 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
     b = int(np.argmin(pop_obj))
     seq, spl, best = pop_seq[b].copy(), pop_split[b].copy(), float(pop_obj[b])
     if local_search:
-        best = _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed)
-        stall = 0
-        for _ in range(FINAL_ILS_ITERATIONS):
-            if stall >= FINAL_ILS_STALL or (deadline is not None and time.perf_counter() > deadline):
+        # independent walks from the best few distinct individuals share the kicks
+        order = np.argsort(pop_obj, kind="stable")
+        starts, seen = [], set()
+        for i in order:
+            key = pop_seq[i].tobytes() + pop_split[i].tobytes()
+            if key not in seen:
+                seen.add(key)
+                starts.append(int(i))
+            if len(starts) == ILS_WALKS:
                 break
-            s2, p2, val = _kick(seq, spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed, state)
-            if val < best - 1e-9:
-                seq, spl, best, stall = s2, p2, val, 0
-            else:
-                stall += 1
-                if val <= best + 1e-9:  # sideways moves keep the walk going
-                    seq, spl = s2, p2
+        best = math.inf
+        for i in starts:
+            s0, p0 = pop_seq[i].copy(), pop_split[i].copy()
+            v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed)
+            s0, p0, v0 = _iterated_local_search(s0, p0, v0, G / len(starts), D, Ds, nbr, inv, dwell, endur, closed,
+                                                rng, state, deadline)
+            if v0 < best - 1e-9:
+                seq, spl, best = s0, p0, v0
         if len(hb):
             hb[-1] = min(hb[-1], best)
     return seq, spl, hb, hm, hw
