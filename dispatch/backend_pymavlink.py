@@ -63,6 +63,19 @@ class PymavlinkVehicle:
             yield 0.05
         return self.clash()
 
+    def reboots(self) -> int:
+        seen = self.channel.heartbeat()
+        return seen.reboots if seen is not None else 0
+
+    def wait_reboot(self, since: int, timeout: float):
+        """Job: True once the vehicle's clock shows a restart after ``since`` reboots were counted."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.reboots() > since:
+                return True
+            yield 0.05
+        return self.reboots() > since
+
     def expect_readback(self, on: bool) -> None:
         """With a read-back to follow, a lost final MISSION_ACK is worth only two nudges."""
         self.client.ack_retries = min(2, self.client.retries) if on else self.client.retries

@@ -151,6 +151,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
     """The whole upload of one vehicle, as a job (see dispatch.jobs); returns its VehicleReport."""
     t0 = time.perf_counter()
     acc = _Acc(link.name, link.system_id)
+    reboots_before = None
 
     def prog(phase: str, done: int, total: int) -> None:
         if progress is not None:
@@ -173,6 +174,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         clash = vehicle.clash()
         if clash:
             raise _Failed(clash)
+        reboots_before = vehicle.reboots()
         vehicle.expect_readback(verify)
         items = wire_items(mission, MissionType.MISSION)
         acc.items = len(items)
@@ -218,6 +220,10 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         return acc.report(vehicle, True, "", time.perf_counter() - t0)
     except _Failed as exc:
         reason = str(exc)
+        if reboots_before is not None and "timeout" in reason:
+            # A vehicle that restarts mid-transfer just goes quiet; its clock tells, once it is back.
+            if (yield from vehicle.wait_reboot(reboots_before, 2.5)):
+                reason = f"the vehicle rebooted during the transfer (its time since boot went back): {reason}"
         if not reason.startswith("system id clash"):
             # Two vehicles answering as one id make transfers fail in odd ways: name the cause.
             clash = yield from vehicle.wait_clash(1.2)

@@ -28,12 +28,15 @@ from .codec import decode_datagram
 from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
 
 # What a vehicle thread needs to see; everything else (telemetry) is dropped at the hub.
+# Telemetry carrying time_boot_ms: when it goes back, the vehicle has rebooted.
+BOOT_CLOCK_TYPES = frozenset({"SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED"})
 ROUTED_TYPES = frozenset({
     "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT",
     "MISSION_ITEM", "MISSION_CURRENT", "COMMAND_ACK", "STATUSTEXT",
 })
 MAV_TYPE_GCS = 6
-CLASH_WINDOW_S = 3.0  # two addresses heard within this window for one sysid = two vehicles
+CLASH_WINDOW_S = 3.0
+REBOOT_THRESHOLD_S = 1.0  # two addresses heard within this window for one sysid = two vehicles
 
 
 @dataclass
@@ -47,6 +50,17 @@ class SeenSystem:
     last_heard: float
     address: object = None
     addresses: dict = field(default_factory=dict)  # address -> last heartbeat time
+    booted_at: float | None = None  # our clock when the vehicle booted, from its telemetry's time_boot_ms
+    reboots: int = 0  # times that moved later: the vehicle restarted
+
+    def note_boot_clock(self, booted_at: float) -> None:
+        # A delayed or reordered message makes the estimate a little later; a restart makes it
+        # later by the vehicle's whole uptime.  Keep the earliest estimate until that happens.
+        if self.booted_at is None or booted_at < self.booted_at:
+            self.booted_at = booted_at
+        elif booted_at > self.booted_at + REBOOT_THRESHOLD_S:
+            self.reboots += 1
+            self.booted_at = booted_at
 
     def clash_addresses(self, now: float) -> list:
         return [a for a, t in self.addresses.items() if now - t <= CLASH_WINDOW_S]
@@ -175,6 +189,8 @@ class Link:
             sysid = msg.get_srcSystem()
             if mtype == "HEARTBEAT" and msg.type != MAV_TYPE_GCS:
                 self._note_heartbeat(msg, address, now)
+            elif mtype in BOOT_CLOCK_TYPES and sysid in self.seen:
+                self.seen[sysid].note_boot_clock(now - msg.time_boot_ms / 1000.0)
             elif sysid in self.seen and self.seen[sysid].address is None:
                 self.seen[sysid].address = address
             channel = self.channels.get(sysid)

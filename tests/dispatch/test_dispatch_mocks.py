@@ -99,6 +99,16 @@ def test_reboot_silence_and_refusal_fail_only_their_vehicle():
         assert not report.ok and len(report.failed()) == 5
 
 
+def test_a_reboot_seen_in_the_vehicle_clock_is_named():
+    """A slow link, so the vehicle's telemetry clock is seen before it restarts at item 300."""
+    rng = np.random.default_rng(19)
+    faults = Faults(delay_s=0.002, reboot_after_items=300, reboot_downtime_s=0.5)
+    with MockFleet(n=1, seed=5, faults=faults) as mocks:
+        report = upload_fleet({"uuv1": make_mission(400, rng)}, fleet_of(mocks.vehicles), **FAST)
+        r = report.vehicles[0]
+        assert not r.ok and "rebooted during the transfer" in r.reason and "timeout at item 300" in r.reason
+
+
 def test_too_many_items_is_no_space():
     rng = np.random.default_rng(1)
     with MockFleet(n=1, seed=1) as mocks:
