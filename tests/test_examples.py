@@ -1,0 +1,123 @@
+"""Every examples/*.py runs (as a user would run it, in its own process) and does what its docstring says.
+
+Scripts that plan honour MISSIONPLAN_QUICK=1 (fewer GA generations).  They run side by side, in a
+scratch working folder, each writing into its own output folder; a script this file does not know
+yet is still run, without arguments, and must exit 0 and print something.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+SCRIPTS = sorted(p.name for p in EXAMPLES.glob("*.py"))
+TIMEOUT_S = 180
+
+
+def start(script: str, args: list[str], cwd: Path) -> subprocess.Popen:
+    env = {**os.environ, "MISSIONPLAN_QUICK": "1", "MPLBACKEND": "Agg"}
+    return subprocess.Popen([sys.executable, str(EXAMPLES / script), *args], cwd=cwd, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def finish(proc: subprocess.Popen, script: str) -> str:
+    try:
+        out, err = proc.communicate(timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail(f"{script} did not finish within {TIMEOUT_S} s")
+    assert proc.returncode == 0, f"{script} exited {proc.returncode}:\n{err[-3000:]}"
+    assert "Traceback" not in err
+    return out
+
+
+def summary(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """script -> (stdout, its output folder); the planning scripts run in parallel, then the reader."""
+    work = tmp_path_factory.mktemp("examples")
+    args = {
+        "plan_and_inspect.py": [str(EXAMPLES / "rectangular.toml"), str(work / "rectangular")],
+        "replan_after_dropout.py": [str(work / "dropout")],
+        "fleet_in_python.py": [str(work / "gulf")],
+        "mock_fleet.py": ["--vehicles", "3", "--items", "40"],
+    }
+    later = {"read_exported_files.py": [str(work / "gulf")]}
+    procs = {s: start(s, args.get(s, []), work) for s in SCRIPTS if s not in later}
+    out = {s: (finish(p, s), Path(args[s][-1]) if s in args else None) for s, p in procs.items()}
+    for s, a in later.items():
+        if s in SCRIPTS:
+            out[s] = (finish(start(s, a, work), s), Path(a[-1]))
+    return out
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_example_runs_and_has_a_docstring(runs, script):
+    text = (EXAMPLES / script).read_text()
+    assert re.match(r'^"""\S', text), f"{script} starts without a docstring saying what it shows"
+    stdout, _ = runs[script]
+    assert stdout.strip()
+
+
+def test_plan_and_inspect_prints_what_it_wrote(runs):
+    stdout, folder = runs["plan_and_inspect.py"]
+    s = summary(folder)
+    assert [v["name"] for v in s["vehicles"]] == ["uuv1", "uuv2", "uuv3", "uuv4"]
+    for v in s["vehicles"]:
+        (line,) = [ln for ln in stdout.splitlines() if ln.startswith(v["name"] + " ")]
+        assert f"{v['path_nmi']:.1f} nmi" in line and f"{v['mission_time_h']:.2f} h" in line
+        assert f"{v['detection_points']} points" in line
+    assert (folder / "plan.png").is_file() and (folder / "convergence.png").is_file()
+    assert "verified complete" in stdout
+
+
+def test_replan_after_dropout_plans_without_the_lost_vehicle(runs):
+    stdout, folder = runs["replan_after_dropout.py"]
+    lost = re.search(r"^(\S+) \((\S+)\) drops out", stdout, re.M)
+    assert lost, stdout
+    names = [v["name"] for v in summary(folder)["vehicles"]]
+    assert len(names) == 3 and lost[1] not in names and not (folder / f"{lost[1]}.plan").exists()
+    assert "before 4 vehicles" in stdout and "after  3 vehicles" in stdout
+    # the class that lost a vehicle still serves all of its water: same points, fewer vehicles
+    points = int(re.search(r"now visits? the (\d+) points", stdout)[1])
+    assert points == sum(v["detection_points"] for v in summary(folder)["vehicles"] if v["class"] == lost[2])
+
+
+def test_fleet_in_python_writes_ardusub_and_px4_missions(runs):
+    _, folder = runs["fleet_in_python.py"]
+    s = summary(folder)
+    firmware = {v["name"]: v["firmware"] for v in s["vehicles"]}
+    assert firmware == {"sub1": "ardupilot", "sub2": "ardupilot", "boat1": "px4", "boat2": "px4"}
+    for name, fw in firmware.items():
+        mission = json.loads((folder / f"{name}.plan").read_text())["mission"]
+        assert mission["firmwareType"] == {"ardupilot": 3, "px4": 12}[fw]
+        assert mission["items"][-1]["command"] == 20  # closed routes end with return-to-launch
+
+
+def test_read_exported_files_reads_every_vehicle_and_writes_geojson(runs):
+    stdout, folder = runs["read_exported_files.py"]
+    s = summary(folder)
+    for v in s["vehicles"]:
+        (line,) = [ln for ln in stdout.splitlines() if ln.startswith(v["name"] + ":")]
+        length = float(re.search(r"([\d.]+) nmi of waypoints", line)[1])
+        assert length == pytest.approx(v["path_nmi"], rel=5e-3)
+        seq0 = "NAV_WAYPOINT" if v["firmware"] == "ardupilot" else "DO_CHANGE_SPEED"
+        assert line.endswith(f"seq 0 is {seq0}")
+        doc = json.loads((folder / f"{v['name']}.geojson").read_text())
+        assert doc["type"] == "FeatureCollection" and doc["features"]
+
+
+def test_mock_fleet_accepts_every_upload(runs):
+    stdout, _ = runs["mock_fleet.py"]
+    assert "3/3 accepted" in stdout
