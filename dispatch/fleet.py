@@ -73,6 +73,14 @@ class Fleet:
     def __post_init__(self) -> None:
         check_fleet(self)
 
+    @classmethod
+    def of(cls, vehicles, *, gcs_system_id: int = GCS_DEFAULT_SYSID) -> "Fleet":
+        """From ``{name: (connection, system_id)}`` or VehicleLinks, e.g. a MockFleet's vehicles:
+        ``Fleet.of({f"uuv{v.sysid}": (v.connection, v.sysid) for v in mocks})``."""
+        if isinstance(vehicles, dict):
+            vehicles = [VehicleLink(name, conn, sysid) for name, (conn, sysid) in vehicles.items()]
+        return cls(tuple(vehicles), gcs_system_id)
+
     def by_name(self) -> dict[str, VehicleLink]:
         return {v.name: v for v in self.vehicles}
 

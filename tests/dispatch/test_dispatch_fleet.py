@@ -110,3 +110,10 @@ def test_parse_connection_schemes():
     assert not parse_connection("udpout:127.0.0.1:14550").listens
     assert parse_connection("tcpin:0.0.0.0:5760").listens
     assert str(parse_connection("tcp:localhost:5760")) == "tcp:localhost:5760"
+
+
+def test_fleet_of_a_mapping():
+    fleet = Fleet.of({"a": ("udpout:127.0.0.1:14560", 1), "b": ("udpout:127.0.0.1:14561", 2)}, gcs_system_id=250)
+    assert fleet.names() == ["a", "b"] and fleet.gcs_system_id == 250
+    with pytest.raises(FleetFileError, match="distinct system ids"):
+        Fleet.of({"a": ("udpin:0.0.0.0:14550", 1), "b": ("udpin:0.0.0.0:14550", 1)})

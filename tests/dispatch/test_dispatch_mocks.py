@@ -242,3 +242,53 @@ def test_mavsdk_backend_against_mocks():
         for name, mock in zip(missions, mocks.vehicles):
             assert holds_plan(mock, missions[name])
             assert report.by_name()[name].bytes_sent > 120 * 35
+
+
+def test_tcp_link(tmp_path):
+    """``tcp:`` through a relay in front of a mock vehicle (the mocks speak UDP)."""
+    import selectors
+    import threading
+
+    rng = np.random.default_rng(21)
+    with MockFleet(n=1, seed=3) as mocks:
+        mock = mocks.vehicles[0]
+        server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)
+        port = server.getsockname()[1]
+        stop = threading.Event()
+
+        def relay():
+            conn, _ = server.accept()
+            udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            udp.connect(("127.0.0.1", mock.port))
+            sel = selectors.DefaultSelector()
+            sel.register(conn, selectors.EVENT_READ, "tcp")
+            sel.register(udp, selectors.EVENT_READ, "udp")
+            parser = __import__("pymavlink.dialects.v20.common", fromlist=["MAVLink"]).MAVLink(None)
+            while not stop.is_set():
+                for key, _ in sel.select(0.05):
+                    if key.data == "udp":
+                        conn.sendall(udp.recv(65535))
+                    else:
+                        data = conn.recv(65535)
+                        if not data:
+                            return
+                        for msg in parser.parse_buffer(data) or []:  # one datagram per frame
+                            udp.send(bytes(msg.get_msgbuf()))
+            conn.close()
+            udp.close()
+
+        t = threading.Thread(target=relay, daemon=True)
+        t.start()
+        try:
+            m = make_mission(60, rng)
+            fleet = Fleet((VehicleLink("uuv1", f"tcp:127.0.0.1:{port}", mock.sysid),))
+            report = upload_fleet({"uuv1": m}, fleet, **FAST)
+            assert report.ok, report.vehicles[0].line()
+            assert holds_plan(mock, m)
+        finally:
+            stop.set()
+            t.join(timeout=3)
+            server.close()
