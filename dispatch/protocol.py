@@ -165,14 +165,15 @@ class MissionClient:
     # --- upload -------------------------------------------------------------------------------
     def upload(self, items: list[WireItem], mission_type: int = MissionType.MISSION,
                progress: ProgressFn | None = None):
-        """Upload ``items``; returns how many the vehicle requested.  Raises :class:`TransferError`.
+        """Upload ``items``; returns their count once the vehicle accepted them.  Raises :class:`TransferError`.
 
         Like every transfer here it is a generator: it yields how long it will wait for the
         vehicle's next message and is sent that message (or None on timeout); see
         :mod:`dispatch.jobs` for the two ways of driving it.
 
-        Success means the vehicle requested every item and then acknowledged ACCEPTED.  An
-        ACCEPTED ack that comes before the last item was requested raises kind ``partial``.
+        Success means every item went out and the vehicle then acknowledged ACCEPTED.  An
+        ACCEPTED ack that comes before that raises kind ``partial``; no ack after the last item
+        raises kind ``timeout`` with ``at_item == len(items)`` (only a read-back can tell then).
         """
         mission_type = int(mission_type)
         count = len(items)
@@ -183,7 +184,6 @@ class MissionClient:
         sent_at: dict[int, float] = {-1: time.monotonic()}  # -1: the MISSION_COUNT
         resent: set[int] = set()  # seqs sent more than once: their round trips are ambiguous (Karn)
         highest_requested = -1  # highest seq the vehicle has asked for
-        last_sent = -1
         timeouts_in_row = 0
         deadline = time.monotonic() + self.timer.value
         while True:
@@ -245,7 +245,6 @@ class MissionClient:
                 if seq in sent_at:
                     resent.add(seq)
                 sent_at[seq] = now
-                last_sent = seq
                 deadline = now + self.timer.value
             elif mtype == "MISSION_ACK":
                 result = msg.type
@@ -254,8 +253,8 @@ class MissionClient:
                     if count == 0 or highest_requested == count - 1 or (count - 1) in sent_at:
                         if progress is not None:
                             progress(f"{name} upload", count, count)
-                        return highest_requested + 1
-                    if highest_requested < 0 and timeouts_in_row == 0 and count > 0:
+                        return count
+                    if highest_requested < 0:
                         raise TransferError(f"{name} upload: vehicle acknowledged ACCEPTED without requesting "
                                             f"any of {count} items", "partial", result=result, at_item=0)
                     raise TransferError(f"{name} upload: vehicle acknowledged ACCEPTED after only "

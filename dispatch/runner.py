@@ -124,7 +124,8 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
     try:
         yield from vehicle.upload(items, mission_type, progress)
     except TransferError as exc:
-        if exc.kind in ("unsupported", "partial"):
+        # UNSUPPORTED, or ACCEPTED without asking for a single item: a vehicle without this mission type.
+        if exc.kind == "unsupported" or (exc.kind == "partial" and exc.at_item == 0):
             acc.notes.append(f"{label} not supported by the vehicle ({exc.reason}); not uploaded")
             return "unsupported"
         raise _Failed(exc.reason) from None
