@@ -27,6 +27,7 @@ from .report import FleetReport, PingReport, PingResult, VehicleReport
 
 ProgressFn = Callable[[str, str, int, int], None]  # (vehicle, phase, done, total)
 BACKENDS = ("pymavlink", "mavsdk")
+CLASH_LISTEN_S = 1.2  # a heartbeat period (1 s) and some
 
 
 def _autopilot_name(code: int | None) -> str:
@@ -168,6 +169,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
             heard = f" (heard system ids {', '.join(map(str, others))} instead)" if others else ""
             raise _Failed(f"no heartbeat from system {link.system_id} on {link.connection} within "
                           f"{heartbeat_timeout:g} s{heard}")
+        heard_at = time.monotonic()
         acc.autopilot, acc.vehicle_type = hb.autopilot, hb.vehicle_type
         if int(mission.autopilot) != Autopilot.GENERIC and hb.autopilot != int(mission.autopilot):
             raise _Failed(f"wrong firmware: the vehicle's heartbeat says autopilot {_autopilot_name(hb.autopilot)}, "
@@ -214,7 +216,8 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
             except TransferError as exc:
                 raise _Failed(f"start: {exc.reason}") from None
             acc.started = True
-        clash = vehicle.clash()  # a second vehicle with this id may only have been heard by now
+        # On a listening link a second vehicle with this id shows within a heartbeat period of the first.
+        clash = yield from vehicle.wait_clash(max(0.0, heard_at + CLASH_LISTEN_S - time.monotonic()))
         if clash:
             raise _Failed(clash)
         prog("done", 1, 1)
