@@ -780,6 +780,70 @@ def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state,
 
 
 @njit(cache=True)
+def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, state, active):
+    """A kick for iterated local search: take a point and up to ``size`` - 1 of its nearest
+    neighbours out of their routes (no route is emptied), and put them back one by one, in
+    random order, where the largest route objective grows least (then the length grows least).
+    Flags the moved points and their new neighbours in ``active``."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    R = np.zeros((m, n), dtype=seq.dtype)
+    cnt = np.zeros(m, dtype=np.int64)
+    to_routes(seq, splits, R, cnt)
+    route_of = np.empty(n, dtype=np.int64)
+    pos_of = np.empty(n, dtype=np.int64)
+    removed = np.empty(size, dtype=seq.dtype)
+    nrem = 0
+    c = rand_int(state, n)
+    for t in range(-1, nbr.shape[1]):
+        if nrem >= size:
+            break
+        u = c if t < 0 else nbr[c, t]
+        for k in range(m):
+            for p in range(cnt[k]):
+                route_of[R[k, p]] = k
+                pos_of[R[k, p]] = p
+        k = route_of[u]
+        if cnt[k] <= 1:
+            continue
+        _wake(active, _at(R, cnt, k, pos_of[u] - 1), _at(R, cnt, k, pos_of[u] + 1), -1, -1)
+        _remove_segment(R, cnt, k, pos_of[u], 1)
+        removed[nrem] = u
+        nrem += 1
+    for t in range(nrem - 1, 0, -1):  # shuffle
+        j = rand_int(state, t + 1)
+        removed[t], removed[j] = removed[j], removed[t]
+    Lk = np.empty(m)
+    fk = np.empty(m)
+    for k in range(m):
+        Lk[k] = route_length(R, cnt, k, D, Ds, closed)
+        fk[k] = fval(Lk[k], cnt[k], k, inv, dwell, endur)
+    seg = np.empty(1, dtype=seq.dtype)
+    for t in range(nrem):
+        u = removed[t]
+        cur_max = fk.max()
+        best_key = 1e300
+        best_delta = 1e300
+        bk = -1
+        bq = -1
+        for k in range(m):
+            for q in range(cnt[k] + 1):
+                x = _at(R, cnt, k, q - 1)
+                y = _at(R, cnt, k, q)
+                delta = link(x, u, k, D, Ds, closed) + link(u, y, k, D, Ds, closed) - link(x, y, k, D, Ds, closed)
+                f = fval(Lk[k] + delta, cnt[k] + 1, k, inv, dwell, endur)
+                key = f if f > cur_max else cur_max
+                if key < best_key - EPS or (key <= best_key + EPS and delta < best_delta):
+                    best_key, best_delta, bk, bq = key, delta, k, q
+        seg[0] = u
+        _wake(active, u, _at(R, cnt, bk, bq - 1), _at(R, cnt, bk, bq), -1)
+        _insert_segment(R, cnt, bk, bq, seg, 1)
+        Lk[bk] += best_delta
+        fk[bk] = fval(Lk[bk], cnt[bk], bk, inv, dwell, endur)
+    from_routes(R, cnt, seq, splits)
+
+
+@njit(cache=True)
 def nearest_neighbour_tour(D, Ds, k):
     """A greedy tour from vehicle k's start."""
     n = D.shape[0]

@@ -36,7 +36,8 @@ SEEDS_POLISHED = 4  # default method: seeds improved by local search before the 
 FINAL_ILS_PER_GENERATION = 1.0
 FINAL_ILS_STALL_SHARE = 1 / 3
 ILS_DEVIATION = 0.01
-ILS_WALKS = 3  # the walk may wander this far (relative) above the best solution
+ILS_WALKS = 3
+RUIN_SIZE = 12  # half the kicks take a point and its 11 nearest out and put them back greedily  # the walk may wander this far (relative) above the best solution
 LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest  # ... stopping after this many without improvement
 
@@ -91,10 +92,14 @@ def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed) -> float:
 
 
 def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
-    """One iterated-local-search step on a copy: perturb, then repair around the changes."""
+    """One iterated-local-search step on a copy: a kick (ruin-and-recreate or a double bridge with
+    moves), then local search around the changes."""
     s2, p2 = seq.copy(), spl.copy()
     active = np.zeros(len(seq), dtype=np.bool_)
-    K.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
+    if len(seq) > RUIN_SIZE and K.rand_int(state, 2) == 0:
+        K.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active)
+    else:
+        K.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
     val = float(K.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
     return s2, p2, val
 
