@@ -9,10 +9,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import random
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pipeline_cases import EXAMPLES, QUICK
 
@@ -104,7 +106,11 @@ def test_cli_plan_is_quiet_with_quiet_and_gives_the_same_files_for_the_same_seed
     """The CLI on the TOML equals the API on the scenario loaded and reduced in Python, byte for byte."""
     _, _, api_folder = planned["irregular"]
     out = tmp_path / "out"
+    np_state, py_state = np.random.get_state(), random.getstate()
     assert main(["plan", str(quick_toml(tmp_path)), "-o", str(out), "--quiet", "--no-plots", "--seed", "1"]) == 0
+    # no global random state is used (or disturbed): the seed travels as numpy Generators
+    after = np.random.get_state()
+    assert random.getstate() == py_state and all(np.array_equal(a, b) for a, b in zip(np_state, after))
     captured = capsys.readouterr()
     assert (captured.out, captured.err) == ("", "")
     assert digests(out) == digests(api_folder) and len(digests(out)) == 8
