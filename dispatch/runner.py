@@ -1,8 +1,10 @@
-"""Fleet operations: every vehicle at once, each in its own thread, each with its own verdict.
+"""Fleet operations: every vehicle at once, each with its own verdict.
 
-``upload_fleet`` is the whole job for one vehicle: wait for its heartbeat,
-check its firmware and system id, upload the mission, read it back and
-compare, then the geofence and rally points, then (optionally) start it.  A
+Each vehicle's work is a job (a generator, see :mod:`dispatch.jobs`); the
+pymavlink backend runs all of them on one selector loop, the mavsdk backend
+one thread each.  For ``upload_fleet`` the job is: wait for the heartbeat,
+check firmware and system id, upload the mission, read it back and compare,
+then the geofence and rally points, then (optionally) start the mission.  A
 vehicle's failure never stops the others.
 """
 

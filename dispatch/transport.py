@@ -1,12 +1,13 @@
-"""MAVLink links for many vehicles at once: one selector thread, one queue per vehicle.
+"""MAVLink links for many vehicles at once: one selector loop, one channel per vehicle.
 
 A :class:`Hub` opens one socket per distinct connection string (so several
-vehicles may share one ``udpin`` port), parses what arrives with pymavlink's
-MAVLink 2 parser, and routes each message by its source system id to the
-:class:`Channel` of the vehicle that has that id on that link.  Vehicle
-threads send through their channel; the hub sends the ground-station
-HEARTBEAT once a second on every link, so a vehicle behind ``udpout`` learns
-where we are.
+vehicles may share one ``udpin`` port), parses what arrives (the fast path in
+:mod:`dispatch.codec`, else pymavlink's MAVLink 2 parser), and routes each
+message by its source system id to the :class:`Channel` of the vehicle that
+has that id on that link: straight into the vehicle's job when the loop runs
+the jobs (:func:`dispatch.jobs.run_jobs`), else into a queue for a vehicle
+thread.  The hub sends the ground-station HEARTBEAT once a second on every
+link, so a vehicle behind ``udpout`` learns where we are.
 
 pymavlink's ``mavutil`` connections are not used because a ``udpin``
 connection replies to whoever spoke last; here each system id's address is
@@ -27,7 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from .codec import decode_datagram
 from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
 
-# What a vehicle thread needs to see; everything else (telemetry) is dropped at the hub.
+# What a vehicle's job needs to see; everything else (telemetry) is dropped at the hub.
 # Telemetry carrying time_boot_ms: when it goes back, the vehicle has rebooted.
 BOOT_CLOCK_TYPES = frozenset({"SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED"})
 ROUTED_TYPES = frozenset({
@@ -168,7 +169,7 @@ class Link:
             return next(iter(self.peers))
         return None
 
-    # --- receiving (hub thread) --------------------------------------------------------------
+    # --- receiving (hub loop) -----------------------------------------------------------------
     def feed(self, address, data: bytes, sock: socket.socket | None = None) -> None:
         peer = self.peers.get(address)
         if peer is None:
@@ -177,7 +178,7 @@ class Link:
         if msgs is None:
             try:
                 msgs = peer.parser.parse_buffer(data)
-            except Exception:  # a corrupt frame must not kill the hub thread
+            except Exception:  # a corrupt frame must not kill the hub loop
                 msgs = None
         if not msgs:
             return
@@ -317,7 +318,8 @@ class Channel:
 
 
 class Hub:
-    """Owns every link and the one thread that reads them all.  Use as a context manager."""
+    """Owns every link and the loop that reads them all (run by :meth:`poll`, or a thread after
+    :meth:`start`).  Use as a context manager."""
 
     def __init__(self, gcs_sysid: int = 255, gcs_compid: int = GCS_COMPONENT_ID, heartbeat_interval: float = 1.0):
         self.gcs_sysid = gcs_sysid
