@@ -1,4 +1,4 @@
-"""A fast path for decoding the few MAVLink 2 messages a mission transfer is made of.
+"""A fast path for the few MAVLink 2 messages a mission transfer is made of.
 
 pymavlink's parser walks every frame byte-state by byte-state (about 30 µs a
 message); a 16-vehicle, 500-item upload and read-back receives 16 000 of them
@@ -8,6 +8,7 @@ message's CRC_EXTRA, via pymavlink's own fastcrc binding) and unpacks it into
 the same pymavlink message class, in a few microseconds.  Anything else
 (signed frames, MAVLink 1, other messages, a bad CRC, a partial frame) returns
 None and the caller hands the datagram to pymavlink's parser unchanged.
+:func:`encode_unsigned` is the same for sending (signed frames go through pymavlink).
 """
 
 from __future__ import annotations
@@ -73,3 +74,18 @@ def decode_datagram(data: bytes):
         out.append(msg)
         i = end
     return out
+
+
+def encode_unsigned(msg, seq: int, sysid: int, compid: int) -> bytes:
+    """``msg`` as an unsigned MAVLink 2 frame, byte for byte what ``msg.pack()`` gives, in a third of the time.
+
+    For messages without array fields (every message a mission transfer sends).
+    """
+    cls = type(msg)
+    payload = cls.unpacker.pack(*[getattr(msg, name) for name in cls.ordered_fieldnames])
+    payload = payload.rstrip(b"\0") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
+    msgid = cls.id
+    header = bytes((0xFD, len(payload), 0, 0, seq & 0xFF, sysid, compid,
+                    msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16))
+    crc = mcrf4xx(bytes((cls.crc_extra,)), mcrf4xx(header[1:] + payload, 0xFFFF))
+    return header + payload + crc.to_bytes(2, "little")

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from .codec import decode_datagram
+from .codec import decode_datagram, encode_unsigned
 from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
 
 # What a vehicle's job needs to see; everything else (telemetry) is dropped at the hub.
@@ -139,7 +139,10 @@ class Link:
     # --- sending -----------------------------------------------------------------------------
     def pack(self, msg) -> bytes:
         with self.lock:
-            buf = msg.pack(self.packer)
+            if self.signing_key is None and encode_unsigned is not None:
+                buf = encode_unsigned(msg, self.packer.seq, self.packer.srcSystem, self.packer.srcComponent)
+            else:
+                buf = msg.pack(self.packer)
             self.packer.seq = (self.packer.seq + 1) % 256
         return buf
 

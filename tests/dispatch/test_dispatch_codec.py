@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
-from dispatch.codec import decode_datagram
+from dispatch.codec import decode_datagram, encode_unsigned
 
 u8, u16 = st.integers(0, 255), st.integers(0, 65535)
 i32 = st.integers(-2**31, 2**31 - 1)
@@ -56,3 +56,20 @@ def test_refuses_what_it_cannot_check():
     assert decode_datagram(mavlink2.MAVLink_mission_request_message(255, 190, 3, 0).pack(signer)) is None
     v1 = mavlink2.MAVLink_mission_request_message(255, 190, 3, 0).pack(packer, force_mavlink1=True)
     assert decode_datagram(v1) is None
+
+
+sent = st.one_of(
+    messages,
+    st.builds(mavlink2.MAVLink_command_long_message, u8, u8, u16, u8, f, f, f, f, f, f, f),
+    st.builds(mavlink2.MAVLink_mission_clear_all_message, u8, u8, st.integers(0, 2)),
+    st.builds(mavlink2.MAVLink_mission_request_list_message, u8, u8, st.integers(0, 2)),
+    st.builds(mavlink2.MAVLink_mission_set_current_message, u8, u8, u16),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(sent, st.integers(0, 255), st.integers(1, 255), st.integers(0, 255))
+def test_encoder_matches_pymavlink_byte_for_byte(msg, seq, sysid, compid):
+    packer = mavlink2.MAVLink(None, sysid, compid)
+    packer.seq = seq
+    assert encode_unsigned(msg, seq, sysid, compid) == msg.pack(packer)
