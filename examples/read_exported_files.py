@@ -5,7 +5,7 @@
 PLAN_FOLDER: an output of `missionplan plan`; without it, examples/rectangular.toml is planned into a
 temporary folder first (MISSIONPLAN_QUICK=1: 60 GA generations).  Per vehicle: .plan and .waypoints
 read back hold the same items; their geodesic length; the items its firmware receives (ArduPilot:
-home at seq 0; PX4: none); a GeoJSON copy for GIS tools.
+home at seq 0; PX4: none); a GeoJSON copy for GIS tools, in PLAN_FOLDER-geojson.
 """
 
 import json
@@ -35,6 +35,7 @@ else:
     folder = missionplan.plan(scenario).write(Path(tmp.name) / scenario.name, plots=False)
 
 summary = json.loads((folder / "summary.json").read_text())
+geojson_folder = folder.with_name(folder.name + "-geojson")  # not inside: a plan folder holds only plan output
 for v in summary["vehicles"]:
     plan = missionplan.read_mission(folder / v["files"]["plan"])  # firmware, fence, rally, speeds
     wpl = missionplan.read_mission(folder / v["files"]["waypoints"])  # items and home only
@@ -45,5 +46,5 @@ for v in summary["vehicles"]:
     print(f"{v['name']}: {len(plan.items)} items, {len(plan.fence_polygons)} fence polygons, "
           f"{length:.1f} nmi of waypoints (summary: {v['path_nmi']:.1f}); on the wire {len(wire)} items, "
           f"seq 0 is {MavCmd(wire[0].command).name}")
-    missionplan.write_mission(plan, folder / f"{v['name']}.geojson")  # one way: GeoJSON is not read back
-print(f"read {len(summary['vehicles'])} vehicles' files in {folder}")
+    missionplan.write_mission(plan, geojson_folder / f"{v['name']}.geojson")  # one way: GeoJSON is not read back
+print(f"read {len(summary['vehicles'])} vehicles' files in {folder}; GeoJSON copies in {geojson_folder}")

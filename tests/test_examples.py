@@ -114,8 +114,10 @@ def test_read_exported_files_reads_every_vehicle_and_writes_geojson(runs):
         assert length == pytest.approx(v["path_nmi"], rel=5e-3)
         seq0 = "NAV_WAYPOINT" if v["firmware"] == "ardupilot" else "DO_CHANGE_SPEED"
         assert line.endswith(f"seq 0 is {seq0}")
-        doc = json.loads((folder / f"{v['name']}.geojson").read_text())
+        doc = json.loads((folder.with_name(folder.name + "-geojson") / f"{v['name']}.geojson").read_text())
         assert doc["type"] == "FeatureCollection" and doc["features"]
+    written = {f for v in s["vehicles"] for f in v["files"].values()}
+    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "plan.png", "convergence.png"} | written
 
 
 def test_mock_fleet_accepts_every_upload(runs):
