@@ -27,7 +27,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
     report = upload_fleet(args.plan_dir, fleet, timeout=args.timeout, retries=args.retries, adaptive=args.adaptive,
                           verify=not args.no_verify, start=args.start, backend=args.backend,
                           progress=_stderr_progress(args.quiet), only=_names(args.only),
-                          heartbeat_timeout=args.heartbeat_timeout)
+                          heartbeat_timeout=args.heartbeat_timeout, boot_wait=args.boot_wait)
     if args.report:
         write_text_atomic(args.report, report.to_json())
     for w in report.warnings:
@@ -147,6 +147,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
     p.add_argument("--start", action="store_true", help="set the first item current and send MISSION_START")
     p.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
+    p.add_argument("--boot-wait", type=_count, default=0, metavar="S",
+                   help="retry this many seconds while a just-booted vehicle answers NO_SPACE (default 0)")
     p.set_defaults(func=cmd_upload)
 
     p = sub.add_parser("download", help="save each vehicle's current mission as .plan and .waypoints")

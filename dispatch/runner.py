@@ -30,6 +30,7 @@ from .report import FleetReport, PingReport, PingResult, VehicleReport
 ProgressFn = Callable[[str, str, int, int], None]  # (vehicle, phase, done, total)
 BACKENDS = ("pymavlink", "mavsdk")
 CLASH_LISTEN_S = 1.2  # a heartbeat period (1 s) and some
+BOOT_RETRY_S = 1.0  # between uploads to a vehicle whose storage is not ready (NO_SPACE after boot)
 
 
 def _autopilot_name(code: int | None) -> str:
@@ -150,8 +151,26 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
     return "verified"
 
 
+def _upload_with_boot_wait(vehicle, items, progress, boot_wait: float):
+    """Job: the mission upload, retried while a just-booted vehicle answers NO_SPACE, for up to ``boot_wait`` s."""
+    give_up = time.monotonic() + boot_wait
+    while True:
+        try:
+            return (yield from vehicle.upload(items, MissionType.MISSION, progress))
+        except TransferError as exc:
+            if exc.kind != "no_space" or time.monotonic() + BOOT_RETRY_S > give_up:
+                if exc.kind == "no_space" and boot_wait > 0:
+                    exc.reason += f" (still refused after waiting {boot_wait:g} s)"
+                raise
+        if progress is not None:
+            progress("vehicle storage not ready (NO_SPACE), waiting", 0, 1)
+        end = time.monotonic() + BOOT_RETRY_S
+        while time.monotonic() < end:
+            yield end - time.monotonic()
+
+
 def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, heartbeat_timeout: float,
-                progress: ProgressFn | None):
+                progress: ProgressFn | None, boot_wait: float = 0.0):
     """The whole upload of one vehicle, as a job (see dispatch.jobs); returns its VehicleReport."""
     t0 = time.perf_counter()
     acc = _Acc(link.name, link.system_id)
@@ -185,7 +204,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         acc.items = len(items)
         ack_missing = False
         try:
-            yield from vehicle.upload(items, MissionType.MISSION, prog)
+            yield from _upload_with_boot_wait(vehicle, items, prog, boot_wait)
         except TransferError as exc:
             # A lost final ACK after every item went out: only the read-back can tell.
             if exc.kind == "timeout" and exc.at_item == len(items) and verify:
@@ -260,10 +279,14 @@ def _cross_link_warnings(fleet: Fleet, session) -> list[str]:
 def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | str | Path, *,
                  timeout: float = 1.5, retries: int = 5, adaptive: bool = False, verify: bool = True,
                  start: bool = False, backend: str = "pymavlink", progress: ProgressFn | None = None,
-                 only: list[str] | None = None, heartbeat_timeout: float = 5.0) -> FleetReport:
+                 only: list[str] | None = None, heartbeat_timeout: float = 5.0,
+                 boot_wait: float = 0.0) -> FleetReport:
     """Upload every vehicle's mission (and fence and rally points) concurrently; verify each by read-back.
 
-    ``missions`` is ``{vehicle name: Mission}`` or a plan output folder.  Vehicles of the
+    ``missions`` is ``{vehicle name: Mission}`` or a plan output folder.  ``progress`` is
+    called as ``progress(vehicle, phase, done, total)``.  ``boot_wait``: keep retrying for
+    that long while a vehicle answers NO_SPACE (a just-started ArduPilot SITL does for
+    several seconds); 0 reports it at once.  Vehicles of the
     plan without a fleet entry are listed in ``FleetReport.skipped``; fleet vehicles the
     plan does not have raise :class:`~dispatch.fleet.FleetFileError`.
     """
@@ -282,7 +305,7 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
         vehicles = [session.vehicle(link) for link in fleet.vehicles]
         jobs = [(v, _upload_one(v, link, missions[link.name], verify=verify, start=start,
-                                heartbeat_timeout=heartbeat_timeout, progress=progress))
+                                heartbeat_timeout=heartbeat_timeout, progress=progress, boot_wait=boot_wait))
                 for v, link in zip(vehicles, fleet.vehicles)]
         results = session.run(jobs)
         reports = tuple(r if isinstance(r, VehicleReport) else

@@ -109,6 +109,15 @@ def test_a_reboot_seen_in_the_vehicle_clock_is_named():
         assert not r.ok and "rebooted during the transfer" in r.reason and "timeout at item 300" in r.reason
 
 
+def test_boot_wait_rides_out_no_space_after_boot():
+    rng = np.random.default_rng(20)
+    with MockFleet(n=1, seed=1, faults=Faults(boot_no_space_s=1.5)) as mocks:
+        m = make_mission(30, rng)
+        report = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles), boot_wait=6.0, **FAST)
+        assert report.ok, report.vehicles[0].line()
+        assert holds_plan(mocks.vehicles[0], m)
+
+
 def test_too_many_items_is_no_space():
     rng = np.random.default_rng(1)
     with MockFleet(n=1, seed=1) as mocks:
