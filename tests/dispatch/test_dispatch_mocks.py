@@ -301,3 +301,18 @@ def test_tcp_link(tmp_path):
             stop.set()
             t.join(timeout=3)
             server.close()
+
+
+def test_adaptive_timeout_learns_a_slow_link():
+    """A 100 ms round trip: a fixed 60 ms timeout resends nearly every item, the adaptive one settles."""
+    rng = np.random.default_rng(22)
+    with MockFleet(n=2, seed=1, faults=Faults(delay_s=0.05)) as mocks:
+        missions = {"uuv1": make_mission(8, rng), "uuv2": make_mission(8, rng)}
+        fixed = upload_fleet({"uuv1": missions["uuv1"]}, fleet_of(mocks.vehicles[:1]), timeout=0.06, retries=5,
+                             heartbeat_timeout=3.0)
+        adaptive = upload_fleet({"uuv2": missions["uuv2"]}, fleet_of(mocks.vehicles[1:], ["uuv2"]), adaptive=True,
+                                heartbeat_timeout=3.0)
+        assert fixed.ok and adaptive.ok
+        assert holds_plan(mocks.vehicles[0], missions["uuv1"]) and holds_plan(mocks.vehicles[1], missions["uuv2"])
+        assert fixed.vehicles[0].retries >= 8 and adaptive.vehicles[0].retries <= 2, (
+            fixed.vehicles[0].retries, adaptive.vehicles[0].retries)
