@@ -371,3 +371,22 @@ def test_python_building_blocks(kind, a, b, c):
             ValueMap.gaussian_hotspots((0.0, 0.0, 10.0, 10.0), 1.0, [(a, b, c)])
     except ScenarioError as exc:
         assert "\n" not in str(exc)
+
+
+@FUZZ
+@given(name=st.one_of(st.text(max_size=70), st.text(st.sampled_from("aZ09-_./\\:~ \n\x00"), max_size=8),
+                      st.sampled_from(["..", ".", "CON", "nul", "com1", "a" * 64, "a" * 65, "x\n", "-x", "_x"])))
+def test_accepted_names_stay_inside_the_output_folder(name, fuzz_dir):
+    """Any name check_name accepts is a plain file name: joined to a folder it never leaves it."""
+    from missionplan.scenario import check_name
+
+    try:
+        check_name(name, "names")
+    except ScenarioError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert name.isascii() and name == name.strip() and name[0].isalnum()
+    for suffix in ("", ".plan", ".waypoints"):
+        child = (fuzz_dir / f"{name}{suffix}").resolve()
+        assert child.parent == fuzz_dir.resolve() and child.name == f"{name}{suffix}"
+        assert child.name.lower().split(".")[0] not in {"con", "prn", "aux", "nul"}
