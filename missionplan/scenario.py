@@ -463,10 +463,12 @@ class PlannerParams:
         ):
             if getattr(self, name) not in allowed:
                 raise ScenarioError(f"must be one of {allowed}, got {getattr(self, name)!r}", key=f"planner.{name}")
-        for name in ("poisson_candidates", "voronoi_fill_max_iterations", "population", "generations"):
+        # Upper limits keep a typo (an extra zero or six) from exhausting memory later in the planner.
+        for name, most in (("poisson_candidates", 1000), ("voronoi_fill_max_iterations", 10**7),
+                           ("population", 100_000), ("generations", 10**7)):
             v = getattr(self, name)
-            if not _is_int(v) or v < 1:
-                raise ScenarioError(f"must be an integer >= 1, got {v!r}", key=f"planner.{name}")
+            if not _is_int(v) or not 1 <= v <= most:
+                raise ScenarioError(f"must be an integer in [1, {most}], got {v!r}", key=f"planner.{name}")
         if not _is_int(self.elite) or not (0 <= self.elite < self.population):
             raise ScenarioError(f"must be an integer in [0, population), got {self.elite!r}", key="planner.elite")
         for name in ("crossover_probability", "mutation_probability"):

@@ -229,6 +229,8 @@ CASES = [
     ("depth-and-altitude", irregular("depth_m = 30.0", "depth_m = 30.0\naltitude_m = 5.0"), "vehicle_classes.fine",
      "not both"),
     ("elite", irregular("elite = 15", "elite = 120"), "planner.elite", "population"),
+    ("population-huge", irregular("population = 120", "population = 1200000000"), "planner.population",
+     "[1, 100000]"),
     ("crossover", irregular("penalty_alpha = 5.0", "penalty_alpha = 5.0\ncrossover_probability = 1.5"),
      "planner.crossover_probability", "[0, 1]"),
     ("layout", irregular("penalty_alpha = 5.0", 'penalty_alpha = 5.0\nlayout = "hexagonal"'), "planner.layout",
