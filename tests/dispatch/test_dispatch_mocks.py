@@ -208,10 +208,10 @@ def test_signing():
         good = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles[:1], signing_key=key), **FAST)
         assert good.ok and holds_plan(mocks.vehicles[0], m)
         wrong = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"], signing_key=bytes(32)),
-                             adaptive=True, timeout=0.2, retries=2, heartbeat_timeout=1.5)
+                             adaptive=True, timeout=0.2, retries=2, heartbeat_timeout=0.8)
         assert not wrong.ok and "no heartbeat" in wrong.vehicles[0].reason  # its signatures do not check out
         unsigned = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"]), adaptive=True, timeout=0.2,
-                                retries=2, heartbeat_timeout=1.5)
+                                retries=2, heartbeat_timeout=0.8)
         assert not unsigned.ok and "no heartbeat" in unsigned.vehicles[0].reason  # it ignores unsigned us
         assert mocks.vehicles[1].mission_items(0)[1:] == []
 
@@ -304,11 +304,11 @@ def test_tcp_link(tmp_path):
 
 
 def test_adaptive_timeout_learns_a_slow_link():
-    """A 100 ms round trip: a fixed 60 ms timeout resends nearly every item, the adaptive one settles."""
+    """A 60 ms round trip: a fixed 35 ms timeout resends nearly every item, the adaptive one settles."""
     rng = np.random.default_rng(22)
-    with MockFleet(n=2, seed=1, faults=Faults(delay_s=0.05)) as mocks:
+    with MockFleet(n=2, seed=1, faults=Faults(delay_s=0.03)) as mocks:
         missions = {"uuv1": make_mission(8, rng), "uuv2": make_mission(8, rng)}
-        fixed = upload_fleet({"uuv1": missions["uuv1"]}, fleet_of(mocks.vehicles[:1]), timeout=0.06, retries=5,
+        fixed = upload_fleet({"uuv1": missions["uuv1"]}, fleet_of(mocks.vehicles[:1]), timeout=0.035, retries=5,
                              heartbeat_timeout=3.0)
         adaptive = upload_fleet({"uuv2": missions["uuv2"]}, fleet_of(mocks.vehicles[1:], ["uuv2"]), adaptive=True,
                                 heartbeat_timeout=3.0)
