@@ -84,10 +84,10 @@ def run_bench(
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise BenchInputError(f"--jobs must be an integer >= 1, got {jobs!r}")
     chosen = bench_instances(instances, examples_dir) if isinstance(instances, str) else tuple(instances)
-    _check_scenarios(chosen, planner_overrides)
+    size = _check_scenarios(chosen, planner_overrides)
     cases = make_cases(chosen, runs, seed, planner_overrides)
-    # Longest first, so that no worker starts a big case last while the others idle.
-    cases.sort(key=_expected_cost, reverse=True)
+    # Biggest first, so that no worker starts a big case last while the others idle.
+    cases.sort(key=lambda c: size[(c.group, c.instance)] * MODE_WEIGHT.get(c.mode, 1.0), reverse=True)
 
     t0 = time.perf_counter()
     done: list[CaseResult] = []
@@ -139,12 +139,16 @@ def run_bench(
     )
 
 
-def _check_scenarios(instances: Iterable[BenchInstance], planner_overrides) -> None:
-    """Loads every scenario once here, so that a bad file or override fails before any work starts."""
+def _check_scenarios(instances: Iterable[BenchInstance], planner_overrides) -> dict[tuple[str, str], float]:
+    """Loads every scenario once here, so that a bad file or override fails before any work starts.
+
+    Returns a rough size of each instance (open water over the squared smallest radius, about
+    its number of detection points), to start the biggest cases first."""
     from dataclasses import replace
 
     from ..scenario import load_scenario
 
+    size = {}
     for inst in instances:
         scenario = load_scenario(inst.scenario_path)
         if planner_overrides:
@@ -152,11 +156,10 @@ def _check_scenarios(instances: Iterable[BenchInstance], planner_overrides) -> N
                 replace(scenario.planner, **dict(planner_overrides))
             except TypeError as exc:
                 raise BenchInputError(f"planner override: {exc}") from None
+        radius = min(c.detection_radius_nmi for c in scenario.vehicle_classes)
+        size[(inst.group, inst.name)] = scenario.water.area / radius**2 * (1 + len(scenario.obstacles))
+    return size
 
 
-def _expected_cost(case: BenchCase) -> float:
-    # A rough order only: obstacle-rich and large areas take longest.
-    weight = {"I": 4.0, "i": 4.0, "R": 2.0, "r": 2.0, "C": 1.0, "c": 1.0}.get(case.instance[0], 1.0)
-    if case.group == "single":
-        weight *= 1.2
-    return weight + (0.5 if case.mode == "default" else 0.0)
+# The default router's local search makes its cases the slowest per point.
+MODE_WEIGHT = {"baseline": 1.0, "paper": 1.0, "hybrid": 2.0, "default": 2.0}
