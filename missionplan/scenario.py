@@ -448,7 +448,7 @@ class PlannerParams:
     mutation_probability: float = 0.2
     elite: int = 15
     local_search: bool = True
-    layout_spacing: float = 1.0  # structured layout: 1 = fewest points; lower = more rows, shorter paths
+    layout_spacing: float = 1.0  # structured layout: 1 = fewest points; lower = fewer, wider rows: more points, shorter paths
     safety_margin_nmi: float = 0.25
     coverage_grid_nmi: float = 0.25
     min_coverage: float = 1.0
