@@ -27,18 +27,10 @@ _DIR_MODE = 0o777 & ~_umask()
 
 
 def write_text_atomic(path: str | Path, text: str, *, newline: str | None = None) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline=newline) as f:
-            f.write(text)
-        os.chmod(tmp, _FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    """Writes ``text`` as UTF-8; ``newline`` translates every "\\n" (for example "\\r\\n")."""
+    if newline not in (None, "", "\n"):
+        text = text.replace("\n", newline)
+    write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
