@@ -177,19 +177,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except UserInputError as exc:
-        print(f"dispatch: error: {exc}", file=sys.stderr)
-        return 2
-    except MissionPlanError as exc:
-        print(f"dispatch: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("dispatch: interrupted", file=sys.stderr)
-        return 130
+    from missionplan.cli import run_command
+
+    return run_command("dispatch", build_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -115,20 +115,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+def run_command(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None) -> int:
+    """Parses ``argv`` and runs the chosen ``func``; a user's mistake is one line and exit 2.
+
+    Shared by the ``missionplan`` and ``dispatch`` commands.
+    """
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except UserInputError as exc:
-        print(f"missionplan: error: {exc}", file=sys.stderr)
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except MissionPlanError as exc:
-        print(f"missionplan: {exc}", file=sys.stderr)
+        print(f"{prog}: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("missionplan: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_command("missionplan", build_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
