@@ -10,7 +10,6 @@ import argparse
 import sys
 
 from missionplan.atomic import write_text_atomic
-from missionplan.errors import MissionPlanError, UserInputError
 
 
 def _names(text: str | None) -> list[str] | None:
