@@ -118,8 +118,16 @@ def check_partition(routes, n):
 
 
 # ------------------------------------------------------------------ peers
+def _lkh_worker(params: str, problem: str):
+    from elkai import _elkai
+
+    t = time.perf_counter()
+    tour = _elkai.solve_problem(params, problem)
+    return tour, time.perf_counter() - t
+
+
 def run_lkh3(M, m, time_limit):
-    from elkai import _elkai  # LKH-3 compiled into the elkai wheel
+    import elkai  # noqa: F401  (LKH-3 compiled into the elkai wheel; ImportError if absent)
 
     n = len(M)
     D = np.rint(M * SCALE).astype(np.int64)
@@ -132,7 +140,13 @@ def run_lkh3(M, m, time_limit):
         f"TYPE : ATSP\nDIMENSION : {n}\nEDGE_WEIGHT_TYPE : EXPLICIT\nEDGE_WEIGHT_FORMAT : FULL_MATRIX\n"
         "EDGE_WEIGHT_SECTION\n" + "\n".join(" ".join(map(str, row)) for row in D) + "\nEOF\n"
     )
-    tour = [t - 1 for t in _elkai.solve_problem(params, problem)]
+    # LKH keeps global state: a second solve in one process can crash it, so each runs in its own
+    import multiprocessing
+
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        raw, seconds = pool.apply(_lkh_worker, (params, problem))
+    run_lkh3.seconds = seconds  # the solve itself, without starting the worker process
+    tour = [t - 1 for t in raw]
     # nodes >= n are LKH's copies of the depot; they separate the salesmen's routes
     i0 = tour.index(0)
     tour = tour[i0:] + tour[:i0]
@@ -263,10 +277,12 @@ def main(argv=None) -> int:
                 print(f"{area:12s} {len(pts):4d} {name:8s} not installed ({exc.name})")
                 continue
             secs = time.perf_counter() - t
+            if name == "lkh3":
+                secs = run_lkh3.seconds
             check_partition(routes, len(pts))
             lengths = route_lengths(M, routes)
             ref = " / ".join(f"{x:g}" for x in REFERENCE.get(area, ()))
-            print(f"{area:12s} {len(pts):4d} {name:8s} {max(lengths):8.1f} {sum(lengths):8.1f} {secs:8.2f}   {ref}",
+            print(f"{area:12s} {len(pts):4d} {name:8s} {max(lengths):8.2f} {sum(lengths):8.1f} {secs:8.2f}   {ref}",
                   flush=True)
     return 0
 

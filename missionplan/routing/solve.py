@@ -1,8 +1,12 @@
 """The router: cost matrix, decomposition, GA (with local search in the default method), routes.
 
 ``routing="paper"`` runs the paper's dual-chromosome GA as published (roulette selection on
-fitness 1/(max C_k + 1e-8), neighbourhood-constrained crossover, inversion mutation, the
-split-point perturbation in the balancing direction, elitism), with no local search.
+fitness 1/(max C_k + 1e-8), neighbourhood-constrained crossover on the sequence, the child's
+split points inherited from its first parent, inversion as the sequence mutation, the
+split-point perturbation mutation, elitism), with no local search.  The paper prints the
+split mutation's sign so that it moves load towards the heavier vehicle; this implements the
+balancing direction (the boundary moves away from the heavier vehicle).  The paper names no
+selection scheme; roulette follows from its fitness definition.
 ``routing="default"`` adds this project's improvements: binary tournaments, a split descent
 that re-balances every child's split points, local search (2-opt, or-opt, relocations, swaps
 and tail exchanges between vehicles) on the seeds and on the incumbent during the run, and an
@@ -31,15 +35,15 @@ Progress = Callable[[int, int, str], None] | None
 STYLE_PAPER, STYLE_DEFAULT, STYLE_BASELINE = 0, 1, 2
 CHUNK_GENERATIONS = 50
 SEEDS_POLISHED = 4  # default method: seeds improved by local search before the GA
-# Default method: the iterated local search at the end makes one kick per generation of the
+# Default method: the iterated local search at the end makes two kicks per generation of the
 # GA at most, and stops after a third of that many kicks without improvement.
-FINAL_ILS_PER_GENERATION = 1.0
+FINAL_ILS_PER_GENERATION = 2.0
 FINAL_ILS_STALL_SHARE = 1 / 3
-ILS_DEVIATION = 0.01
-ILS_WALKS = 3
-RUIN_SIZE = 12  # half the kicks take a point and its 11 nearest out and put them back greedily  # the walk may wander this far (relative) above the best solution
+ILS_DEVIATION = 0.01  # the walk may wander this far (relative) above the best solution found
+ILS_WALKS = 3  # independent walks, from the best distinct individuals of the GA, share the kicks
+RUIN_SIZE = 12  # half the kicks take a point and its 11 nearest out and put them back greedily
 LS_MAX_PASSES = 1000
-NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest  # ... stopping after this many without improvement
+NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest
 
 
 @dataclass(frozen=True)
@@ -165,7 +169,6 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
     # about 60 over the run keeps the GA itself the larger share of the work.
     ls_every = max(1, G // 60)
     done = 0
-    fk = np.empty(m)
     while done < G:
         step = min(CHUNK_GENERATIONS, G - done)
         if local_search:
