@@ -35,9 +35,10 @@ def add_parser(sub) -> None:
 def cmd_bench(args: argparse.Namespace) -> int:
     from ..progress import Progress, note
     from .instances import bench_instances
-    from .report import write_results
+    from .report import check_bench_output, write_results
     from .runner import make_cases, run_bench
 
+    check_bench_output(args.output)  # before the long run, not after it
     if args.seed < 0:
         raise BenchInputError(f"--seed must be >= 0, got {args.seed}")
     overrides = {}

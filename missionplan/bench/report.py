@@ -516,10 +516,46 @@ def _json_safe(x):
     return x
 
 
+BENCH_FILES = ("results.json", "results.md")
+
+
+def check_bench_output(out_dir: str | Path) -> None:
+    """Refuses an output path whose replacement would destroy something that is not a bench output.
+
+    The folder is replaced whole, so an existing one must be empty or hold only what a bench
+    writes: results.json, results.md and figures/ with PNG files.
+    """
+    from .instances import BenchInputError
+
+    path = Path(out_dir)
+    if not path.exists() and not path.is_symlink():
+        return
+    if path.is_symlink() or not path.is_dir():
+        raise BenchInputError("exists and is not a folder; choose another output folder", file=path)
+    entries = sorted(path.iterdir())
+    if not entries:
+        return
+    foreign = []
+    for e in entries:
+        if e.is_symlink():
+            foreign.append(e.name)
+        elif e.is_dir() and e.name == "figures":
+            foreign += [f"figures/{f.name}" for f in e.iterdir() if f.is_symlink() or not f.is_file() or f.suffix != ".png"]
+        elif not (e.is_file() and e.name in BENCH_FILES):
+            foreign.append(e.name)
+    if foreign or not (path / "results.json").is_file():
+        what = f"it holds {foreign[0]!r}" if foreign else "it has no results.json"
+        raise BenchInputError(f"exists and is not a bench output folder ({what}); it would be replaced whole, "
+                              "so choose a new folder or empty this one", file=path)
+
+
 def write_results(res: BenchResults, out_dir: str | Path, *, figures: bool = True) -> Path:
-    """Writes results.json, results.md and figures/ into ``out_dir`` (atomically; replaces it whole)."""
+    """Writes results.json, results.md and figures/ into ``out_dir`` (atomically; replaces it whole).
+
+    Refuses (BenchInputError) to replace a folder that is neither empty nor a bench output."""
     from .figures import draw_figures
 
+    check_bench_output(out_dir)
     summary = summarise(res)
     with atomic_output_dir(out_dir) as tmp:
         drawn = draw_figures(res, summary, tmp / "figures") if figures else []

@@ -285,3 +285,22 @@ def test_cases_are_seeded_and_picklable():
     assert {c.seed for c in cases} == {7, 8, 9}
     assert pickle.loads(pickle.dumps(cases)) == cases
     assert all(isinstance(c, BenchCase) for c in cases)
+
+
+def test_refuses_to_replace_a_folder_that_is_not_a_bench_output(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    assert main(["bench", "--quiet", "--only", "C1", "--instances", "extended", "-o", str(mine)]) == 2
+    err = capsys.readouterr().err
+    assert "thesis.tex" in err and "not a bench output folder" in err
+    assert (mine / "thesis.tex").read_text() == "precious"
+    res = run_bench(_one_case_instances(), runs=1, executor=_FailingExecutor(), planner_overrides=TINY)
+    with pytest.raises(Exception, match="not a bench output folder"):
+        write_results(res, mine)
+    assert (mine / "thesis.tex").read_text() == "precious"
+    # A previous bench output is replaced whole.
+    out = write_results(res, tmp_path / "out")
+    (out / "results.md").write_text("old")
+    write_results(res, out)
+    assert (out / "results.md").read_text() != "old"
