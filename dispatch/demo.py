@@ -48,7 +48,13 @@ def _held_matches_plan(mock, mission) -> bool:
 
 
 def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None = None, quiet: bool = False,
-             backend: str = "pymavlink", loss: float = 0.0, timeout: float = 1.5, retries: int = 5) -> int:
+             backend: str = "pymavlink", loss: float = 0.0, timeout: float = 1.5, retries: int = 10,
+             adaptive: bool = True) -> int:
+    """Returns the exit status: 0 when every vehicle is verified.
+
+    The links are adaptive (timeouts from measured round trips) with 10 retries, as the README
+    advises for lossy links; ``dispatch upload`` keeps QGroundControl's fixed 1.5 s and 5 retries.
+    """
     from sitl_mocks import Faults, MockVehicle
     from sitl_mocks.loop import EventLoop
 
@@ -72,7 +78,7 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
         (out / "demo-fleet.toml").write_text(fleet_toml(fleet))
         missions = {vp.name: vp.mission for vp in result.vehicles}
         report = upload_fleet(missions, fleet, backend=backend, timeout=timeout, retries=retries,
-                              progress=_stderr_progress(quiet))
+                              adaptive=adaptive and backend == "pymavlink", progress=_stderr_progress(quiet))
         held_ok = {name: _held_matches_plan(mocks[name], missions[name]) for name in missions}
 
     by_name = report.by_name()

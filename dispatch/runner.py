@@ -132,7 +132,11 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
         if exc.kind == "unsupported" or (exc.kind == "partial" and exc.at_item == 0):
             acc.notes.append(f"{label} not supported by the vehicle ({exc.reason}); not uploaded")
             return "unsupported"
-        raise _Failed(exc.reason) from None
+        # A lost final ACK after every item went out (ArduPilot does not ACK a repeated last
+        # item): as for the mission, only the read-back can tell.
+        if not (exc.kind == "timeout" and exc.at_item == len(items) and verify):
+            raise _Failed(exc.reason) from None
+        acc.notes.append(f"no {label} MISSION_ACK after the last item; judged by read-back")
     if not verify:
         return "uploaded"
     try:

@@ -181,7 +181,8 @@ class Plan:
 
 
 # What a plan output folder holds; Plan.write replaces only a folder of these (see check_output_dir).
-OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "convergence.png")
+# demo-fleet.toml: written into the plan folder by `dispatch demo` (the mock fleet it reached).
+OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "convergence.png", "demo-fleet.toml")
 OUTPUT_SUFFIXES = (".plan", ".waypoints")
 
 
