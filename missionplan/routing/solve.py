@@ -36,12 +36,14 @@ STYLE_PAPER, STYLE_DEFAULT, STYLE_BASELINE = 0, 1, 2
 CHUNK_GENERATIONS = 50
 SEEDS_POLISHED = 4  # default method: seeds improved by local search before the GA
 # Default method: the iterated local search at the end makes two kicks per generation of the
-# GA at most, and stops after a third of that many kicks without improvement.
+# GA at most (shared among sub-problems by their points), and stops after a third of that many
+# kicks without improvement.
 FINAL_ILS_PER_GENERATION = 2.0
 FINAL_ILS_STALL_SHARE = 1 / 3
 ILS_DEVIATION = 0.01  # the walk may wander this far (relative) above the best solution found
 ILS_WALKS = 3  # independent walks, from the best distinct individuals of the GA, share the kicks
 RUIN_SIZE = 12  # half the kicks take a point and its 11 nearest out and put them back greedily
+GA_KICKS = 60  # default method: kicks on the GA's incumbent during the run
 LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest
 
@@ -152,8 +154,9 @@ def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, r
 
 
 def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, deadline,
-               progress_cb=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """GA on one sub-problem (local indices).  Returns seq, splits and the per-generation history."""
+               progress_cb=None, share: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """GA on one sub-problem (local indices).  Returns seq, splits and the per-generation history.
+    ``share``: this sub-problem's part of the run's points, and so of the final search's kicks."""
     n = D.shape[0]
     m = Ds.shape[0]
     G = params.generations
@@ -165,9 +168,8 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
     pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state,
                                                       local_search)
     hb, hm, hw = np.empty(G), np.empty(G), np.empty(G)
-    # In the default method the incumbent gets an iterated-local-search step every so often;
-    # about 60 over the run keeps the GA itself the larger share of the work.
-    ls_every = max(1, G // 60)
+    # In the default method the incumbent gets an iterated-local-search step every so often.
+    ls_every = max(1, G // GA_KICKS)
     done = 0
     while done < G:
         step = min(CHUNK_GENERATIONS, G - done)
@@ -207,8 +209,8 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
         for i in starts:
             s0, p0 = pop_seq[i].copy(), pop_split[i].copy()
             v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed)
-            s0, p0, v0 = _iterated_local_search(s0, p0, v0, G / len(starts), D, Ds, nbr, inv, dwell, endur, closed,
-                                                rng, state, deadline)
+            s0, p0, v0 = _iterated_local_search(s0, p0, v0, share * G / len(starts), D, Ds, nbr, inv, dwell,
+                                                endur, closed, rng, state, deadline)
             if v0 < best - 1e-9:
                 seq, spl, best = s0, p0, v0
         if len(hb):
@@ -354,7 +356,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             if progress is not None:
                 progress(_base + int(_n * done / G), total, f"routing {len(pts)} points, {len(s.vehicles)} vehicle(s)")
 
-        seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, problem.closed, params, style, rng, sub_deadline, cb)
+        seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, problem.closed, params, style, rng, sub_deadline, cb,
+                                          share=len(pts) / total)
         hists.append((hb, hm, hw))
         bounds = [0, *[int(x) for x in spl], len(pts)]
         for k, vid in enumerate(s.vehicles):
