@@ -215,3 +215,28 @@ def test_connected_kmeans_never_straddles_a_wall():
             assert len(sides) == 1, "a cluster lies on both sides of the wall"
     links = link_graph(pts, cm.straight)
     assert not links[np.ix_(pts[:, 0] < 20, pts[:, 0] > 20)].any()
+
+
+def test_closed_routes_detour_on_the_way_back_too():
+    wall = shapely.box(4, -10, 5, 10)  # between the start and every point
+    rng = np.random.default_rng(6)
+    pts = rng.uniform((7, -8), (15, 8), (20, 2))
+    vehicles = (RouteVehicle("a", (0.0, 0.0)), RouteVehicle("b", (0.0, 1.0)))
+    problem = RoutingProblem(pts, vehicles, (wall,), closed=True, objective="distance", safety_margin_nmi=0.2)
+    res = solve_routes(problem, replace(FAST, decomposition="joint"), seed=0)
+    check_routes(problem, res)
+    for r in res.routes:
+        assert r.kinds.count("detour") >= 2  # around the wall out and back
+        for a, b in zip(r.path_xy[:-1], r.path_xy[1:]):
+            line = shapely.LineString([a, b])
+            assert line.intersection(wall).length <= 1e-9 and line.distance(wall) >= 0.2 - 1e-6
+
+
+def test_time_limit_stops_early_with_complete_routes():
+    rng = np.random.default_rng(9)
+    pts = rng.uniform(0, 100, (150, 2))
+    problem = RoutingProblem(pts, tuple(RouteVehicle(f"v{i}", (0.0, 0.0)) for i in range(4)), objective="distance")
+    res = solve_routes(problem, PlannerParams(decomposition="joint", generations=100000, time_limit_s=0.5), seed=0)
+    assert res.seconds < 5.0
+    check_routes(problem, res)
+    assert 0 < len(res.history.best) < 100000
