@@ -9,11 +9,14 @@ where there are no obstacles), and every result is measured with that matrix.
 
 Peers (pip install elkai pyvrp ortools; the project does not depend on them):
   * LKH-3: the LKH-3 engine that ships inside the ``elkai`` wheel, called directly with LKH-3's
-    own mTSP mode (SALESMEN = 4, MTSP_OBJECTIVE = MINMAX, free return legs for open paths).
+    own mTSP mode (SALESMEN = 4, MTSP_OBJECTIVE = MINMAX, free return legs for open paths), one
+    run, TIME_LIMIT = the time limit; each solve in a fresh process (LKH's global state does not
+    survive a second solve), timed inside that process.
   * OR-Tools routing: a global span cost on the distance dimension (min-max), guided local search.
   * PyVRP: it minimises total distance, so min-max is found by bisection on max_distance.
 Every solver gets the same time limit (``--time-limit``); ours runs the paper's settings
-(population 80/100/120, generations 2500/2500/3000) and stops early only at that limit.
+(population 80/100/120, generations 2500/2500/3000, the scenario's seed, decomposition
+"joint") and would stop early only at that limit.
 
     python benchmarks/routing_vs_peers.py [--time-limit 30] [--areas circular rectangular irregular]
 """
