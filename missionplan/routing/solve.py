@@ -102,7 +102,7 @@ def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
     moves), then local search around the changes."""
     s2, p2 = seq.copy(), spl.copy()
     active = np.zeros(len(seq), dtype=np.bool_)
-    if len(seq) > RUIN_SIZE and K.rand_int(state, 2) == 0:
+    if len(seq) > RUIN_SIZE and K.rand_int(state, 2) == 0:  # half the kicks
         K.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active)
     else:
         K.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
