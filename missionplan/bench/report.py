@@ -487,6 +487,10 @@ def _ga_share(summary: dict) -> list[str]:
                   "routed by a strong solver come much closer: the published lengths are those of near-optimal "
                   "tours, which the described GA at Table 2's population and generations does not reach here.  "
                   "The paper describes no further improvement step."]
+    if summary["four"]:
+        lines += ["", "  The time saved by four vehicles divides by the same mode's one-vehicle path, so in the paper's "
+                  "mode a long one-vehicle GA route inflates it; the hybrid and default rows use strong routes for "
+                  "both."]
     bounds = []
     for area, entry in summary["single"].items():
         ref = entry["paper"]["proposed"]
