@@ -114,7 +114,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="LKH runs per path")
     ap.add_argument("--json", help="also write the results here")
     args = ap.parse_args(argv)
-    ref = json.loads((Path("/work/shared/paper/reference.json")).read_text())["results_single_vehicle"]
+    ref = json.loads((Path(__file__).resolve().parents[2] / "shared" / "paper" / "reference.json").read_text())["results_single_vehicle"]
     spacings = [float(s) for s in args.spacings.split(",")]
     out: dict = {"figure1": figure1(args.seeds), "areas": {}}
     f1 = out["figure1"]

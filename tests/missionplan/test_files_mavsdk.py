@@ -21,7 +21,7 @@ from missionplan import load_scenario  # noqa: E402
 from missionplan.files import read_mission, read_plan, write_mission  # noqa: E402
 from missionplan.missions import build_mission  # noqa: E402
 
-FIXTURES = Path("/work/shared/fixtures")
+FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures"  # ../shared beside the project
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 # The helpers live in mavsdk_oracle.py (shared with test_exported_files.py); the old names still work here.
 from mavsdk_oracle import (  # noqa: E402, F401
