@@ -73,7 +73,7 @@ VALUE_CLASSES = ("high", "low", "all")
 END_ACTIONS = ("hold", "return", "surface")
 LAYOUT_METHODS = ("default", "paper", "baseline")
 ROUTING_METHODS = ("default", "paper")
-DECOMPOSITIONS = ("kmeans", "joint")
+DECOMPOSITIONS = ("auto", "kmeans", "joint")
 OBJECTIVES = ("time", "distance")
 
 
@@ -436,7 +436,9 @@ class PlannerParams:
 
     layout: str = "default"
     routing: str = "default"
-    decomposition: str = "kmeans"
+    # auto: the paper's k-means clusters with routing="paper"; with the default routing the GA shares
+    # each class's points among its vehicles itself ("joint"), which balances loads better.
+    decomposition: str = "auto"
     objective: str = "time"  # minimise the longest mission time; "distance": the longest path
     poisson_candidates: int = 30  # Bridson's k
     poisson_grid_factor: float = 2.3  # Table 2

@@ -336,7 +336,10 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     subs = _sub_problems(problem)
     for s in subs:
         _unreachable_check(s, cm, start_node, problem)
-    if params.decomposition == "kmeans":
+    decomposition = params.decomposition
+    if decomposition == "auto":
+        decomposition = "kmeans" if params.routing == "paper" else "joint"
+    if decomposition == "kmeans":
         subs = [c for s in subs for c in _decompose(s, cm, start_node, rng)]
     total = sum(len(s.points) for s in subs)
     done_pts = 0
