@@ -51,3 +51,22 @@ class CoverageError(MissionPlanError):
 
 class InfeasiblePlanError(MissionPlanError):
     """No plan satisfies the constraints (for example a vehicle's endurance)."""
+
+
+def read_user_text(path, error: type[UserInputError] = UserInputError, what: str = "file") -> str:
+    """The UTF-8 text of a user's file (a BOM is dropped); any failure is one ``error`` naming the file."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        return path.read_bytes().decode("utf-8-sig")
+    except FileNotFoundError:
+        raise error("file not found", file=path) from None
+    except IsADirectoryError:
+        raise error(f"is a directory, not a {what}", file=path) from None
+    except UnicodeDecodeError as exc:
+        raise error(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=path) from None
+    except OSError as exc:
+        raise error(f"cannot read: {exc.strerror}", file=path) from None
+    except ValueError as exc:  # a NUL in the path
+        raise error(f"cannot read: {exc}", file=path) from None

@@ -44,7 +44,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
-from .errors import ScenarioError
+from .errors import ScenarioError, read_user_text
 from .frame import GeoPoint, LocalFrame
 
 # Names become file names: a letter or digit first (so a name never reads as a command-line
@@ -1037,18 +1037,7 @@ def _load_planner(r: _Reader | None, file: Path) -> PlannerParams:
 def load_scenario(path: str | Path) -> Scenario:
     """Reads and validates a scenario TOML file.  Raises :class:`ScenarioError` on any mistake."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise ScenarioError("file not found", file=path) from None
-    except IsADirectoryError:
-        raise ScenarioError("is a directory, not a scenario file", file=path) from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=path) from None
-    except OSError as exc:
-        raise ScenarioError(f"cannot read: {exc.strerror}", file=path) from None
-    except ValueError as exc:  # a NUL in the path
-        raise ScenarioError(f"cannot read: {exc}", file=path) from None
+    text = read_user_text(path, ScenarioError, "scenario file")
     try:
         data = tomllib.loads(text)
     except ValueError as exc:  # TOMLDecodeError, or an integer too long for int()

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic import write_text_atomic
-from ..errors import MissionFileError
+from ..errors import MissionFileError, read_user_text
 from ..mission import FenceCircle, FencePolygon, MavCmd, MavFrame, MavType, Mission, MissionItem
 
 PLAN_FILE_VERSION = 1
@@ -299,16 +299,7 @@ def read_plan(path: str | Path) -> Mission:
 
 
 def read_text(path: Path) -> str:
-    try:
-        return path.read_bytes().decode("utf-8-sig")
-    except FileNotFoundError:
-        raise MissionFileError("file not found", file=path) from None
-    except IsADirectoryError:
-        raise MissionFileError("is a directory, not a mission file", file=path) from None
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=path) from None
-    except OSError as exc:
-        raise MissionFileError(f"cannot read: {exc.strerror}", file=path) from None
+    return read_user_text(path, MissionFileError, "mission file")
 
 
 def _read_items(doc: _Doc, raw: list) -> tuple[list[MissionItem], list[int | None]]:

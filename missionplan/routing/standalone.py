@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_text_atomic
-from ..errors import UserInputError
+from ..errors import UserInputError, read_user_text
 from ..scenario import PlannerParams
 from .problem import RouteVehicle, RoutingProblem, RoutingResult
 from .solve import Progress, solve_routes
@@ -25,16 +25,7 @@ from .solve import Progress, solve_routes
 def read_points_csv(path: str | Path) -> np.ndarray:
     """Reads an ``x,y`` CSV.  Raises UserInputError naming the file and line of any mistake."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise UserInputError("file not found", file=path) from None
-    except IsADirectoryError:
-        raise UserInputError("is a directory, not a CSV file", file=path) from None
-    except UnicodeDecodeError as exc:
-        raise UserInputError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", file=path) from None
-    except OSError as exc:
-        raise UserInputError(f"cannot read: {exc.strerror}", file=path) from None
+    text = read_user_text(path, UserInputError, "CSV file")
     rows = list(csv.reader(text.splitlines()))
     if not rows or not any(c.strip() for c in rows[0]):
         raise UserInputError("empty file: expected the header 'x,y' and one point a row", file=path, key="line 1")
