@@ -244,7 +244,7 @@ def test_extended_instances_follow_the_paper():
     """The 15 files have the paper's radii, rectangle sizes and obstacle counts (reference.json)."""
     from missionplan.scenario import load_scenario
 
-    ref_path = Path("/work/shared/paper/reference.json")
+    ref_path = Path(__file__).resolve().parents[3] / "shared" / "paper" / "reference.json"  # ../shared
     ref = json.loads(ref_path.read_text()) if ref_path.is_file() else None
     radii = ref["extended_instances"]["circular_radii"] if ref else [20, 25, 30, 35, 40]
     sizes = ref["extended_instances"]["rectangular_sizes"] if ref else [[75, 72], [80, 67.5], [90, 60], [100, 54], [108, 50]]

@@ -14,9 +14,9 @@ from mock_gcs import waypoints
 
 from sitl_mocks import MockFleet, MockVehicle
 
-FIXTURE_WPL = Path("/work/shared/fixtures/waypoints/ArduPilot__Tools_autotest_ArduSub_Tests_DiveMission_sub_mission.txt")
-if not FIXTURE_WPL.exists():  # run from another checkout: look beside the repository
-    FIXTURE_WPL = Path(__file__).resolve().parents[3] / "shared/fixtures/waypoints" / FIXTURE_WPL.name
+# ../shared beside the repository
+FIXTURE_WPL = (Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "waypoints"
+               / "ArduPilot__Tools_autotest_ArduSub_Tests_DiveMission_sub_mission.txt")
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import Configuration, Mavsdk  # noqa: E402
