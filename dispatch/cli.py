@@ -90,24 +90,21 @@ def cmd_demo(args: argparse.Namespace) -> int:
                     loss=args.loss)
 
 
-def _loss(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 <= value < 1:
-        raise argparse.ArgumentTypeError(f"must lie in [0, 1): {text!r}")
-    return value
+def _float_arg(check, rule: str):
+    """An argparse type: a float that passes ``check``, else "``rule``" in the error."""
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not check(value):
+            raise argparse.ArgumentTypeError(f"{rule}: {text!r}")
+        return value
+    return parse
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive: {text!r}")
-    return value
+_positive = _float_arg(lambda v: v > 0, "must be positive")
+_loss = _float_arg(lambda v: 0 <= v < 1, "must lie in [0, 1)")
 
 
 def _count(text: str) -> int:
