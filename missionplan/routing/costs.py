@@ -214,15 +214,29 @@ def build_cost_matrix(
     xy: np.ndarray,
     obstacles=(),
     *,
+    area=None,
     margin_nmi: float = 0.25,
     mode: str = "visibility",
     alpha: float = 5.0,
     n_points: int | None = None,
 ) -> CostMatrix:
-    """Costs between all nodes ``xy`` (n, 2).  Raises UserInputError for a node inside an obstacle."""
+    """Costs between all nodes ``xy`` (n, 2).  Raises UserInputError for a node inside an obstacle.
+
+    With ``area`` (a polygon), everything outside it is one more obstacle, so detours keep inside
+    the sea area and its margin too (an island touching the coast leaves no passage behind it).
+    """
     xy = np.ascontiguousarray(np.asarray(xy, dtype=float).reshape(-1, 2))
     n = len(xy)
     n_points = n if n_points is None else n_points
+    if area is not None:
+        outside_xy = ~shapely.intersects_xy(area.buffer(1e-9), xy[:, 0], xy[:, 1])
+        if outside_xy.any():
+            i = int(np.flatnonzero(outside_xy)[0])
+            what = f"point {i}" if i < n_points else f"start {tuple(xy[i])}"
+            raise UserInputError(f"{what} at ({xy[i, 0]:g}, {xy[i, 1]:g}) lies outside the sea area", key="points")
+        x0, y0, x1, y1 = area.bounds
+        pad = 4.0 * margin_nmi + 1.0
+        obstacles = tuple(obstacles) + (shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(area),)
     euclid = np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
     obs = prepare_obstacles(obstacles, margin_nmi)
     if obs.empty:

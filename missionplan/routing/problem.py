@@ -54,6 +54,7 @@ class RoutingProblem:
     vehicles: tuple[RouteVehicle, ...]
     obstacles: tuple = ()
     closed: bool = False
+    area: object = None  # shapely Polygon: routes stay inside it (its outside counts as an obstacle)
     safety_margin_nmi: float = 0.25
     cost_mode: str = "visibility"
     penalty_alpha: float = 5.0

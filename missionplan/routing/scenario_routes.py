@@ -36,6 +36,7 @@ def problem_for_scenario(scenario: Scenario, layout) -> RoutingProblem:
         points=points,
         vehicles=tuple(vehicles),
         obstacles=tuple(o.polygon for o in scenario.obstacles),
+        area=scenario.area.polygon,
         closed=scenario.return_to_start,
         safety_margin_nmi=planner.safety_margin_nmi,
         cost_mode="penalty" if paper else "visibility",

@@ -331,7 +331,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             starts.append(v.start)
         start_node[i] = n + starts.index(v.start)
     xy = np.vstack([problem.points, np.array(starts, dtype=float)])
-    cm = build_cost_matrix(xy, problem.obstacles, margin_nmi=problem.safety_margin_nmi, mode=problem.cost_mode,
+    cm = build_cost_matrix(xy, problem.obstacles, area=problem.area, margin_nmi=problem.safety_margin_nmi,
+                           mode=problem.cost_mode,
                            alpha=problem.penalty_alpha, n_points=n)
     subs = _sub_problems(problem)
     for s in subs:

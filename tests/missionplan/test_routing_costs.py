@@ -136,3 +136,24 @@ def test_build_is_fast_on_the_irregular_example(irregular):
     t = time.perf_counter()
     build_cost_matrix(pts, polys, margin_nmi=0.25)
     assert time.perf_counter() - t < 1.0
+
+
+def test_detours_stay_inside_the_sea_area():
+    """An island touching the coast leaves no passage behind it: the detour goes the long way, inside."""
+    import shapely as _shapely
+    from missionplan.routing import RoutingProblem, RouteVehicle, solve_routes
+    from missionplan.scenario import PlannerParams
+
+    area = _shapely.box(0, 0, 20, 20)
+    island = _shapely.Polygon([(8, 0), (12, 0), (12, 15), (8, 15)])  # a wall from the south coast
+    pts = np.array([[4.0, 2.0], [16.0, 2.0]])
+    problem = RoutingProblem(pts, (RouteVehicle("v", start=(2.0, 2.0)),), obstacles=(island,), area=area)
+    res = solve_routes(problem, PlannerParams(population=10, generations=5, elite=1), seed=0)
+    path = res.routes[0].path_xy
+    assert all(area.covers(_shapely.Point(p)) for p in path)
+    for a, b in zip(path[:-1], path[1:]):
+        assert not _shapely.LineString([a, b]).crosses(island) and not _shapely.LineString([a, b]).within(island)
+    # the only way round is north of the wall (y > 15): independent lower bound on the length
+    assert path[:, 1].max() > 15.0
+    detour = np.hypot(*(np.array([8, 15]) - pts[0])) + 4.0 + np.hypot(*(pts[1] - np.array([12, 15])))
+    assert res.routes[0].length_nmi >= 2.0 + detour - 1e-6
