@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Callable, Mapping
 
-from missionplan.atomic import atomic_output_dir, safe_child
+from missionplan.atomic import atomic_output_dir, check_replaceable_dir, safe_child
 from missionplan.mission import Autopilot, Mission, MissionType, wire_items
 
 from .compare import mission_difference
@@ -377,6 +377,9 @@ def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = No
             missions[link.name] = r[1]
     if output_dir is not None and missions:
         from missionplan.files import write_plan, write_wpl
+
+        check_replaceable_dir(output_dir, what="a download",
+                              allowed=lambda rel: "/" not in rel and rel.endswith((".plan", ".waypoints")))
 
         with atomic_output_dir(output_dir) as tmp:
             for name, mission in missions.items():

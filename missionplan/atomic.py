@@ -76,3 +76,30 @@ def safe_child(folder: Path, name: str) -> Path:
     if child.parent != folder.resolve():
         raise ValueError(f"{name!r} would leave the output folder")
     return child
+
+
+def check_replaceable_dir(path: str | Path, *, what: str, allowed, marker: str | None = None,
+                          error: type[Exception] | None = None) -> None:
+    """Refuses an output folder whose whole replacement would destroy anything but our own output.
+
+    ``path`` may be missing or empty; otherwise every file in it (``allowed(relative_posix_path)``)
+    must be one this kind of output writes, and ``marker`` (when given) must be there.  ``-o .``
+    or ``-o ~/missions`` would otherwise delete the user's own files.
+    """
+    from .errors import UserInputError
+
+    error = error or UserInputError
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        return
+    if path.is_symlink() or not path.is_dir():
+        raise error("exists and is not a folder; choose another output folder", file=path)
+    entries = sorted(path.rglob("*"))
+    if not entries:
+        return
+    foreign = [e.relative_to(path).as_posix() for e in entries
+               if e.is_symlink() or not (e.is_dir() or (e.is_file() and allowed(e.relative_to(path).as_posix())))]
+    if foreign or (marker is not None and not (path / marker).is_file()):
+        detail = f"it holds {foreign[0]!r}" if foreign else f"it has no {marker}"
+        raise error(f"exists and is not {what} folder ({detail}); it would be replaced whole, "
+                    "so choose a new folder or empty this one", file=path)

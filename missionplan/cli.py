@@ -50,13 +50,15 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
 
 def cmd_layout(args: argparse.Namespace) -> int:
-    from .atomic import atomic_output_dir
+    from .atomic import atomic_output_dir, check_replaceable_dir
     from .layout import make_layout
     from .layout.export import write_layout_files
     from .progress import note
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    check_replaceable_dir(args.output, what="a layout output", marker="layout.geojson",
+                          allowed=lambda rel: rel in ("layout.geojson", "layout.png"))
     note(f"laying out detection points for {scenario.name} ...", quiet=args.quiet)
     layout = make_layout(scenario, args.method, seed=args.seed, spacing=args.spacing)
     with atomic_output_dir(args.output) as tmp:

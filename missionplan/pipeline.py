@@ -16,8 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from .atomic import atomic_output_dir, safe_child
-from .errors import UserInputError
+from .atomic import atomic_output_dir, check_replaceable_dir, safe_child
 from .frame import geodesic_length_nmi
 from .mission import Mission
 from .progress import Progress, note
@@ -187,27 +186,9 @@ OUTPUT_SUFFIXES = (".plan", ".waypoints")
 
 
 def check_output_dir(out_dir: str | Path) -> None:
-    """Refuses an output path whose replacement would destroy something that is not a plan output.
-
-    The output folder is replaced whole, so ``-o .`` or ``-o ~/missions`` would otherwise delete
-    the user's own files: an existing path must be an empty folder or a previous plan output
-    (summary.json and nothing but the files a plan writes).
-    """
-    path = Path(out_dir)
-    if not path.exists() and not path.is_symlink():
-        return
-    if path.is_symlink() or not path.is_dir():
-        raise UserInputError("exists and is not a folder; choose another output folder", file=path)
-    entries = sorted(path.iterdir())
-    if not entries:
-        return
-    foreign = [e.name for e in entries
-               if e.is_symlink() or not e.is_file()
-               or not (e.name in OUTPUT_NAMES or e.suffix in OUTPUT_SUFFIXES)]
-    if foreign or not (path / "summary.json").is_file():
-        what = f"it holds {foreign[0]!r}" if foreign else "it has no summary.json"
-        raise UserInputError(f"exists and is not a plan output folder ({what}); it would be replaced whole, "
-                             "so choose a new folder or empty this one", file=path)
+    """Refuses an output path that is neither missing, empty, nor an earlier plan output."""
+    check_replaceable_dir(out_dir, what="a plan output", marker="summary.json",
+                          allowed=lambda rel: rel in OUTPUT_NAMES or ("/" not in rel and Path(rel).suffix in OUTPUT_SUFFIXES))
 
 
 def _polygons(geom):

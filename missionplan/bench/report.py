@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import atomic_output_dir
+from ..atomic import atomic_output_dir, check_replaceable_dir
 from .cases import CaseResult
 from .paper import SOURCE
 from .runner import BenchResults
@@ -524,33 +524,12 @@ BENCH_FILES = ("results.json", "results.md")
 
 
 def check_bench_output(out_dir: str | Path) -> None:
-    """Refuses an output path whose replacement would destroy something that is not a bench output.
-
-    The folder is replaced whole, so an existing one must be empty or hold only what a bench
-    writes: results.json, results.md and figures/ with PNG files.
-    """
+    """Refuses an output path that is neither missing, empty, nor an earlier bench output
+    (results.json, results.md and figures/*.png)."""
     from .instances import BenchInputError
 
-    path = Path(out_dir)
-    if not path.exists() and not path.is_symlink():
-        return
-    if path.is_symlink() or not path.is_dir():
-        raise BenchInputError("exists and is not a folder; choose another output folder", file=path)
-    entries = sorted(path.iterdir())
-    if not entries:
-        return
-    foreign = []
-    for e in entries:
-        if e.is_symlink():
-            foreign.append(e.name)
-        elif e.is_dir() and e.name == "figures":
-            foreign += [f"figures/{f.name}" for f in e.iterdir() if f.is_symlink() or not f.is_file() or f.suffix != ".png"]
-        elif not (e.is_file() and e.name in BENCH_FILES):
-            foreign.append(e.name)
-    if foreign or not (path / "results.json").is_file():
-        what = f"it holds {foreign[0]!r}" if foreign else "it has no results.json"
-        raise BenchInputError(f"exists and is not a bench output folder ({what}); it would be replaced whole, "
-                              "so choose a new folder or empty this one", file=path)
+    check_replaceable_dir(out_dir, what="a bench output", marker="results.json", error=BenchInputError,
+                          allowed=lambda rel: rel in BENCH_FILES or (rel.startswith("figures/") and rel.endswith(".png")))
 
 
 def write_results(res: BenchResults, out_dir: str | Path, *, figures: bool = True) -> Path:

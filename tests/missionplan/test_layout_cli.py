@@ -115,3 +115,17 @@ def test_local_points_round_trip(irregular_run):
     xy = sc.frame.lonlat_to_xy_array(lonlat)
     stated = np.array([[f["properties"]["x_nmi"], f["properties"]["y_nmi"]] for f in det])
     assert np.allclose(xy, stated, atol=1e-3)
+
+
+def test_refuses_to_replace_a_folder_that_is_not_a_layout_output(tmp_path, capsys):
+    """-o on a folder of the user's own files would delete them: refused, the files untouched."""
+    out = tmp_path / "work"
+    out.mkdir()
+    (out / "thesis.tex").write_text("mine")
+    assert main(["layout", str(CIRCLE), "-o", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "thesis.tex" in err
+    assert [p.name for p in out.iterdir()] == ["thesis.tex"] and (out / "thesis.tex").read_text() == "mine"
+    # an earlier layout output is replaced as before
+    assert main(["layout", str(CIRCLE), "-o", str(tmp_path / "o"), "--quiet"]) == 0
+    assert main(["layout", str(CIRCLE), "-o", str(tmp_path / "o"), "--quiet", "--seed", "2"]) == 0
