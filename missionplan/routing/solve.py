@@ -42,10 +42,10 @@ FINAL_ILS_PER_GENERATION = 2.0
 FINAL_ILS_STALL_SHARE = 1 / 3
 ILS_DEVIATION = 0.01  # the walk may wander this far (relative) above the best solution found
 ILS_WALKS = 3  # independent walks, from the best distinct individuals of the GA, share the kicks
-RUIN_SIZE = 12  # half the kicks take a point and its 11 nearest out and put them back greedily
 GA_KICKS = 60  # default method: kicks on the GA's incumbent during the run
 LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest
+RUIN_SIZE = NEIGHBOURS + 1  # half the kicks take a point and all its 12 nearest out and put them back greedily
 
 
 @dataclass(frozen=True)
