@@ -22,6 +22,7 @@ import numpy as np
 from pyproj import CRS, Geod, Transformer
 
 from .errors import ScenarioError
+from .units import METERS_PER_NMI
 
 WGS84_GEOD = Geod(ellps="WGS84")
 
@@ -89,4 +90,4 @@ def geodesic_length_nmi(lonlat) -> float:
     lonlat = np.asarray(lonlat, dtype=float).reshape(-1, 2)
     if len(lonlat) < 2:
         return 0.0
-    return float(WGS84_GEOD.line_length(lonlat[:, 0], lonlat[:, 1])) / 1852.0
+    return float(WGS84_GEOD.line_length(lonlat[:, 0], lonlat[:, 1])) / METERS_PER_NMI
