@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 
 import pytest
@@ -23,13 +22,6 @@ def with_home(items: list[dict]) -> list[dict]:
 def vehicle():
     with MockVehicle(sysid=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0) as v:
         yield v
-
-
-@pytest.fixture
-def gcs(vehicle):
-    with Gcs(vehicle.port) as g:
-        assert g.wait_heartbeat() is not None
-        yield g
 
 
 def test_heartbeat_is_mavlink2_from_component_1_with_type_and_autopilot(vehicle, gcs):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import struct
 
 import pytest
-from mock_gcs import Gcs, ack_opaque_id, extension_u32, waypoints
+from mock_gcs import ack_opaque_id, extension_u32, waypoints
 
 from sitl_mocks import MockVehicle
 
@@ -34,13 +34,6 @@ def px4_plan_crc(items: list[dict]) -> int:
 def vehicle():
     with MockVehicle(sysid=SYS, flavour="px4", mav_type=11) as v:
         yield v
-
-
-@pytest.fixture
-def gcs(vehicle):
-    with Gcs(vehicle.port) as g:
-        assert g.wait_heartbeat() is not None
-        yield g
 
 
 def test_heartbeat_says_px4_and_the_mav_type(vehicle, gcs):
