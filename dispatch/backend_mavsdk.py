@@ -17,7 +17,7 @@ import time
 
 from missionplan.mission import WireItem
 
-from .backend_pymavlink import Heartbeat, PymavlinkSession, PymavlinkVehicle
+from .backend_pymavlink import PymavlinkSession, PymavlinkVehicle
 from .fleet import Fleet, FleetFileError, GCS_COMPONENT_ID, VehicleLink
 from .protocol import TransferError, mission_type_name
 

@@ -33,7 +33,7 @@ from . import flavours as fl
 from .faults import DOWN, UP, FaultInjector, Faults
 from .flavours import ACCEPTED, DENIED, ERROR, FENCE, INVALID_SEQUENCE, MISSION, NO_SPACE, RALLY, UNSUPPORTED
 from .loop import EventLoop, Timer
-from .motion import ACTIVE, COMPLETE, NO_MISSION, NOT_STARTED, PAUSED, MissionRunner
+from .motion import ACTIVE, COMPLETE, NO_MISSION, NOT_STARTED, MissionRunner
 
 # ArduPilot SITL's default location (CMAC, Canberra), on the water surface for a submarine.
 DEFAULT_HOME = (-35.3632621, 149.1652374, 0.0)
