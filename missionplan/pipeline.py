@@ -18,6 +18,7 @@ import numpy as np
 
 from .atomic import atomic_output_dir, check_replaceable_dir, safe_child
 from .frame import geodesic_length_nmi
+from .geometry import polygon_parts
 from .mission import Mission
 from .progress import Progress, note
 from .scenario import Scenario, Vehicle
@@ -118,7 +119,6 @@ class Plan:
     def write(self, out_dir: str | Path, *, plots: bool = True) -> Path:
         """Writes every output file into ``out_dir`` (atomically) and returns its path."""
         from . import files
-        from .files.geojson import feature, feature_collection
 
         out_dir = Path(out_dir)
         check_output_dir(out_dir)
@@ -127,7 +127,7 @@ class Plan:
             for v in self.vehicles:
                 files.write_plan(v.mission, safe_child(tmp, f"{v.name}.plan"))
                 files.write_wpl(v.mission, safe_child(tmp, f"{v.name}.waypoints"))
-            (tmp / "plan.geojson").write_text(json.dumps(self.geojson(feature, feature_collection), indent=1))
+            (tmp / "plan.geojson").write_text(json.dumps(self.geojson(), indent=1))
             if plots:
                 from . import plotting
 
@@ -140,7 +140,10 @@ class Plan:
             (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return out_dir
 
-    def geojson(self, feature, feature_collection) -> dict:
+    def geojson(self) -> dict:
+        """The whole plan as one GeoJSON FeatureCollection in WGS84 (what plan.geojson holds)."""
+        from .files.geojson import feature, feature_collection
+
         frame = self.scenario.frame
         sc = self.scenario
 
@@ -151,7 +154,7 @@ class Plan:
         for obs in sc.obstacles:
             feats.append(feature({"type": "Polygon", "coordinates": [ring(obs.polygon)]}, kind="obstacle", name=obs.name))
         for cell in self.layout.regions.cells:
-            for poly in _polygons(cell.water):
+            for poly in polygon_parts(cell.water):
                 rings = [ring(poly)] + [frame.xy_to_lonlat_array(np.asarray(r.coords)).tolist() for r in poly.interiors]
                 feats.append(feature({"type": "Polygon", "coordinates": rings}, kind="region",
                                      value_class=cell.value_class, mean_value=round(cell.mean_value, 6),
@@ -189,14 +192,6 @@ def check_output_dir(out_dir: str | Path) -> None:
     """Refuses an output path that is neither missing, empty, nor an earlier plan output."""
     check_replaceable_dir(out_dir, what="a plan output", marker="summary.json",
                           allowed=lambda rel: rel in OUTPUT_NAMES or ("/" not in rel and Path(rel).suffix in OUTPUT_SUFFIXES))
-
-
-def _polygons(geom):
-    if geom.is_empty:
-        return []
-    if geom.geom_type == "Polygon":
-        return [geom]
-    return [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon"]
 
 
 def _json_number(x: float):

@@ -23,24 +23,17 @@ from matplotlib.patches import PathPatch  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
 from .atomic import write_bytes_atomic  # noqa: E402
+from .geometry import polygon_parts  # noqa: E402
 
 CLASS_COLOURS = {"high": "#d62728", "low": "#1f77b4", "all": "#2ca02c"}
 REGION_FILL = {"high": "#f7c6c5", "low": "#cfe2f3", "all": "#e6f2e6"}
 ROUTE_COLOURS = ("#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2", "#bcbd22", "#7f7f7f", "#1f77b4")
 
 
-def _polygons(geom) -> list:
-    if geom is None or geom.is_empty:
-        return []
-    if geom.geom_type == "Polygon":
-        return [geom]
-    return [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon"]
-
-
 def _patch(geom, **kw) -> PathPatch | None:
     """A patch for a polygon or multipolygon, holes included."""
     verts, codes = [], []
-    for poly in _polygons(geom):
+    for poly in polygon_parts(geom):
         for ring in (poly.exterior, *poly.interiors):
             xy = np.asarray(ring.coords)
             verts.append(xy)

@@ -10,6 +10,7 @@ import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 
+from ..geometry import polygon_parts
 from ..errors import ScenarioError
 from ..regions import ValueRegions
 from ..scenario import Scenario
@@ -67,7 +68,8 @@ def class_domains(scenario: Scenario, regions: ValueRegions) -> list[ClassDomain
 
 
 def polygons_of(geom) -> list:
-    return [g for g in getattr(geom, "geoms", [geom]) if g.geom_type == "Polygon" and g.area > MIN_WATER_AREA]
+    """The polygons of a geometry large enough to be water worth searching."""
+    return [g for g in polygon_parts(geom) if g.area > MIN_WATER_AREA]
 
 
 def snap_into(place, pts: np.ndarray) -> np.ndarray:

@@ -27,6 +27,7 @@ import shapely
 from scipy.sparse.csgraph import shortest_path
 
 from ..errors import UserInputError
+from ..geometry import polygon_parts
 
 # Corners are pushed this far (nmi) off the inflated obstacle so that legs between them
 # touch no obstacle edge; orientation tests stay robust at coordinates of a few hundred nmi.
@@ -64,14 +65,6 @@ def _polygon_edges(poly) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros((0, 4))
 
 
-def _polygons(geom) -> list:
-    if geom.is_empty:
-        return []
-    if geom.geom_type == "Polygon":
-        return [geom]
-    return [g for g in getattr(geom, "geoms", []) if g.geom_type == "Polygon" and not g.is_empty]
-
-
 def _ring_corners(ring, obstacle_on_left: bool) -> np.ndarray:
     c = np.asarray(ring.coords)[:-1, :2]
     if len(c) < 3:
@@ -99,7 +92,7 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
         if not hasattr(geom, "geom_type") or geom.geom_type not in ("Polygon", "MultiPolygon"):
             raise UserInputError(f"obstacle {i} is not a polygon", key=f"obstacles[{i}]")
         geom = shapely.make_valid(geom)
-        polys.extend(_polygons(geom))
+        polys.extend(polygon_parts(geom))
     if not polys:
         return ObstacleSet((), (), (), np.zeros((0, 4)), np.zeros((0, 2)), shapely.Polygon())
     raw_union = shapely.union_all(polys)
@@ -109,11 +102,11 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
         )
     else:
         inflated = raw_union
-    shapes = tuple(shapely.normalize(p) for p in _polygons(inflated))
+    shapes = tuple(shapely.normalize(p) for p in polygon_parts(inflated))
     edges, raw_edges, corners = [], [], []
     for shape in shapes:
         edges.append(_polygon_edges(shape))
-        raw_part = _polygons(raw_union.intersection(shape)) if margin_nmi > 0 else [shape]
+        raw_part = polygon_parts(raw_union.intersection(shape)) if margin_nmi > 0 else [shape]
         raw_edges.append(np.concatenate([_polygon_edges(p) for p in raw_part]) if raw_part else np.zeros((0, 4)))
         for ring, is_hole in [(shape.exterior, False)] + [(r, True) for r in shape.interiors]:
             ccw = bool(shapely.is_ccw(ring))
