@@ -3,10 +3,21 @@
 Each vehicle gets its own ``Mavsdk`` instance on a ``raw://`` connection and
 the :class:`~dispatch.transport.Hub` carries its bytes: MAVSDK sees only its
 own vehicle's messages (so vehicles may share a listening port), and the bytes
-each way are counted as with the pymavlink backend.  MAVSDK keeps its own
-retry count (5) and does not report retries; ``--timeout`` is passed to
-``mavsdk_set_timeout_s``.  MAVSDK does not sign, so fleets with signing keys
-need the pymavlink backend.
+each way are counted as with the pymavlink backend.
+
+What MAVSDK cannot do, the bridge does:
+
+* signing: MAVSDK does not sign, so with a ``signing_key`` the hub signs every
+  frame MAVSDK sends (with the link's key, link id and clock) and hands MAVSDK
+  the vehicle's frames, already checked, without their signatures;
+* retries: MAVSDK keeps its own count (``--timeout`` goes to
+  ``mavsdk_set_timeout_s``; its retry count is fixed) and reports none, so
+  ``retries`` counts what the bridge saw it send again (the same item, item
+  request or MISSION_COUNT twice in one transfer);
+* empty uploads: ``mission_raw`` refuses to upload nothing, so clearing a fence
+  or rally points (count 0) is our own protocol engine's exchange.
+
+``--adaptive`` needs the pymavlink backend: MAVSDK's timeout is one fixed value.
 """
 
 from __future__ import annotations
@@ -18,6 +29,7 @@ import time
 from missionplan.mission import WireItem
 
 from .backend_pymavlink import PymavlinkSession, PymavlinkVehicle
+from .codec import decode_datagram
 from .fleet import Fleet, FleetFileError, GCS_COMPONENT_ID, VehicleLink
 from .protocol import TransferError, mission_type_name
 
@@ -72,6 +84,10 @@ def _from_sdk(items) -> list[WireItem]:
                      mission_type=i.mission_type) for i in items]
 
 
+# What MAVSDK sends once per transfer unless it retries.
+_REPEATABLE = frozenset({"MISSION_ITEM_INT", "MISSION_REQUEST_INT", "MISSION_COUNT"})
+
+
 class MavsdkVehicle(PymavlinkVehicle):
     """Heartbeat and clash bookkeeping from the hub; transfers by MAVSDK."""
 
@@ -86,11 +102,39 @@ class MavsdkVehicle(PymavlinkVehicle):
         result = self._sdk.add_any_connection("raw://")
         if int(result) != 0 and getattr(result, "name", "") != "SUCCESS":
             raise RuntimeError(f"MAVSDK refused a raw connection: {result}")
-        self._raw_handle = self._sdk.subscribe_raw_bytes_to_be_sent(self.channel.send_raw)
+        self._sent: set[tuple] = set()  # (message, mission type, seq) sent in this transfer
+        self._resent = 0
+        self._unsignable = 0
+        self._raw_handle = self._sdk.subscribe_raw_bytes_to_be_sent(self._from_sdk)
         self.channel.raw_sink = self._sdk.pass_received_raw_bytes
         self._system = None
         self._plugin = None
         self._timeout = timeout
+
+    def _from_sdk(self, data: bytes) -> None:
+        """MAVSDK's bytes for the vehicle (on MAVSDK's thread): count repeats, sign if need be, send."""
+        for msg in decode_datagram(data) or ():
+            mtype = msg.get_type()
+            if mtype in _REPEATABLE:
+                key = (mtype, getattr(msg, "mission_type", 0), getattr(msg, "seq", -1))
+                if key in self._sent:
+                    self._resent += 1
+                self._sent.add(key)
+        if self.link.signing_key is not None:
+            data = self.channel.link.sign_raw(data)
+            if data is None:
+                self._unsignable += 1  # a message pymavlink's dialect does not know: it cannot be signed
+                return
+        self.channel.send_raw(data)
+
+    def _own_empty_upload(self, mission_type):
+        """Job: MISSION_COUNT 0 by our own protocol engine, MAVSDK looking on (it refuses empty uploads)."""
+        self.channel.drain()
+        self.channel.tap = True
+        try:
+            return (yield from super().upload([], mission_type))
+        finally:
+            self.channel.tap = False
 
     def _mission(self):
         if self._plugin is None:
@@ -109,11 +153,13 @@ class MavsdkVehicle(PymavlinkVehicle):
         return self._plugin
 
     def upload(self, items, mission_type, progress=None):
+        if not items:
+            return (yield from self._own_empty_upload(mission_type))
         return self._blocking_upload(items, mission_type, progress)
-        yield  # a job that never waits: MAVSDK blocks this thread
 
     def _blocking_upload(self, items, mission_type, progress=None):
         plugin = self._mission()
+        self._sent.clear()
         what = f"{mission_type_name(mission_type)} upload"
         fn = {0: plugin.upload_mission, 1: plugin.upload_geofence, 2: plugin.upload_rally_points}[int(mission_type)]
         if progress is not None:
@@ -132,6 +178,7 @@ class MavsdkVehicle(PymavlinkVehicle):
 
     def _blocking_download(self, mission_type, progress=None):
         plugin = self._mission()
+        self._sent.clear()
         what = f"{mission_type_name(mission_type)} download"
         fn = {0: plugin.download_mission, 1: plugin.download_geofence, 2: plugin.download_rallypoints}[
             int(mission_type)]
@@ -144,13 +191,13 @@ class MavsdkVehicle(PymavlinkVehicle):
         return _from_sdk(got)
 
     def clear(self, mission_type):
-        return self._blocking_clear(mission_type)
-        yield  # a job that never waits: MAVSDK blocks this thread
-
-    def _blocking_clear(self, mission_type):
         if int(mission_type) != 0:
             # mission_raw clears only the mission; an empty upload clears fence and rally.
-            return self._blocking_upload([], mission_type)
+            yield from self._own_empty_upload(mission_type)
+            return
+        self._blocking_clear()
+
+    def _blocking_clear(self):
         try:
             self._mission().clear_mission()
         except self._mr.MissionRawError as exc:
@@ -178,7 +225,7 @@ class MavsdkVehicle(PymavlinkVehicle):
 
     @property
     def retries(self) -> int:
-        return 0  # MAVSDK does not report them
+        return self._resent + self.client.stats.retries
 
     def close(self) -> None:
         self.channel.raw_sink = None
@@ -190,10 +237,9 @@ class MavsdkSession(PymavlinkSession):
     threaded = True
 
     def __init__(self, fleet: Fleet, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
-        signed = [v.name for v in fleet.vehicles if v.signing_key is not None]
-        if signed:
-            raise FleetFileError(f"{signed[0]} has a signing_key, and the mavsdk backend cannot sign; "
-                                 "use --backend pymavlink", file=fleet.source, key=f"vehicles.{signed[0]}")
+        if adaptive:
+            raise FleetFileError("MAVSDK's timeout is one fixed value; the adaptive timer needs "
+                                 "--backend pymavlink", key="--adaptive")
         _import()
         super().__init__(fleet, timeout=timeout, retries=retries, adaptive=adaptive)
         self._vehicles: list[MavsdkVehicle] = []

@@ -9,9 +9,13 @@ the same pymavlink message class, in a few microseconds.  Anything else
 (signed frames, MAVLink 1, other messages, a bad CRC, a partial frame) returns
 None and the caller hands the datagram to pymavlink's parser unchanged.
 :func:`encode_unsigned` is the same for sending (signed frames go through pymavlink).
+:func:`signed_frame` and :func:`unsigned_frame` add or take off the signature of a frame
+another library packed (MAVSDK, which cannot sign, behind the mavsdk backend's bridge).
 """
 
 from __future__ import annotations
+
+import hashlib
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -89,3 +93,57 @@ def encode_unsigned(msg, seq: int, sysid: int, compid: int) -> bytes:
                     msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16))
     crc = mcrf4xx(bytes((cls.crc_extra,)), mcrf4xx(header[1:] + payload, 0xFFFF))
     return header + payload + crc.to_bytes(2, "little")
+
+
+# --- MAVLink 2 signing of whole frames (for bytes that another library packed) ---------------------
+SIGNATURE_LEN = 13  # link id, 48-bit timestamp, 48-bit signature
+_SIGNED_FLAG = 0x01
+
+
+def _crc_extra(msgid: int) -> int | None:
+    cls = mavlink2.mavlink_map.get(msgid)
+    return None if cls is None else cls.crc_extra
+
+
+def split_frames(data: bytes) -> list[bytes] | None:
+    """The MAVLink 2 frames ``data`` is made of (signed or not), or None if it is anything else."""
+    frames, i, n = [], 0, len(data)
+    while i < n:
+        if n - i < 12 or data[i] != 0xFD:
+            return None
+        end = i + 12 + data[i + 1] + (SIGNATURE_LEN if data[i + 2] & _SIGNED_FLAG else 0)
+        if end > n:
+            return None
+        frames.append(bytes(data[i:end]))
+        i = end
+    return frames
+
+
+def _with_crc(header: bytes, payload: bytes, crc_extra: int) -> bytes:
+    crc = mcrf4xx(bytes((crc_extra,)), mcrf4xx(header[1:] + payload, 0xFFFF))
+    return header + payload + crc.to_bytes(2, "little")
+
+
+def signed_frame(frame: bytes, key: bytes, link_id: int, timestamp: int) -> bytes | None:
+    """An unsigned MAVLink 2 ``frame`` signed (MAVLink 2 signing: SHA-256 over key and frame, first 6 bytes).
+
+    None for a message this dialect does not know (its CRC cannot be recomputed)."""
+    msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    crc_extra = _crc_extra(msgid)
+    if crc_extra is None or frame[2] & _SIGNED_FLAG:
+        return None
+    header = bytearray(frame[:10])
+    header[2] |= _SIGNED_FLAG  # the flag is under the CRC, so the CRC changes
+    body = _with_crc(bytes(header), frame[10:-2], crc_extra) + bytes((link_id,)) + timestamp.to_bytes(6, "little")
+    return body + hashlib.sha256(key + body).digest()[:6]
+
+
+def unsigned_frame(frame: bytes) -> bytes | None:
+    """A signed MAVLink 2 ``frame`` (already checked) with its signature taken off, for a peer without the key."""
+    msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
+    crc_extra = _crc_extra(msgid)
+    if crc_extra is None or not frame[2] & _SIGNED_FLAG:
+        return None
+    header = bytearray(frame[:10])
+    header[2] &= ~_SIGNED_FLAG & 0xFF
+    return _with_crc(bytes(header), frame[10:-2 - SIGNATURE_LEN], crc_extra)

@@ -193,12 +193,12 @@ class MissionClient:
                 timeouts_in_row += 1
                 self.timer.backoff()
                 # Waiting for the final ACK: every item went out, so a read-back settles it sooner.
-                limit = min(self.retries, self.ack_retries) if (count - 1) in sent_at else self.retries
+                limit = min(self.retries, self.ack_retries) if count and (count - 1) in sent_at else self.retries
                 if timeouts_in_row > limit:
                     if highest_requested < 0:
                         raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
                                             f"{self.retries + 1} tries", "timeout", at_item=0)
-                    if (count - 1) in sent_at:
+                    if count and (count - 1) in sent_at:
                         raise TransferError(f"{name} upload: no MISSION_ACK after the last item "
                                             f"({count} items sent)", "timeout", at_item=count)
                     raise TransferError(f"{name} upload: timeout at item {highest_requested + 1} of {count} "

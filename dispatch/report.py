@@ -20,7 +20,7 @@ class VehicleReport:
     verified: bool
     fence_items: int = 0
     rally_items: int = 0
-    fence: str = "none"  # none | uploaded | verified | unsupported | failed
+    fence: str = "none"  # none | uploaded | verified | cleared | unsupported
     rally: str = "none"
     started: bool = False
     autopilot: int | None = None

@@ -122,12 +122,19 @@ class _Failed(Exception):
 
 
 def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verify: bool, progress) -> str:
-    """Fence or rally: returns its status; a vehicle without support is reported, not failed."""
+    """Fence or rally: returns its status; a vehicle without support is reported, not failed.
+
+    With nothing of this type in the plan, an empty upload clears what the vehicle holds ("cleared");
+    a vehicle without the type then has nothing to clear ("none")."""
     items = wire_items(mission, mission_type)
     label = mission_type_name(mission_type)
     try:
         yield from vehicle.upload(items, mission_type, progress)
     except TransferError as exc:
+        if not items:
+            if exc.kind == "unsupported":
+                return "none"
+            raise _Failed(f"could not clear the vehicle's old {label}: {exc.reason}") from None
         # UNSUPPORTED, or ACCEPTED without asking for a single item: a vehicle without this mission type.
         if exc.kind == "unsupported" or (exc.kind == "partial" and exc.at_item == 0):
             acc.notes.append(f"{label} not supported by the vehicle ({exc.reason}); not uploaded")
@@ -138,14 +145,19 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verif
             raise _Failed(exc.reason) from None
         acc.notes.append(f"no {label} MISSION_ACK after the last item; judged by read-back")
     if not verify:
-        return "uploaded"
+        return "uploaded" if items else "cleared"
     try:
         got = yield from vehicle.download(mission_type, progress)
     except TransferError as exc:
         if exc.kind == "unsupported":
-            acc.notes.append(f"{label} not supported by the vehicle ({exc.reason})")
-            return "unsupported"
+            if items:
+                acc.notes.append(f"{label} not supported by the vehicle ({exc.reason})")
+            return "unsupported" if items else "none"
         raise _Failed(f"{label} verify: {exc.reason}") from None
+    if not items:
+        if got:
+            raise _Failed(f"the vehicle still holds {len(got)} {label} items after clearing them")
+        return "cleared"
     if not got and items:
         acc.notes.append(f"{label} not supported by the vehicle (it reports 0 {label} items after the upload)")
         return "unsupported"
@@ -227,12 +239,12 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
             acc.verified = True
         elif ack_missing:
             raise _Failed("mission upload: no MISSION_ACK after the last item")
-        if mission.fence_polygons or mission.fence_circles:
-            acc.fence_items = len(wire_items(mission, MissionType.FENCE))
-            acc.fence = yield from _upload_extra(vehicle, acc, mission, MissionType.FENCE, verify, prog)
-        if mission.rally_points:
-            acc.rally_items = len(mission.rally_points)
-            acc.rally = yield from _upload_extra(vehicle, acc, mission, MissionType.RALLY, verify, prog)
+        # Like QGroundControl, the plan is the vehicle's whole state: a plan without a fence (or
+        # rally points) clears the vehicle's old one, which could belong to another area.
+        acc.fence_items = len(wire_items(mission, MissionType.FENCE))
+        acc.fence = yield from _upload_extra(vehicle, acc, mission, MissionType.FENCE, verify, prog)
+        acc.rally_items = len(mission.rally_points)
+        acc.rally = yield from _upload_extra(vehicle, acc, mission, MissionType.RALLY, verify, prog)
         if start:
             first = 1 if mission.has_home_item else 0
             try:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from .codec import decode_datagram, encode_unsigned
+from .codec import decode_datagram, encode_unsigned, signed_frame, split_frames, unsigned_frame
 from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
 
 # What a vehicle's job needs to see; everything else (telemetry) is dropped at the hub.
@@ -146,6 +146,25 @@ class Link:
             self.packer.seq = (self.packer.seq + 1) % 256
         return buf
 
+    def sign_raw(self, data: bytes) -> bytes | None:
+        """Frames packed elsewhere (MAVSDK), signed with this link's key, link id and clock; None if
+        any cannot be (not MAVLink 2, or a message this dialect does not know)."""
+        frames = split_frames(data)
+        if frames is None:
+            return None
+        out = []
+        with self.lock:
+            signing = self.packer.signing
+            for frame in frames:
+                # as pymavlink does: use the timestamp, then step it (a receiver refuses a repeated one)
+                stamp = max(signing.timestamp, int((time.time() - 1420070400) * 100_000))
+                signed = signed_frame(frame, self.signing_key, signing.link_id, stamp)
+                if signed is None:
+                    return None
+                signing.timestamp = stamp + 1
+                out.append(signed)
+        return b"".join(out)
+
     def send_to(self, address, buf: bytes) -> bool:
         peer = self.peers.get(address)
         try:
@@ -240,8 +259,10 @@ class Channel:
         self.messages_sent = 0
         self.messages_received = 0
         self.statustext: list[str] = []
-        # Set by the mavsdk backend: every message from this vehicle, as bytes, goes to MAVSDK.
+        # Set by the mavsdk backend: every message from this vehicle, as unsigned bytes, goes to
+        # MAVSDK; with ``tap`` set it is routed as usual too (for the few exchanges we make ourselves).
         self.raw_sink = None
+        self.tap = False
         self._last_poke = 0.0
         # Set by dispatch.jobs.run_jobs: messages go straight to the vehicle's job, not the queue.
         self.job = None
@@ -251,8 +272,12 @@ class Channel:
         self.bytes_received += len(buf)
         self.messages_received += 1
         if self.raw_sink is not None:
-            self.raw_sink(bytes(buf))
-            return
+            # MAVSDK cannot check signatures: it gets the frame as the vehicle would have sent it unsigned.
+            raw = unsigned_frame(bytes(buf)) if getattr(msg, "_signed", False) else bytes(buf)
+            if raw is not None:
+                self.raw_sink(raw)
+            if not self.tap:
+                return
         if mtype not in ROUTED_TYPES:
             return
         target = getattr(msg, "target_system", 0)

@@ -47,7 +47,9 @@ def test_upload_to_mavsdk_server(mavsdk_vehicle, backend):
     assert report.ok, v.reason
     assert v.verified and v.items == n and v.bytes_sent > n * 30 and v.bytes_received > n * 30
     assert done.wait(3.0)
-    got = received[-1]
+    # The server calls back for every upload; the empty fence and rally uploads (which clear
+    # old ones) come after the mission.
+    got = [plan for plan in received if plan][-1]
     assert len(got) == n
     for i, (item, w) in enumerate(zip(items, got)):
         assert w.seq == i and w.command == 16 and w.mission_type == 0

@@ -33,10 +33,27 @@ def test_sixteen_vehicles_500_items_with_fence_and_rally():
             assert r.verified and r.items == 501 and r.sysid == mock.sysid
             assert r.bytes_sent > 500 * 35 and r.bytes_received > 500 * 30 and r.seconds > 0
             assert holds_plan(mock, m)  # its own plan, not a neighbour's
-            assert r.fence == ("verified" if m.fence_polygons else "none")
-            assert r.rally == ("verified" if m.rally_points else "none")
-            if m.rally_points:
-                assert len(mock.mission_items(2)) == 2
+            assert r.fence == ("verified" if m.fence_polygons else "cleared")
+            assert r.rally == ("verified" if m.rally_points else "cleared")
+            assert len(mock.mission_items(2)) == len(m.rally_points)
+            assert (len(mock.mission_items(1)) > 0) == bool(m.fence_polygons)
+
+
+def test_a_plan_without_fence_or_rally_clears_the_old_ones():
+    """The plan is the vehicle's whole state (as in QGroundControl): an old fence from another area must go."""
+    rng = np.random.default_rng(17)
+    for flavour in ("ardupilot", "px4"):
+        autopilot = Autopilot.PX4 if flavour == "px4" else Autopilot.ARDUPILOT
+        with MockFleet(n=1, flavour=flavour, seed=2) as mocks:
+            fleet = fleet_of(mocks.vehicles)
+            old = make_mission(20, rng, fence=True, rally=3, autopilot=autopilot)
+            assert upload_fleet({"uuv1": old}, fleet, **FAST).ok
+            assert mocks.vehicles[0].mission_items(1) and len(mocks.vehicles[0].mission_items(2)) == 3
+            new = make_mission(25, rng, autopilot=autopilot)
+            r = upload_fleet({"uuv1": new}, fleet, **FAST).vehicles[0]
+            assert r.ok and r.fence == "cleared" and r.rally == "cleared", r.line()
+            assert mocks.vehicles[0].mission_items(1) == [] and mocks.vehicles[0].mission_items(2) == []
+            assert holds_plan(mocks.vehicles[0], new)
 
 
 def test_px4_fleet_has_no_home_item():
@@ -73,7 +90,11 @@ def test_200_seeded_fault_trials_never_report_a_wrong_vehicle_as_done():
                     assert holds_plan(mock, missions[v.name]), (v.name, r.line(), mock.mission_items(0)[:3])
                     outcomes["ok"] += 1
                 else:
-                    assert r.reason and not r.verified or "verification failed" in r.reason
+                    # failed before or at the mission's read-back, or after it (clearing an old fence or
+                    # rally points): never without a reason
+                    assert r.reason
+                    assert not r.verified or "verification failed" in r.reason or "fence" in r.reason \
+                        or "rally" in r.reason, r.line()
                     outcomes["failed"] += 1
     assert outcomes["ok"] + outcomes["failed"] == 200
     # the lossy links still get nearly everything through; the reboots may fail their round
@@ -144,6 +165,8 @@ def test_vehicle_without_fence_support_is_reported_not_failed():
         assert r.ok and r.verified and r.fence == "unsupported" and r.rally == "unsupported"
         assert any("fence not supported" in n for n in r.notes)
         assert holds_plan(mocks.vehicles[0], m.__class__(items=m.items, home=m.home))
+        bare = upload_fleet({"uuv1": make_mission(10, rng)}, fleet_of(mocks.vehicles), **FAST).vehicles[0]
+        assert bare.ok and bare.fence == "none" and bare.rally == "none" and not bare.notes, bare.line()
 
 
 def _free_port() -> int:
@@ -251,6 +274,53 @@ def test_mavsdk_backend_against_mocks():
         for name, mock in zip(missions, mocks.vehicles):
             assert holds_plan(mock, missions[name])
             assert report.by_name()[name].bytes_sent > 120 * 35
+
+
+def test_mavsdk_backend_signs_through_the_bridge():
+    """MAVSDK cannot sign; the hub signs its frames. The mock checks every signature with the key."""
+    pytest.importorskip("mavsdk")
+    rng = np.random.default_rng(12)
+    key = bytes(range(1, 33))
+    with MockFleet(n=2, seed=3, signing_key=key) as mocks:
+        m = make_mission(60, rng, fence=True)
+        good = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles[:1], signing_key=key), backend="mavsdk",
+                            timeout=0.5, heartbeat_timeout=3.0)
+        assert good.ok, good.vehicles[0].line()
+        assert holds_plan(mocks.vehicles[0], m) and mocks.vehicles[0].mission_items(1)
+        stats = mocks.vehicles[0].stats
+        assert stats["bad_signature"] == 0 and stats["unsigned_rejected"] == 0 and stats["msgs_in"] > 120
+        wrong = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"], signing_key=bytes(32)),
+                             backend="mavsdk", timeout=0.2, retries=2, heartbeat_timeout=0.8)
+        assert not wrong.ok and mocks.vehicles[1].mission_items(0)[1:] == []
+        assert mocks.vehicles[1].stats["bad_signature"] > 0
+
+
+def test_mavsdk_backend_counts_what_mavsdk_sent_again_and_clears_old_fences():
+    pytest.importorskip("mavsdk")
+    rng = np.random.default_rng(13)
+    # MAVSDK gives up after a few of its timeouts; the mock re-requests a lost item well before that
+    with MockFleet(n=1, seed=4, faults=Faults(loss_up=0.05, loss_down=0.05), rerequest_s=0.15) as mocks:
+        fleet = fleet_of(mocks.vehicles)
+        first = upload_fleet({"uuv1": make_mission(60, rng, fence=True, rally=2)}, fleet, backend="mavsdk",
+                             timeout=0.4, heartbeat_timeout=3.0)
+        r = first.vehicles[0]
+        assert r.ok, r.line()
+        # 5 % loss each way over ~130 exchanges: MAVSDK must have sent some items or requests again
+        stats = mocks.vehicles[0].stats
+        assert r.retries > 0 and stats["dropped_in"] + stats["dropped_out"] > 0
+        second = upload_fleet({"uuv1": make_mission(30, rng)}, fleet, backend="mavsdk", timeout=0.4,
+                              heartbeat_timeout=3.0).vehicles[0]
+        assert second.ok and second.fence == "cleared" and second.rally == "cleared", second.line()
+        assert mocks.vehicles[0].mission_items(1) == [] and mocks.vehicles[0].mission_items(2) == []
+
+
+def test_mavsdk_backend_refuses_the_adaptive_timer():
+    pytest.importorskip("mavsdk")
+    from dispatch.fleet import FleetFileError
+
+    fleet = Fleet((VehicleLink("uuv1", "udpout:127.0.0.1:9", 1),))
+    with pytest.raises(FleetFileError, match="--adaptive"):
+        upload_fleet({"uuv1": make_mission(3, np.random.default_rng(1))}, fleet, backend="mavsdk", adaptive=True)
 
 
 def test_tcp_link(tmp_path):
