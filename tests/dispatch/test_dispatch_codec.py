@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
-from dispatch.codec import decode_datagram, encode_unsigned
+from dispatch.codec import decode_datagram, encode_unsigned, signed_frame, split_frames, unsigned_frame
 
 u8, u16 = st.integers(0, 255), st.integers(0, 65535)
 i32 = st.integers(-2**31, 2**31 - 1)
@@ -73,3 +73,24 @@ def test_encoder_matches_pymavlink_byte_for_byte(msg, seq, sysid, compid):
     packer = mavlink2.MAVLink(None, sysid, compid)
     packer.seq = seq
     assert encode_unsigned(msg, seq, sysid, compid) == msg.pack(packer)
+
+
+@settings(max_examples=200, deadline=None)
+@given(sent, st.integers(1, 255), st.integers(0, 255), st.integers(0, 255), st.integers(1, 2**40),
+       st.binary(min_size=32, max_size=32))
+def test_signing_a_frame_is_what_pymavlink_signs(msg, sysid, compid, link_id, stamp, key):
+    """Signing bytes packed elsewhere gives pymavlink's own signed frame, and unsigning gives the original."""
+    plain = mavlink2.MAVLink(None, sysid, compid)
+    frame = bytes(msg.pack(plain))
+    signer = mavlink2.MAVLink(None, sysid, compid)
+    signer.signing.secret_key, signer.signing.sign_outgoing = key, True
+    signer.signing.link_id, signer.signing.timestamp = link_id, stamp
+    reference = bytes(msg.pack(signer))
+    assert signed_frame(frame, key, link_id, stamp) == reference
+    assert unsigned_frame(reference) == frame
+    checker = mavlink2.MAVLink(None, 0, 0)
+    checker.signing.secret_key = key
+    (got,) = checker.parse_buffer(signed_frame(frame, key, link_id, stamp))
+    assert got.get_type() == msg.get_type() and got._signed
+    assert split_frames(frame + reference + frame) == [frame, reference, frame]
+    assert split_frames(frame[:-1]) is None and split_frames(b"\xfe" + frame[1:]) is None
