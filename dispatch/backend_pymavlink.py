@@ -9,6 +9,11 @@ from .fleet import Fleet, VehicleLink
 from .protocol import MissionClient
 from .transport import Hub
 
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+# ArduPilot answers item requests in any order, so a read-back keeps this many in flight (as
+# MAVProxy does); PX4 aborts a download on an out-of-order request and gets one at a time.
+ARDUPILOT_DOWNLOAD_WINDOW = 5
+
 
 @dataclass(frozen=True, slots=True)
 class Heartbeat:
@@ -84,7 +89,10 @@ class PymavlinkVehicle:
         return (yield from self.client.upload(items, mission_type, progress))
 
     def download(self, mission_type, progress=None):
-        return (yield from self.client.download(mission_type, progress))
+        seen = self.channel.heartbeat()
+        ardupilot = seen is not None and seen.autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA
+        window = ARDUPILOT_DOWNLOAD_WINDOW if ardupilot else 1
+        return (yield from self.client.download(mission_type, progress, window=window))
 
     def clear(self, mission_type):
         yield from self.client.clear(mission_type)

@@ -8,8 +8,9 @@ MAV_MISSION_RESULT name.  When the vehicle goes quiet mid-upload the item it
 last asked for is resent together with the next ones (the vehicle's request
 may be what was lost), up to ``retries`` times in a row.
 
-Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT one item at a time,
-re-requested on timeout, then the final MISSION_ACK.
+Download: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT one item at a time
+(PX4) or with several requests in flight (ArduPilot, which answers in any
+order), re-requested on timeout, then the final MISSION_ACK.
 
 Timeouts: fixed (QGroundControl's 1.5 s by default) or adaptive, where the
 wait is derived from measured round trips (see :class:`RetryTimer`), which is
@@ -276,26 +277,89 @@ class MissionClient:
 
     # --- download -----------------------------------------------------------------------------
     def download(self, mission_type: int = MissionType.MISSION,
-                 progress: ProgressFn | None = None):
-        """Everything the vehicle holds for ``mission_type``.  Raises :class:`TransferError`."""
+                 progress: ProgressFn | None = None, window: int = 1):
+        """Everything the vehicle holds for ``mission_type``.  Raises :class:`TransferError`.
+
+        ``window`` item requests are kept in flight.  Only ArduPilot answers requests in any
+        order (MAVProxy keeps five in flight); PX4 wants them one by one, so 1 is the default.
+        """
         mission_type = int(mission_type)
         name = mission_type_name(mission_type)
         self.ch.drain()
         list_msg = mavlink2.MAVLink_mission_request_list_message(self.sysid, self.compid, mission_type)
         count = (yield from self._exchange(list_msg, lambda m: m.get_type() == "MISSION_COUNT", mission_type,
                                f"{name} download: no MISSION_COUNT in answer to MISSION_REQUEST_LIST")).count
-        out: list[WireItem] = []
-        for seq in range(count):
-            req = mavlink2.MAVLink_mission_request_int_message(self.sysid, self.compid, seq, mission_type)
-            msg = yield from self._exchange(
-                req, lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s,
-                mission_type, f"{name} download: timeout at item {seq} of {count}", at_item=seq)
-            out.append(_wire_from_msg(msg))
-            if progress is not None:
-                progress(f"{name} verify", seq + 1, count)
+        if window <= 1:
+            out: list[WireItem] = []
+            for seq in range(count):
+                req = mavlink2.MAVLink_mission_request_int_message(self.sysid, self.compid, seq, mission_type)
+                msg = yield from self._exchange(
+                    req, lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s,
+                    mission_type, f"{name} download: timeout at item {seq} of {count}", at_item=seq)
+                out.append(_wire_from_msg(msg))
+                if progress is not None:
+                    progress(f"{name} verify", seq + 1, count)
+        else:
+            out = yield from self._download_windowed(count, mission_type, window, progress)
         self.ch.send(mavlink2.MAVLink_mission_ack_message(self.sysid, self.compid, MAV_MISSION_ACCEPTED,
                                                           mission_type))
         return out
+
+    def _download_windowed(self, count: int, mission_type: int, window: int, progress):
+        """Items 0..count-1 with up to ``window`` requests in flight; a timeout re-requests those still missing."""
+        name = mission_type_name(mission_type)
+        got: dict[int, WireItem] = {}
+        asked_at: dict[int, float] = {}  # in flight: seq -> when last requested
+        resent: set[int] = set()
+        next_seq = 0
+        timeouts_in_row = 0
+
+        def ask(seq: int, now: float) -> None:
+            if seq in asked_at:
+                resent.add(seq)
+            asked_at[seq] = now
+            self.ch.send(mavlink2.MAVLink_mission_request_int_message(self.sysid, self.compid, seq, mission_type))
+
+        while len(got) < count:
+            now = time.monotonic()
+            while len(asked_at) < window and next_seq < count:
+                ask(next_seq, now)
+                next_seq += 1
+            deadline = min(asked_at.values()) + self.timer.value
+            msg = (yield deadline - time.monotonic())
+            now = time.monotonic()
+            if msg is None:
+                timeouts_in_row += 1
+                self.timer.backoff()
+                if timeouts_in_row > self.retries:
+                    first = min(asked_at)
+                    raise TransferError(f"{name} download: timeout at item {first} of {count} "
+                                        f"({self.retries + 1} tries)", "timeout", at_item=first)
+                self.stats.retries += 1
+                for seq in sorted(asked_at):
+                    if now - asked_at[seq] >= self.timer.value * 0.5:
+                        ask(seq, now)
+                continue
+            if not self._is_from_vehicle(msg) or getattr(msg, "mission_type", 0) != mission_type:
+                continue
+            mtype = msg.get_type()
+            if mtype in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.seq in asked_at:
+                seq = msg.seq
+                if seq not in resent:  # Karn: a reply to a resent request has no clear round trip
+                    self.timer.sample(now - asked_at.pop(seq))
+                else:
+                    asked_at.pop(seq)
+                    self.timer.answered()
+                got[seq] = _wire_from_msg(msg)
+                timeouts_in_row = 0
+                if progress is not None:
+                    progress(f"{name} verify", len(got), count)
+            elif mtype == "MISSION_ACK" and msg.type not in (MAV_MISSION_ACCEPTED, MAV_MISSION_INVALID_SEQUENCE):
+                kind = "unsupported" if msg.type == MAV_MISSION_UNSUPPORTED else "nack"
+                at = min(asked_at) if asked_at else None
+                raise TransferError(f"{name} download: vehicle answered {mission_result_name(msg.type)}", kind,
+                                    result=msg.type, at_item=at)
+        return [got[seq] for seq in range(count)]
 
     def _exchange(self, request, matches, mission_type: int, timeout_reason: str, at_item: int | None = None):
         """Send ``request`` until a matching answer arrives (or an error ack, or too many tries)."""

@@ -7,6 +7,7 @@ not only against dispatch's read-back.
 from __future__ import annotations
 
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -386,3 +387,25 @@ def test_adaptive_timeout_learns_a_slow_link():
         assert holds_plan(mocks.vehicles[0], missions["uuv1"]) and holds_plan(mocks.vehicles[1], missions["uuv2"])
         assert fixed.vehicles[0].retries >= 8 and adaptive.vehicles[0].retries <= 2, (
             fixed.vehicles[0].retries, adaptive.vehicles[0].retries)
+
+
+def test_read_back_keeps_requests_in_flight_on_ardupilot_only():
+    """On a 50 ms round trip, 80 items one at a time take 4 s; five in flight take under a second.
+    PX4 aborts a download on an out-of-order request, so it gets one at a time (and must not complain)."""
+    from dispatch import download_fleet
+
+    rng = np.random.default_rng(21)
+    seconds = {}
+    for flavour in ("ardupilot", "px4"):
+        autopilot = Autopilot.PX4 if flavour == "px4" else Autopilot.ARDUPILOT
+        with MockFleet(n=1, flavour=flavour, seed=6) as mocks:
+            m = make_mission(80, rng, autopilot=autopilot)
+            assert upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles), **FAST).ok
+            mocks.vehicles[0].set_faults(Faults(delay_s=0.025))
+            t0 = time.perf_counter()
+            got, failures = download_fleet(fleet_of(mocks.vehicles), adaptive=True, heartbeat_timeout=3.0)
+            seconds[flavour] = time.perf_counter() - t0
+            assert not failures and [i.x for i in got["uuv1"].items] == pytest.approx([i.x for i in m.items])
+            assert mocks.vehicles[0].stats["acks_sent_ERROR"] == 0
+    assert seconds["px4"] > 80 * 0.05  # one request per round trip
+    assert seconds["ardupilot"] < 0.35 * seconds["px4"], seconds
