@@ -104,7 +104,6 @@ class MavsdkVehicle(PymavlinkVehicle):
             raise RuntimeError(f"MAVSDK refused a raw connection: {result}")
         self._sent: set[tuple] = set()  # (message, mission type, seq) sent in this transfer
         self._resent = 0
-        self._unsignable = 0
         self._raw_handle = self._sdk.subscribe_raw_bytes_to_be_sent(self._from_sdk)
         self.channel.raw_sink = self._sdk.pass_received_raw_bytes
         self._system = None
@@ -112,7 +111,7 @@ class MavsdkVehicle(PymavlinkVehicle):
         self._timeout = timeout
 
     def _from_sdk(self, data: bytes) -> None:
-        """MAVSDK's bytes for the vehicle (on MAVSDK's thread): count repeats, sign if need be, send."""
+        """MAVSDK's bytes for the vehicle (on MAVSDK's thread): count repeats, send."""
         for msg in decode_datagram(data) or ():
             mtype = msg.get_type()
             if mtype in _REPEATABLE:
@@ -120,12 +119,7 @@ class MavsdkVehicle(PymavlinkVehicle):
                 if key in self._sent:
                     self._resent += 1
                 self._sent.add(key)
-        if self.link.signing_key is not None:
-            data = self.channel.link.sign_raw(data)
-            if data is None:
-                self._unsignable += 1  # a message pymavlink's dialect does not know: it cannot be signed
-                return
-        self.channel.send_raw(data)
+        self.channel.send_raw(data)  # signed there on a signed link
 
     def _own_empty_upload(self, mission_type):
         """Job: MISSION_COUNT 0 by our own protocol engine, MAVSDK looking on (it refuses empty uploads)."""

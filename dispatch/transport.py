@@ -87,7 +87,9 @@ class Link:
         self.hub = hub
         self.endpoint = endpoint
         self.signing_key = signing_key
-        self.lock = threading.Lock()
+        # Held from stamping a signed frame until it is sent: a receiver refuses a frame whose
+        # signing timestamp is older than one it has already seen from us.
+        self.lock = threading.RLock()
         self.packer = mavlink2.MAVLink(None, hub.gcs_sysid, hub.gcs_compid)
         if signing_key is not None:
             self.packer.signing.secret_key = signing_key
@@ -292,17 +294,24 @@ class Channel:
             self.queue.put((now, msg))
 
     def send(self, msg) -> bool:
-        buf = self.link.pack(msg)
         address = self.link.address_of(self.vehicle.system_id)
-        ok = self.link.send_to(address, buf)
-        if ok:
-            self.bytes_sent += len(buf)
-            self.messages_sent += 1
-        return ok
+        with self.link.lock:
+            buf = self.link.pack(msg)
+            ok = self.link.send_to(address, buf)
+        return self._sent(ok, buf)
 
     def send_raw(self, buf: bytes) -> bool:
+        """Frames packed elsewhere (MAVSDK); on a signed link they are signed here first."""
         address = self.link.address_of(self.vehicle.system_id)
-        ok = self.link.send_to(address, buf)
+        with self.link.lock:
+            if self.link.signing_key is not None:
+                buf = self.link.sign_raw(buf)
+                if buf is None:
+                    return False  # not MAVLink 2, or a message this dialect cannot sign
+            ok = self.link.send_to(address, buf)
+        return self._sent(ok, buf)
+
+    def _sent(self, ok: bool, buf: bytes) -> bool:
         if ok:
             self.bytes_sent += len(buf)
             self.messages_sent += 1
@@ -383,7 +392,8 @@ class Hub:
         if force or now - self._last_beat.get(link.endpoint, -1e9) >= self.heartbeat_interval:
             self._last_beat[link.endpoint] = now
             if link.error is None:
-                link.broadcast(link.pack(self._heartbeat_msg))
+                with link.lock:
+                    link.broadcast(link.pack(self._heartbeat_msg))
 
     def __enter__(self) -> "Hub":
         self.start()
