@@ -1,10 +1,12 @@
 """The whole main job for a user with no vehicles: plan, write files, upload to a mock fleet, verify.
 
 ``dispatch demo SCENARIO -o OUT`` plans the scenario (as ``missionplan plan``
-does), writes OUT, starts one mock vehicle per planned vehicle on loopback
+does) into OUT/plan, starts one mock vehicle per planned vehicle on loopback
 (flavour and MAV_TYPE from the vehicle's class, home at its start), uploads
 every mission, fence and rally set concurrently, verifies each by read-back,
-and prints a table.  The mocks come from :mod:`sitl_mocks`, an implementation
+and prints a table.  OUT also gets fleet.toml (the fleet file that reached the
+mocks) and upload-report.json (as ``dispatch upload --report`` writes it);
+the whole folder appears at once when the demo ends.  The mocks come from :mod:`sitl_mocks`, an implementation
 of the vehicle side independent of this package; after the upload the demo
 also compares what each mock holds with the plan, outside dispatch's own
 verification.
@@ -15,18 +17,27 @@ from __future__ import annotations
 import contextlib
 from pathlib import Path
 
+from missionplan.atomic import atomic_output_dir, check_replaceable_dir
 from missionplan.mission import MissionType, wire_items
-from missionplan.pipeline import plan
+from missionplan.pipeline import is_plan_output_file, plan
 from missionplan.scenario import load_scenario
 
 from .fleet import Fleet, VehicleLink
 from .runner import _stderr_progress, upload_fleet
 
 FLAVOURS = {"ardupilot": "ardupilot", "px4": "px4"}
+PLAN_DIR, FLEET_FILE, REPORT_FILE = "plan", "fleet.toml", "upload-report.json"
+
+
+def _is_demo_output_file(rel: str) -> bool:
+    if rel in (FLEET_FILE, REPORT_FILE):
+        return True
+    head, _, tail = rel.partition("/")
+    return head == PLAN_DIR and is_plan_output_file(tail)
 
 
 def fleet_toml(fleet: Fleet) -> str:
-    """The fleet file that reaches these vehicles (written beside the plan for reference)."""
+    """The fleet file that reaches these vehicles (written beside the plan, for reference)."""
     lines = ["# Written by `dispatch demo`: the mock vehicles it started (gone when it ended).",
              "[gcs]", f"system_id = {fleet.gcs_system_id}", ""]
     for link in fleet.vehicles:
@@ -59,13 +70,16 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
     from sitl_mocks.loop import EventLoop
 
     scenario = load_scenario(scenario_path)
+    out = Path(out_dir)
+    check_replaceable_dir(out, what="a demo output", allowed=_is_demo_output_file)
     result = plan(scenario, seed=seed, quiet=quiet)
-    out = result.write(out_dir)
     faults = Faults(loss_up=loss, loss_down=loss) if loss else None
     loop = EventLoop(name="demo-fleet")
     loop.start()
     with contextlib.ExitStack() as stack:
         stack.callback(loop.stop)
+        tmp = stack.enter_context(atomic_output_dir(out))
+        result.write(tmp / PLAN_DIR)
         mocks = {}
         for i, vp in enumerate(result.vehicles):
             cls = vp.vehicle.vehicle_class
@@ -75,14 +89,15 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
             stack.enter_context(mock)
             mocks[vp.name] = mock
         fleet = Fleet(tuple(VehicleLink(name, m.connection, m.sysid) for name, m in mocks.items()))
-        (out / "demo-fleet.toml").write_text(fleet_toml(fleet))
+        (tmp / FLEET_FILE).write_text(fleet_toml(fleet))
         missions = {vp.name: vp.mission for vp in result.vehicles}
         report = upload_fleet(missions, fleet, backend=backend, timeout=timeout, retries=retries,
                               adaptive=adaptive and backend == "pymavlink", progress=_stderr_progress(quiet))
         held_ok = {name: _held_matches_plan(mocks[name], missions[name]) for name in missions}
+        (tmp / REPORT_FILE).write_text(report.to_json())
 
     by_name = report.by_name()
-    print(f"\nplan written to {out} ({len(result.layout.points)} detection points, longest path "
+    print(f"\nplan written to {out / PLAN_DIR} ({len(result.layout.points)} detection points, longest path "
           f"{result.longest_path_nmi:.1f} nmi); uploaded to {len(mocks)} mock vehicles on 127.0.0.1:")
     header = f"{'vehicle':<10} {'sysid':>5} {'firmware':<9} {'points':>6} {'items':>6} {'fence':>6} {'rally':>6} " \
              f"{'retries':>7} {'seconds':>8}  verified"

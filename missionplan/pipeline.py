@@ -183,15 +183,18 @@ class Plan:
 
 
 # What a plan output folder holds; Plan.write replaces only a folder of these (see check_output_dir).
-# demo-fleet.toml: written into the plan folder by `dispatch demo` (the mock fleet it reached).
-OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "convergence.png", "demo-fleet.toml")
+OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "convergence.png")
 OUTPUT_SUFFIXES = (".plan", ".waypoints")
+
+
+def is_plan_output_file(rel: str) -> bool:
+    """Whether ``rel`` (a path relative to a plan output folder) is a file Plan.write writes."""
+    return rel in OUTPUT_NAMES or ("/" not in rel and Path(rel).suffix in OUTPUT_SUFFIXES)
 
 
 def check_output_dir(out_dir: str | Path) -> None:
     """Refuses an output path that is neither missing, empty, nor an earlier plan output."""
-    check_replaceable_dir(out_dir, what="a plan output", marker="summary.json",
-                          allowed=lambda rel: rel in OUTPUT_NAMES or ("/" not in rel and Path(rel).suffix in OUTPUT_SUFFIXES))
+    check_replaceable_dir(out_dir, what="a plan output", marker="summary.json", allowed=is_plan_output_file)
 
 
 def _json_number(x: float):

@@ -25,7 +25,7 @@ def test_demo_uploads_every_planned_vehicle_and_verifies(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["demo", str(quick_scenario(tmp_path)), "-o", str(out), "--quiet"]) == 0
     table = capsys.readouterr().out
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "plan" / "summary.json").read_text())
     names = [v["name"] for v in summary["vehicles"]]
     rows = [line for line in table.splitlines() if line.split() and line.split()[0] in names]
     assert len(rows) == len(names) == 4
@@ -33,11 +33,20 @@ def test_demo_uploads_every_planned_vehicle_and_verifies(tmp_path, capsys):
         assert row.endswith("yes"), row
         # items column = the mission's WPL lines (home line 0 included, as ArduPilot holds it)
         loader = mavwp.MAVWPLoader()
-        loader.load(str(out / vehicle["files"]["waypoints"]))
+        loader.load(str(out / "plan" / vehicle["files"]["waypoints"]))
         assert int(row.split()[4]) == loader.count()
     assert "all vehicles verified" in table
-    fleet = (out / "demo-fleet.toml").read_text()
+    fleet = (out / "fleet.toml").read_text()
     assert all(f"[vehicles.{n}]" in fleet for n in names)
+    report = json.loads((out / "upload-report.json").read_text())
+    assert sorted(v["name"] for v in report["vehicles"]) == sorted(names)
+    assert all(v["verified"] for v in report["vehicles"])
+    # a second run replaces the demo's own output; a folder with anything else is refused
+    assert main(["demo", str(quick_scenario(tmp_path)), "-o", str(out), "--quiet"]) == 0
+    (out / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    assert main(["demo", str(quick_scenario(tmp_path)), "-o", str(out), "--quiet"]) == 2
+    assert "notes.txt" in capsys.readouterr().err and (out / "notes.txt").exists()
 
 
 def test_demo_bad_scenario_exits_2_and_writes_nothing(tmp_path, capsys):
