@@ -53,6 +53,7 @@ from .common import (
     prune,
     snap_into,
 )
+from .minimax import compact, tighten
 
 ANGLE_STEP_DEG = 15.0
 SCREEN_KEEP = 6  # candidates repaired and pruned on coarse samples
@@ -63,6 +64,7 @@ COARSE_GRID = 1.0  # nmi: sample grid on which candidates are ranked
 # Lattices are built for a radius this much smaller than the design radius: at the exact
 # critical spacing three discs meet in a single point, and rounding then leaves slivers.
 LATTICE_SLACK = 0.002
+TIGHTEN_STARTS = 3  # fewest points: clipped lattices handed to the minimax iteration
 
 
 @dataclass(frozen=True)
@@ -337,7 +339,30 @@ def structured_piece_layout(piece, domain: ClassDomain, spacing: float, grid_nmi
         cand = Candidate(done, pts, family, angle, k, key, _sweep_length(done, key))
         if best is None or score(done, cand.sweep_length) < score(best.points, best.sweep_length):
             best = cand
+    if spacing >= 1.0:
+        best = _tightened(best, screened, fine, domain, grid_nmi, keys_of) or best
     return best
+
+
+def _tightened(best: Candidate, screened: list, fine: Samples, domain: ClassDomain, grid_nmi: float,
+               keys_of) -> Candidate | None:
+    """Fewest points: the clipped lattices moved as a whole until their edge gaps close
+    (:mod:`.minimax`), then thinned; None unless that beats ``best``."""
+    rd = domain.design_radius
+    starts = sorted(screened, key=lambda item: len(item[2]))[:TIGHTEN_STARTS]
+    for _, family, pts, angle, k, meta in starts:
+        if len(pts) >= len(best.points):
+            continue
+        moved = tighten(pts, domain.water, domain.place, rd)
+        if moved is None:
+            continue
+        moved = compact(moved, domain.water, domain.place, rd)
+        # The cells prove coverage; the check's own samples and exact test confirm it.
+        done, _ = ensure_covered(moved, domain, grid_nmi, samples=fine)
+        if len(done) < len(best.points):
+            key = keys_of(family, done, meta)
+            return Candidate(done, pts, f"{family}+minimax", angle, k, key, _sweep_length(done, key))
+    return None
 
 
 def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float):

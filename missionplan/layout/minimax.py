@@ -1,0 +1,111 @@
+"""Fewer points by moving them all at once: a minimax Lloyd iteration.
+
+Every point of water is nearest to one detection point: the one whose Voronoi cell
+holds it.  So the points cover the water exactly when every cell, clipped to the
+water, lies within the radius of its own point -- and the farthest point of a
+polygon from any point is one of its vertices, so that is a finite check.
+
+A point is moved to the centre of the smallest circle enclosing its clipped cell
+(snapped into the placement water when that centre is on land): that is where its
+cell needs the least radius.  Repeated over all points, the cells even out: the
+hexagonal lattice of the interior is a fixed point, and near coasts and obstacles
+the points shift, as a whole neighbourhood at a time, until the gaps that a clipped
+lattice leaves there close.  That is what greedy repair (one point per gap) and
+local moves (one point at a time) cannot do.
+
+:func:`tighten` runs the iteration until every cell is within the radius;
+:func:`compact` then drops one point at a time (the one with the least water of its
+own) while :func:`tighten` still succeeds.  No randomness: one input, one result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+from .common import snap_into
+
+TIGHTEN_ITERATIONS = 200  # a clipped lattice's edge gaps close in about 40; a point fewer can take 180
+OVER_RELAXATION = 1.8  # each point moves this many times the way to its cell's centre
+PACE_WINDOW = 10  # rounds over which the worst excess's pace is measured
+COMPACT_REMOVALS = 12  # at most this many points dropped (each costs a full tighten)
+
+
+def _unique(points: np.ndarray) -> np.ndarray:
+    # Voronoi cells of coincident points are undefined (two points snapped onto one coast point)
+    _, first = np.unique(np.round(points, 9), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def clipped_cells(points: np.ndarray, water) -> np.ndarray:
+    """Each point's Voronoi cell clipped to the water (array of geometries, in point order)."""
+    x0, y0, x1, y1 = water.bounds
+    pad = 1.0 + 0.1 * max(x1 - x0, y1 - y0)  # the cells need only tile the water's box
+    env = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+    cells = shapely.get_parts(shapely.voronoi_polygons(shapely.multipoints(points), extend_to=env, ordered=True))
+    # Points in a straight line (snapped onto one coast) can leave a degenerate cell
+    bad = ~shapely.is_valid(cells)
+    if bad.any():
+        cells[bad] = shapely.make_valid(cells[bad])
+    shapely.prepare(water)
+    # Cells wholly in the water (most of them) need no clipping
+    edge = ~shapely.contains_properly(water, cells)
+    cells[edge] = shapely.intersection(cells[edge], water)
+    return cells
+
+
+def cell_radii(points: np.ndarray, cells) -> np.ndarray:
+    """Distance from each point to the farthest vertex of its clipped cell (0 for an empty cell)."""
+    xy, idx = shapely.get_coordinates(cells, return_index=True)
+    rad = np.zeros(len(points))
+    if len(xy):
+        np.maximum.at(rad, idx, np.hypot(*(xy - points[idx]).T))
+    return rad
+
+
+def tighten(points: np.ndarray, water, place, radius: float,
+            iterations: int = TIGHTEN_ITERATIONS) -> np.ndarray | None:
+    """Moves the points until every clipped Voronoi cell lies within ``radius`` of its point.
+
+    Points whose cell holds no water are dropped.  Returns the points, or None if
+    ``iterations`` rounds do not get there (given up early when the worst cell's
+    excess, shrinking at its pace of the last rounds, could not reach zero in time).
+    """
+    pts = _unique(np.asarray(points, dtype=float).reshape(-1, 2))
+    excess = []
+    for it in range(iterations):
+        if len(pts) < 2:
+            return None
+        cells = clipped_cells(pts, water)
+        empty = shapely.is_empty(cells)
+        if empty.any():
+            pts, cells = pts[~empty], cells[~empty]
+            continue
+        excess.append(cell_radii(pts, cells).max() - radius)
+        if excess[-1] <= 0.0:
+            return pts
+        if len(excess) > PACE_WINDOW:
+            pace = (excess[-1 - PACE_WINDOW] - excess[-1]) / PACE_WINDOW
+            if pace <= 0.0 or excess[-1] / pace > iterations - it:
+                return None
+        centres = shapely.get_coordinates(shapely.centroid(shapely.minimum_bounding_circle(cells)))
+        # Over-relaxed: past the centre, which the neighbours' moves would otherwise make it chase
+        pts = _unique(snap_into(place, pts + OVER_RELAXATION * (centres - pts)))
+    return None
+
+
+def compact(points: np.ndarray, water, place, radius: float,
+            max_removals: int = COMPACT_REMOVALS) -> np.ndarray:
+    """Drops points one at a time -- the one whose clipped cell has the least water --
+    while :func:`tighten` can still bring every cell within ``radius``.  ``points``
+    must already satisfy that; the last set that does is returned."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    for _ in range(max_removals):
+        if len(pts) < 3:
+            break
+        area = shapely.area(clipped_cells(pts, water))
+        trial = tighten(np.delete(pts, int(np.argmin(area)), axis=0), water, place, radius)
+        if trial is None:
+            break
+        pts = trial
+    return pts
