@@ -29,6 +29,20 @@ TIGHTEN_ITERATIONS = 200  # a clipped lattice's edge gaps close in about 40; a p
 OVER_RELAXATION = 1.8  # each point moves this many times the way to its cell's centre
 PACE_WINDOW = 10  # rounds over which the worst excess's pace is measured
 COMPACT_REMOVALS = 12  # at most this many points dropped (each costs a full tighten)
+# Point-rounds (points x rounds) one piece may spend: the irregular area at r = 5 uses
+# about 110 000; a much larger layout gets fewer rounds and keeps its repaired lattice.
+WORK_POINT_ROUNDS = 200_000
+
+
+class Work:
+    """A budget of point-rounds shared by one piece's :func:`tighten` calls.  Rounds are
+    counted, not timed, so one input still gives one result on any machine."""
+
+    def __init__(self, point_rounds: int = WORK_POINT_ROUNDS):
+        self.left = int(point_rounds)
+
+    def rounds(self, n: int) -> int:
+        return self.left // max(1, n)
 
 
 def _unique(points: np.ndarray) -> np.ndarray:
@@ -64,18 +78,22 @@ def cell_radii(points: np.ndarray, cells) -> np.ndarray:
 
 
 def tighten(points: np.ndarray, water, place, radius: float,
-            iterations: int = TIGHTEN_ITERATIONS) -> np.ndarray | None:
+            iterations: int = TIGHTEN_ITERATIONS, work: Work | None = None) -> np.ndarray | None:
     """Moves the points until every clipped Voronoi cell lies within ``radius`` of its point.
 
     Points whose cell holds no water are dropped.  Returns the points, or None if
-    ``iterations`` rounds do not get there (given up early when the worst cell's
-    excess, shrinking at its pace of the last rounds, could not reach zero in time).
+    ``iterations`` rounds (or the ``work`` budget) do not get there; given up early
+    when the worst cell's excess, shrinking at its pace of the last rounds, could not
+    reach zero in the rounds left.
     """
     pts = _unique(np.asarray(points, dtype=float).reshape(-1, 2))
+    work = work or Work(len(pts) * iterations)
     excess = []
     for it in range(iterations):
-        if len(pts) < 2:
+        left = min(iterations - it, work.rounds(len(pts)))
+        if len(pts) < 2 or left < 1:
             return None
+        work.left -= len(pts)
         cells = clipped_cells(pts, water)
         empty = shapely.is_empty(cells)
         if empty.any():
@@ -86,7 +104,7 @@ def tighten(points: np.ndarray, water, place, radius: float,
             return pts
         if len(excess) > PACE_WINDOW:
             pace = (excess[-1 - PACE_WINDOW] - excess[-1]) / PACE_WINDOW
-            if pace <= 0.0 or excess[-1] / pace > iterations - it:
+            if pace <= 0.0 or excess[-1] / pace > left:
                 return None
         centres = shapely.get_coordinates(shapely.centroid(shapely.minimum_bounding_circle(cells)))
         # Over-relaxed: past the centre, which the neighbours' moves would otherwise make it chase
@@ -95,7 +113,7 @@ def tighten(points: np.ndarray, water, place, radius: float,
 
 
 def compact(points: np.ndarray, water, place, radius: float,
-            max_removals: int = COMPACT_REMOVALS) -> np.ndarray:
+            max_removals: int = COMPACT_REMOVALS, work: Work | None = None) -> np.ndarray:
     """Drops points one at a time -- the one whose clipped cell has the least water --
     while :func:`tighten` can still bring every cell within ``radius``.  ``points``
     must already satisfy that; the last set that does is returned."""
@@ -104,7 +122,7 @@ def compact(points: np.ndarray, water, place, radius: float,
         if len(pts) < 3:
             break
         area = shapely.area(clipped_cells(pts, water))
-        trial = tighten(np.delete(pts, int(np.argmin(area)), axis=0), water, place, radius)
+        trial = tighten(np.delete(pts, int(np.argmin(area)), axis=0), water, place, radius, work=work)
         if trial is None:
             break
         pts = trial

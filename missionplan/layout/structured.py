@@ -34,6 +34,13 @@ greedily and points whose water others cover are pruned.  Candidates are ranked 
 coarse samples; the best two are finished on the coverage check's own samples and
 the exact disc-union test (slivers closed by moving a point where possible), and the
 better one wins.
+
+At the fewest-points setting (spacing 1) the clipped lattices with the fewest points
+are also handed, unrepaired, to the minimax Lloyd iteration (:mod:`.minimax`): it
+moves every point at once until each Voronoi cell lies within the radius, which
+closes the gaps clipping leaves at the coast and the obstacles without adding
+points, then drops points while that still works.  Its result wins when it has
+fewer points (irregular area, r = 5: 232 -> 219).
 """
 
 from __future__ import annotations
@@ -53,7 +60,7 @@ from .common import (
     prune,
     snap_into,
 )
-from .minimax import compact, tighten
+from .minimax import Work, compact, tighten
 
 ANGLE_STEP_DEG = 15.0
 SCREEN_KEEP = 6  # candidates repaired and pruned on coarse samples
@@ -350,13 +357,14 @@ def _tightened(best: Candidate, screened: list, fine: Samples, domain: ClassDoma
     (:mod:`.minimax`), then thinned; None unless that beats ``best``."""
     rd = domain.design_radius
     starts = sorted(screened, key=lambda item: len(item[2]))[:TIGHTEN_STARTS]
+    work = Work()
     for _, family, pts, angle, k, meta in starts:
         if len(pts) >= len(best.points):
             continue
-        moved = tighten(pts, domain.water, domain.place, rd)
+        moved = tighten(pts, domain.water, domain.place, rd, work=work)
         if moved is None:
             continue
-        moved = compact(moved, domain.water, domain.place, rd)
+        moved = compact(moved, domain.water, domain.place, rd, work=work)
         # The cells prove coverage; the check's own samples and exact test confirm it.
         done, _ = ensure_covered(moved, domain, grid_nmi, samples=fine)
         if len(done) < len(best.points):
