@@ -40,7 +40,7 @@ are also handed, unrepaired, to the minimax Lloyd iteration (:mod:`.minimax`): i
 moves every point at once until each Voronoi cell lies within the radius, which
 closes the gaps clipping leaves at the coast and the obstacles without adding
 points, then drops points while that still works.  Its result wins when it has
-fewer points (irregular area, r = 5: 232 -> 219).
+fewer points than the finished lattices (irregular area, r = 5: 232 -> 219).
 """
 
 from __future__ import annotations
@@ -337,8 +337,12 @@ def structured_piece_layout(piece, domain: ClassDomain, spacing: float, grid_nmi
         screened.append((score(done, _sweep_length(done, keys_of(family, done, meta))), family, pts, angle, k, meta))
     screened.sort(key=lambda item: item[0])
     fine = Samples(domain, grid_nmi, candidate_spacing=0.5)
-    best = None
-    for _, family, pts, angle, k, meta in screened[:finalists]:
+    # Fewest points: the minimax stage first; a finalist whose coarse finish already has
+    # more points than its result is not worth finishing on the fine samples.
+    best = _tightened(screened, fine, domain, grid_nmi, keys_of) if spacing >= 1.0 else None
+    for coarse_score, family, pts, angle, k, meta in screened[:finalists]:
+        if best is not None and coarse_score[0] > len(best.points):
+            continue
         # The fine stage starts again from the clipped lattice: coarse pruning can drop
         # a point whose water lies between coarse samples.
         done = _fine_finish(pts, fine, domain, grid_nmi)
@@ -346,20 +350,19 @@ def structured_piece_layout(piece, domain: ClassDomain, spacing: float, grid_nmi
         cand = Candidate(done, pts, family, angle, k, key, _sweep_length(done, key))
         if best is None or score(done, cand.sweep_length) < score(best.points, best.sweep_length):
             best = cand
-    if spacing >= 1.0:
-        best = _tightened(best, screened, fine, domain, grid_nmi, keys_of) or best
     return best
 
 
-def _tightened(best: Candidate, screened: list, fine: Samples, domain: ClassDomain, grid_nmi: float,
-               keys_of) -> Candidate | None:
+def _tightened(screened: list, fine: Samples, domain: ClassDomain, grid_nmi: float, keys_of) -> Candidate | None:
     """Fewest points: the clipped lattices moved as a whole until their edge gaps close
-    (:mod:`.minimax`), then thinned; None unless that beats ``best``."""
+    (:mod:`.minimax`), then thinned; None unless a lattice with fewer points than every
+    coarse finish gets there."""
     rd = domain.design_radius
+    fewest = min(item[0][0] for item in screened)
     starts = sorted(screened, key=lambda item: len(item[2]))[:TIGHTEN_STARTS]
     work = Work()
     for _, family, pts, angle, k, meta in starts:
-        if len(pts) >= len(best.points):
+        if len(pts) >= fewest:
             continue
         moved = tighten(pts, domain.water, domain.place, rd, work=work)
         if moved is None:
@@ -367,9 +370,8 @@ def _tightened(best: Candidate, screened: list, fine: Samples, domain: ClassDoma
         moved = compact(moved, domain.water, domain.place, rd, work=work)
         # The cells prove coverage; the check's own samples and exact test confirm it.
         done, _ = ensure_covered(moved, domain, grid_nmi, samples=fine)
-        if len(done) < len(best.points):
-            key = keys_of(family, done, meta)
-            return Candidate(done, pts, f"{family}+minimax", angle, k, key, _sweep_length(done, key))
+        key = keys_of(family, done, meta)
+        return Candidate(done, pts, f"{family}+minimax", angle, k, key, _sweep_length(done, key))
     return None
 
 
