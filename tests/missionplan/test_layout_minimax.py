@@ -118,15 +118,15 @@ def test_fewest_points_targets_with_coverage_rechecked(path, most):
     assert uncovered_area(water, lay.points, r) < 1e-6
     inner = water.buffer(-scenario.planner.safety_margin_nmi)
     assert shapely.distance(inner, shapely.points(lay.points)).max() < 1e-6
-    if "irregular" in path:
-        again = make_layout(scenario, seed=2)
-        np.testing.assert_array_equal(lay.points, again.points)
 
 
 def test_two_class_example_does_not_get_more_points():
     # 203 before the minimax stage: the limit, not a number this code produced
-    lay = make_layout(load_scenario(ROOT / "examples/irregular.toml"))
+    scenario = load_scenario(ROOT / "examples/irregular.toml")
+    lay = make_layout(scenario, seed=1)
     assert len(lay) <= 203 and lay.coverage.verified
+    again = make_layout(scenario, seed=2)  # the default layout draws nothing at random
+    np.testing.assert_array_equal(lay.points, again.points)
     for vc in ("high", "low"):
         idx = lay.indices_of(vc)
         water = lay.regions.water_of(vc)
