@@ -12,6 +12,8 @@ altitude in whole centimetres, frames 5/6/11 as 0/3/10 and autocontinue 1.
 PX4 keeps a mission_item_s: global items come back with frame GLOBAL_INT or
 GLOBAL_RELATIVE_ALT_INT, the yaw wrapped to [0, 360), and items with no position
 only in MAV_FRAME_MISSION.
+
+A flavour also says how the autopilot names itself: heartbeat modes, version, which modes mean AUTO.
 """
 
 from __future__ import annotations
@@ -151,6 +153,16 @@ class Flavour:
     rerequest_s: float = 1.0
     upload_timeout_s: float = 8.0
     has_home: bool = False
+    flight_sw_version: int = 0  # AUTOPILOT_VERSION
+    checks_target_component: bool = False  # PX4's CHECK_SYSID_COMPID_MISSION; ArduPilot takes any (§7)
+
+    def custom_mode(self, *, armed: bool, auto: bool) -> int:
+        """The heartbeat's custom_mode."""
+        raise NotImplementedError
+
+    def wants_auto(self, custom_mode: int, sub_mode: int) -> bool:
+        """Whether DO_SET_MODE with these params asks for the mission (AUTO) mode."""
+        raise NotImplementedError
 
     def legacy_xy_to_int(self, frame: int, x: float, y: float) -> tuple[int, int]:
         raise NotImplementedError
@@ -208,7 +220,20 @@ def ap_alt_cm(z: float) -> float:
     return float(_F32(cm) * _F32(0.01))
 
 
+# heartbeat custom_mode: ArduSub MANUAL 19 / AUTO 3; PX4 main mode in bits 16-23, sub mode in 24-31
+_AP_AUTO, _AP_MANUAL = 3, 19
+_PX4_MANUAL = 1 << 16
+_PX4_AUTO_MISSION = (4 << 16) | (4 << 24)
+_PX4_AUTO_LOITER = (4 << 16) | (3 << 24)
+
+
 class ArduPilotFlavour(Flavour):
+    def custom_mode(self, *, armed: bool, auto: bool) -> int:
+        return _AP_AUTO if auto else _AP_MANUAL
+
+    def wants_auto(self, custom_mode: int, sub_mode: int) -> bool:
+        return custom_mode == _AP_AUTO
+
     def legacy_xy_to_int(self, frame: int, x: float, y: float) -> tuple[int, int]:
         # AP_Mission::convert_MISSION_ITEM_to_MISSION_ITEM_INT scales x/y in float32 for every command it
         # keeps (those with other meanings in x/y are not in this mock's table), whatever the frame
@@ -300,6 +325,12 @@ _PX4_NO_POSITION = frozenset({
 
 
 class PX4Flavour(Flavour):
+    def custom_mode(self, *, armed: bool, auto: bool) -> int:
+        return _PX4_AUTO_MISSION if auto else (_PX4_AUTO_LOITER if armed else _PX4_MANUAL)
+
+    def wants_auto(self, custom_mode: int, sub_mode: int) -> bool:
+        return custom_mode == 4 and sub_mode == 4
+
     def legacy_xy_to_int(self, frame: int, x: float, y: float) -> tuple[int, int]:
         # float mode: lat = (double)x, sent back as round(lat * 1e7)
         if frame == F_MISSION:
@@ -368,11 +399,12 @@ def crc32part(data: bytes, crc: int) -> int:
 
 ARDUPILOT = ArduPilotFlavour(
     name="ardupilot", autopilot=3, capacity={MISSION: 655, FENCE: 126, RALLY: 10}, rerequest_s=1.0,
-    upload_timeout_s=8.0, has_home=True,
+    upload_timeout_s=8.0, has_home=True, flight_sw_version=(4 << 24) | (5 << 16) | (7 << 8) | 255,
 )
 PX4 = PX4Flavour(
     name="px4", autopilot=12, capacity={MISSION: 2000, FENCE: 63, RALLY: 7}, rerequest_s=0.25,
-    upload_timeout_s=5.0, has_home=False,
+    upload_timeout_s=5.0, has_home=False, flight_sw_version=(1 << 24) | (15 << 16) | 255,
+    checks_target_component=True,
 )
 FLAVOURS = {"ardupilot": ARDUPILOT, "px4": PX4}
 

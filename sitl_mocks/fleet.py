@@ -88,7 +88,7 @@ class MockFleet:
                     host=host, rng=rngs[index], loop=self.loop, **vehicle_options))
         except BaseException:
             for vehicle in self.vehicles:
-                vehicle._sock.close()
+                vehicle._link.sock.close()
             self.loop.stop()
             raise
         self._started = False

@@ -46,14 +46,14 @@ def test_shutdown_leaves_no_threads_or_sockets():
     with fleet:
         with Gcs(fleet[0].port) as g:
             g.wait_heartbeat()
-    assert all(v._sock.fileno() == -1 for v in fleet)
+    assert all(v._link.sock.fileno() == -1 for v in fleet)
     deadline = time.monotonic() + 2
     while threading.active_count() > before and time.monotonic() < deadline:
         time.sleep(0.02)
     assert threading.active_count() <= before
     with MockVehicle(sysid=1) as v:
         pass
-    assert v._sock.fileno() == -1
+    assert v._link.sock.fileno() == -1
 
 
 def test_fixed_port_in_use_raises():
