@@ -94,7 +94,7 @@ class Link:
     def set_faults(self, faults: Faults) -> None:
         self.faults = faults
         self.injector.faults = faults
-        if not (faults.silent_after_items is not None):
+        if faults.silent_after_items is None:
             self.silenced = False
 
     def restart(self, downtime_s: float) -> None:

@@ -1,17 +1,10 @@
-"""One mock vehicle: a MAVLink autopilot on a UDP port of 127.0.0.1, put together from its parts.
+"""One mock vehicle: a MAVLink autopilot on a UDP port of 127.0.0.1, put together from small parts.
 
-The vehicle listens on its own port and answers whoever spoke to it (a ground
-station reaches it with ``udpout:127.0.0.1:PORT``); with ``gcs_address`` it also
-sends to that address from the start, as SITL's ``--out`` does.  The parts:
-
-- :mod:`~sitl_mocks.link`: socket, faults on the wire, MAVLink parse/pack, signing, peers;
-- :mod:`~sitl_mocks.ardupilot_server` / :mod:`~sitl_mocks.px4_server` (on :mod:`~sitl_mocks.mission_server`):
-  missions, fences and rally points, the way that autopilot takes and gives them;
-- :mod:`~sitl_mocks.autopilot`: modes, the mission flown, telemetry; :mod:`~sitl_mocks.commands`: commands;
-- :mod:`~sitl_mocks.persistence`: the JSON snapshot and the store_dir file.
-
-All protocol work happens in the thread of an :class:`~sitl_mocks.loop.EventLoop`
-(shared by a whole fleet); the public methods are safe to call from any thread.
+It answers whoever spoke to it (``udpout:127.0.0.1:PORT``), and with ``gcs_address`` also sends there from the
+start, as SITL's ``--out``.  Parts: :mod:`.link` (socket, faults, MAVLink, signing, peers); :mod:`.ardupilot_server`
+or :mod:`.px4_server` on :mod:`.mission_server` (missions, fences, rally points); :mod:`.autopilot` (modes, the
+mission flown, telemetry); :mod:`.commands`; :mod:`.persistence` (JSON).  All protocol work runs in the thread of
+an :class:`~sitl_mocks.loop.EventLoop` (shared by a fleet); the public methods are safe from any thread.
 """
 
 from __future__ import annotations
@@ -85,6 +78,10 @@ class MockVehicle:
         self.mav_type = int(mav_type)
         self.mavlink_version = mavlink_version
         self.home = (float(home[0]), float(home[1]), float(home[2]))
+        time_scale = float(time_scale)
+        capacity = dict(self.flavour.capacity) | dict(capacity or {})
+        rerequest_s = float(rerequest_s if rerequest_s is not None else self.flavour.rerequest_s)
+        upload_timeout_s = float(upload_timeout_s if upload_timeout_s is not None else self.flavour.upload_timeout_s)
         self.signing_key = parse_signing_key(signing_key)
         if self.signing_key is not None and mavlink_version == 1:
             raise ValueError("MAVLink 1 cannot be signed: use mavlink_version=2 with a signing key")
@@ -108,13 +105,11 @@ class MockVehicle:
         self._own_loop = loop is None
         self.runner = MissionRunner(self.home, cruise_speed_mps, 1 if self.flavour.has_home else 0)
         self._missions = _mission_server_class(self.flavour)(
-            self._link, self.runner, self.flavour, home=self.home,
-            capacity=dict(self.flavour.capacity) | dict(capacity or {}),
-            rerequest_s=float(rerequest_s if rerequest_s is not None else self.flavour.rerequest_s),
-            upload_timeout_s=float(upload_timeout_s if upload_timeout_s is not None else self.flavour.upload_timeout_s),
-            supports_fence_rally=supports_fence_rally, on_item_received=self._on_item_received, persist=self._persist)
+            self._link, self.runner, self.flavour, home=self.home, capacity=capacity, rerequest_s=rerequest_s,
+            upload_timeout_s=upload_timeout_s, supports_fence_rally=supports_fence_rally,
+            on_item_received=self._on_item_received, persist=self._persist)
         self._autopilot = Autopilot(self._missions, mav_type=self.mav_type, uid=self.uid, uid2=self.uid2,
-                                    time_scale=float(time_scale))
+                                    time_scale=time_scale)
         self._commands = CommandServer(self._autopilot, self._missions, self._reboot)
         self._handlers = self._missions.handlers() | self._commands.handlers()
         self._rebooted = False
