@@ -30,9 +30,9 @@ class Upload:
     next_seq: int = 0
     last_seq: int | None = None  # MISSION_WRITE_PARTIAL_LIST: the last seq to take (else count - 1)
     received: int = 0
-    buffer: list[dict] = field(default_factory=list)  # PX4 (and ArduPilot's fence): the new plan, swapped in when complete
-    crc: int = 0
-    current_seq: int = -1
+    buffer: list[dict] = field(default_factory=list)  # PX4, ArduPilot fence: the new plan until complete
+    crc: int = 0  # PX4: CRC of the items so far, the opaque_id once complete
+    current_seq: int = -1  # PX4: the item sent with current = 1
     last_recv: float = 0.0
     last_request: float = 0.0
     timer: Timer | None = None
@@ -88,15 +88,18 @@ class MissionServer:
         raise NotImplementedError
 
     def _request_list(self, addr: Address, src: tuple[int, int], mission_type: int) -> None:
+        """MISSION_REQUEST_LIST, once counted."""
         raise NotImplementedError
 
     def _on_request_item(self, msg, addr: Address, legacy: bool) -> None:
         raise NotImplementedError
 
     def _mission_ack(self, msg) -> None:
+        """A ground station's MISSION_ACK, once counted."""
         raise NotImplementedError
 
     def _may_clear(self, types: list[int], addr: Address, src: tuple[int, int], mission_type: int) -> bool:
+        """Whether MISSION_CLEAR_ALL goes ahead; when not, the refusal has been sent."""
         raise NotImplementedError
 
     def _install(self, upload: Upload) -> int:
@@ -104,6 +107,7 @@ class MissionServer:
         raise NotImplementedError
 
     def _announce_timeout(self, upload: Upload) -> None:
+        """What the vehicle says when a ground station stopped answering mid-upload."""
         raise NotImplementedError
 
     def _asks_with_request_int(self) -> bool:
