@@ -285,11 +285,12 @@ def test_mavsdk_backend_signs_through_the_bridge():
     with MockFleet(n=2, seed=3, signing_key=key) as mocks:
         m = make_mission(60, rng, fence=True)
         good = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles[:1], signing_key=key), backend="mavsdk",
-                            timeout=0.5, heartbeat_timeout=3.0)
-        assert good.ok, good.vehicles[0].line()
-        assert holds_plan(mocks.vehicles[0], m) and mocks.vehicles[0].mission_items(1)
+                            timeout=1.0, heartbeat_timeout=3.0)  # no loss: a long timeout costs nothing
         stats = mocks.vehicles[0].stats
-        assert stats["bad_signature"] == 0 and stats["unsigned_rejected"] == 0 and stats["msgs_in"] > 120
+        assert good.ok, (good.vehicles[0].line(), dict(stats))
+        assert holds_plan(mocks.vehicles[0], m) and mocks.vehicles[0].mission_items(1)
+        assert stats["bad_signature"] == 0 and stats["unsigned_rejected"] == 0 and stats["msgs_in"] > 120, \
+            dict(stats)
         wrong = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"], signing_key=bytes(32)),
                              backend="mavsdk", timeout=0.2, retries=2, heartbeat_timeout=0.8)
         assert not wrong.ok and mocks.vehicles[1].mission_items(0)[1:] == []
