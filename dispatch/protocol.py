@@ -152,6 +152,32 @@ class MissionClient:
         self.timer = RetryTimer(timeout, adaptive)
         self.retries = int(retries)
         self.stats = TransferStats()
+        self._probes: dict[int, float] = {}  # TIMESYNC ts1 -> when sent
+
+    # --- a first round trip -------------------------------------------------------------------
+    def _probe_rtt(self) -> None:
+        """Adaptive, with no round trip measured yet: TIMESYNC requests alongside the first message.
+
+        ArduPilot and PX4 answer a TIMESYNC request (tc1 = 0) at once, echoing ts1, so its
+        answer is a clean round trip.  Without one, a lost first MISSION_COUNT or REQUEST_LIST
+        would cost the whole configured timeout; with it, the timer knows the link before then.
+        Three requests, so that a lossy link still answers one."""
+        if not self.timer.adaptive or self.timer.samples or self._probes:
+            return
+        stamp = time.monotonic_ns()
+        for k in range(3):
+            self._probes[stamp + k] = time.monotonic()
+            self.ch.send(mavlink2.MAVLink_timesync_message(0, stamp + k))
+
+    def _timesync(self, msg) -> bool:
+        """Takes a TIMESYNC answer to one of our probes as a round-trip sample; True if ``msg`` was TIMESYNC."""
+        if msg.get_type() != "TIMESYNC":
+            return False
+        sent = self._probes.get(msg.ts1)
+        if msg.tc1 != 0 and sent is not None:
+            self.timer.sample(time.monotonic() - sent)
+            self._probes.clear()
+        return True
 
     # --- helpers -------------------------------------------------------------------------------
     def _is_from_vehicle(self, msg) -> bool:
@@ -181,6 +207,7 @@ class MissionClient:
         name = mission_type_name(mission_type)
         self.ch.drain()
         count_msg = mavlink2.MAVLink_mission_count_message(self.sysid, self.compid, count, mission_type)
+        self._probe_rtt()
         self.ch.send(count_msg)
         sent_at: dict[int, float] = {-1: time.monotonic()}  # -1: the MISSION_COUNT
         resent: set[int] = set()  # seqs sent more than once: their round trips are ambiguous (Karn)
@@ -222,6 +249,10 @@ class MissionClient:
                 deadline = now + self.timer.value
                 continue
             if not self._is_from_vehicle(msg):
+                continue
+            if self._timesync(msg):
+                if highest_requested < 0:  # still waiting for the first request: wait as long as the link needs
+                    deadline = max(sent_at[-1] + self.timer.value, now)
                 continue
             mtype = msg.get_type()
             if getattr(msg, "mission_type", 0) != mission_type:
@@ -336,11 +367,14 @@ class MissionClient:
                     raise TransferError(f"{name} download: timeout at item {first} of {count} "
                                         f"({self.retries + 1} tries)", "timeout", at_item=first)
                 self.stats.retries += 1
+                # The wait was the oldest request's: ask for it again, and for any others that
+                # are half a wait old (their answers are likely lost too).
+                oldest = min(asked_at, key=asked_at.get)
                 for seq in sorted(asked_at):
-                    if now - asked_at[seq] >= self.timer.value * 0.5:
+                    if seq == oldest or now - asked_at[seq] >= self.timer.value * 0.5:
                         ask(seq, now)
                 continue
-            if not self._is_from_vehicle(msg) or getattr(msg, "mission_type", 0) != mission_type:
+            if not self._is_from_vehicle(msg) or self._timesync(msg) or getattr(msg, "mission_type", 0) != mission_type:
                 continue
             mtype = msg.get_type()
             if mtype in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.seq in asked_at:
@@ -363,6 +397,7 @@ class MissionClient:
 
     def _exchange(self, request, matches, mission_type: int, timeout_reason: str, at_item: int | None = None):
         """Send ``request`` until a matching answer arrives (or an error ack, or too many tries)."""
+        self._probe_rtt()
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retries += 1
@@ -374,7 +409,12 @@ class MissionClient:
                 if msg is None:
                     self.timer.backoff()
                     break
-                if not self._is_from_vehicle(msg) or getattr(msg, "mission_type", 0) != mission_type:
+                if not self._is_from_vehicle(msg):
+                    continue
+                if self._timesync(msg):
+                    deadline = max(sent + self.timer.value, time.monotonic())
+                    continue
+                if getattr(msg, "mission_type", 0) != mission_type:
                     continue
                 if matches(msg):
                     if attempt == 0:  # Karn: a reply to a resent request has no clear round trip

@@ -33,9 +33,10 @@ from .fleet import GCS_COMPONENT_ID, Endpoint, VehicleLink, parse_connection
 BOOT_CLOCK_TYPES = frozenset({"SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED"})
 ROUTED_TYPES = frozenset({
     "MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT",
-    "MISSION_ITEM", "MISSION_CURRENT", "COMMAND_ACK", "STATUSTEXT",
+    "MISSION_ITEM", "MISSION_CURRENT", "COMMAND_ACK", "STATUSTEXT", "TIMESYNC",
 })
 MAV_TYPE_GCS = 6
+MAV_CMD_REQUEST_MESSAGE = 512  # param1 = the message id: 0, HEARTBEAT
 CLASH_WINDOW_S = 3.0
 REBOOT_THRESHOLD_S = 1.0  # two addresses heard within this window for one sysid = two vehicles
 
@@ -268,6 +269,8 @@ class Channel:
         self._last_poke = 0.0
         # Set by dispatch.jobs.run_jobs: messages go straight to the vehicle's job, not the queue.
         self.job = None
+        self._heartbeat_request = mavlink2.MAVLink_command_long_message(
+            vehicle.system_id, vehicle.component_id, MAV_CMD_REQUEST_MESSAGE, 0, 0, 0, 0, 0, 0, 0, 0)
 
     def deliver(self, msg, mtype: str, address, now: float) -> None:
         buf = msg.get_msgbuf()
@@ -344,10 +347,14 @@ class Channel:
             now = time.monotonic()
             if now >= deadline:
                 return None
-            # Ours may be what was lost (a udpout vehicle only answers once it has heard us).
+            # Ours may be what was lost (a udpout vehicle only answers once it has heard us).  And
+            # rather than wait up to a second for the vehicle's next 1 Hz heartbeat, ask for one
+            # (MAV_CMD_REQUEST_MESSAGE, which ArduPilot and PX4 answer at once).
             if now - self._last_poke >= 0.25:
                 self._last_poke = now
                 self.link.hub.poke_heartbeat(self.link, force=True)
+                if self.link.address_of(self.vehicle.system_id) is not None:
+                    self.send(self._heartbeat_request)
             yield min(0.02, deadline - now)  # heartbeats are not routed to jobs: poll
 
     def other_systems(self) -> list[int]:

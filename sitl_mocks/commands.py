@@ -1,4 +1,4 @@
-"""COMMAND_LONG / COMMAND_INT and MISSION_SET_CURRENT: what a ground station asks the vehicle to do.
+"""COMMAND_LONG / COMMAND_INT, MISSION_SET_CURRENT and TIMESYNC: what a ground station asks the vehicle to do.
 
 Capabilities and other messages on request, mission start / current item / pause, mode, arming, reboot;
 each command is answered with a COMMAND_ACK, anything unknown with MAV_RESULT_UNSUPPORTED.
@@ -27,7 +27,14 @@ class CommandServer:
 
     def handlers(self) -> dict[str, Callable[[Any, Address], None]]:
         return {"MISSION_SET_CURRENT": self._on_set_current, "COMMAND_LONG": self._on_command,
-                "COMMAND_INT": self._on_command}
+                "COMMAND_INT": self._on_command, "TIMESYNC": self._on_timesync}
+
+    def _on_timesync(self, msg, addr: Address) -> None:
+        """A request (tc1 = 0) is answered at once with our clock in tc1 and theirs echoed in ts1,
+        as ArduPilot and PX4 do; the ground station gets a round trip from it."""
+        if int(msg.tc1) == 0:
+            self.link.stats["timesync_answered"] += 1
+            self.link.reply(addr, self.link.mav.timesync_encode(max(1, int(self.link.since_boot() * 1e9)), int(msg.ts1)))
 
     def _valid_current(self, seq: int) -> bool:
         first = 1 if self.missions.flavour.has_home else 0

@@ -34,6 +34,8 @@ def test_sixteen_vehicles_500_items_with_fence_and_rally():
             assert r.verified and r.items == 501 and r.sysid == mock.sysid
             assert r.bytes_sent > 500 * 35 and r.bytes_received > 500 * 30 and r.seconds > 0
             assert holds_plan(mock, m)  # its own plan, not a neighbour's
+            # rather than wait for its 1 Hz heartbeat, we asked for one; the adaptive timer probed the link
+            assert mock.stats["command_512"] >= 1 and mock.stats["timesync_answered"] >= 1
             assert r.fence == ("verified" if m.fence_polygons else "cleared")
             assert r.rally == ("verified" if m.rally_points else "cleared")
             assert len(mock.mission_items(2)) == len(m.rally_points)

@@ -50,6 +50,20 @@ def test_autopilot_version_on_request_has_capabilities_and_uid(vehicle, gcs):
     assert av.uid == vehicle.uid and av.uid != 0
 
 
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_timesync_request_is_answered_at_once_echoing_ts1(flavour):
+    with MockVehicle(sysid=SYS, flavour=flavour) as v, Gcs(v.port) as g:
+        g.heartbeat()
+        g.recv("HEARTBEAT", timeout=2.0)
+        g.send(g.mav.timesync_encode(0, 123456789))
+        t0 = time.monotonic()
+        answer = g.recv("TIMESYNC", timeout=1.0)
+        assert answer is not None and time.monotonic() - t0 < 0.5
+        assert answer.ts1 == 123456789 and answer.tc1 > 0  # our stamp back, the vehicle's clock in tc1
+        g.send(g.mav.timesync_encode(5, 42))  # an answer (tc1 != 0) is not answered again
+        assert g.recv("TIMESYNC", timeout=0.3) is None
+
+
 def test_uids_differ_across_a_fleet_and_repeat_with_the_seed():
     with MockFleet(n=4, seed=5) as a, MockFleet(n=4, seed=5) as b, MockFleet(n=4, seed=6) as c:
         uids_a = [v.uid for v in a.vehicles]

@@ -1,0 +1,114 @@
+"""The ground-station protocol engine driven message by message, with a vehicle played by the test.
+
+A transfer is a generator: it yields how long it will wait and is sent the vehicle's next
+message (or None when that wait ran out).  Here the test is the vehicle, so what the engine
+sends and how long it is prepared to wait can be checked at every step.
+"""
+
+from __future__ import annotations
+
+import time
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from dispatch.fleet import VehicleLink
+from dispatch.protocol import MissionClient
+from missionplan.mission import WireItem
+
+SYSID, COMPID = 4, 1
+
+
+class FakeChannel:
+    def __init__(self) -> None:
+        self.vehicle = VehicleLink("v", "udpout:127.0.0.1:9", SYSID)
+        self.sent: list = []
+
+    def send(self, msg) -> bool:
+        self.sent.append(msg)
+        return True
+
+    def drain(self) -> None:
+        pass
+
+    def types(self) -> list[str]:
+        return [m.get_type() for m in self.sent]
+
+
+def from_vehicle(msg):
+    """``msg`` as it arrives from the vehicle: packed by it and parsed, so its header says who sent it."""
+    return mavlink2.MAVLink(None, 0, 0).parse_buffer(msg.pack(mavlink2.MAVLink(None, SYSID, COMPID)))[0]
+
+
+def items(n: int) -> list[WireItem]:
+    return [WireItem(seq=k, frame=3, command=16, current=0, autocontinue=1, param1=0.0, param2=0.0, param3=0.0,
+                     param4=0.0, x=200_000_000 + k, y=1_150_000_000, z=-5.0, mission_type=0) for k in range(n)]
+
+
+def test_adaptive_upload_takes_its_first_round_trip_from_timesync():
+    """With a 5 s timeout and nothing measured, a lost first MISSION_COUNT would cost 5 s; the
+    TIMESYNC answer that comes back first sets the wait to the link's real round trip."""
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=5.0, retries=3, adaptive=True)
+    job = client.upload(items(2), 0)
+    wait = next(job)
+    assert ch.types() == ["TIMESYNC"] * 3 + ["MISSION_COUNT"] and wait > 4.0
+    probes = [m for m in ch.sent if m.get_type() == "TIMESYNC"]
+    assert all(p.tc1 == 0 for p in probes) and len({p.ts1 for p in probes}) == 3
+    time.sleep(0.02)  # the link's round trip
+    wait = job.send(from_vehicle(mavlink2.MAVLink_timesync_message(987654321, probes[1].ts1)))
+    assert 0.0 < wait < 0.5  # about four round trips, not the 5 s default
+    wait = job.send(None)  # the MISSION_COUNT (or its answer) was lost: sent again at once
+    assert ch.types()[-1] == "MISSION_COUNT" and wait < 1.0
+    for seq in range(2):
+        job.send(from_vehicle(mavlink2.MAVLink_mission_request_message(255, 190, seq, 0)))
+        assert ch.sent[-1].get_type() == "MISSION_ITEM_INT" and ch.sent[-1].seq == seq
+    try:
+        job.send(from_vehicle(mavlink2.MAVLink_mission_ack_message(255, 190, 0, 0)))
+    except StopIteration as done:
+        assert done.value == 2
+    else:
+        raise AssertionError("the upload did not end at the ACCEPTED ack")
+
+
+def test_fixed_timeout_sends_no_probe_and_ignores_stray_timesync():
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.5, retries=3, adaptive=False)
+    job = client.upload(items(1), 0)
+    assert next(job) > 1.4 and ch.types() == ["MISSION_COUNT"]
+    # a vehicle's own TIMESYNC request (tc1 = 0) is no answer to anything of ours
+    assert job.send(from_vehicle(mavlink2.MAVLink_timesync_message(0, 5))) > 1.3
+    assert ch.types() == ["MISSION_COUNT"]
+
+
+def test_windowed_download_keeps_five_requests_in_flight_and_re_requests_the_lost():
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.0, retries=3, adaptive=False)
+    job = client.download(0, window=5)
+    next(job)
+    job.send(from_vehicle(mavlink2.MAVLink_mission_count_message(255, 190, 8, 0)))
+    requested = [m.seq for m in ch.sent if m.get_type() == "MISSION_REQUEST_INT"]
+    assert requested == [0, 1, 2, 3, 4]
+    held = items(8)
+
+    def answer(seq):
+        w = held[seq]
+        return from_vehicle(mavlink2.MAVLink_mission_item_int_message(
+            255, 190, seq, w.frame, w.command, 0, 1, 0, 0, 0, 0, w.x, w.y, w.z, 0))
+
+    job.send(answer(1))  # 0 lost; 1 arrives: one more request goes out, the window stays at five
+    assert [m.seq for m in ch.sent if m.get_type() == "MISSION_REQUEST_INT"][-1] == 5
+    for seq in (2, 3, 4, 5):
+        job.send(answer(seq))
+    before = len(ch.sent)
+    job.send(None)  # the wait (the oldest request's) ran out: 0 is asked for again; 6 and 7 are fresh
+    assert [m.seq for m in ch.sent[before:]] == [0] and ch.sent[-1].get_type() == "MISSION_REQUEST_INT"
+    for seq in (7, 0):
+        job.send(answer(seq))
+    try:
+        job.send(answer(6))
+    except StopIteration as done:
+        got = done.value
+    else:
+        raise AssertionError("the download did not end with every item")
+    assert [w.seq for w in got] == list(range(8)) and [w.x for w in got] == [w.x for w in held]
+    assert ch.sent[-1].get_type() == "MISSION_ACK"
