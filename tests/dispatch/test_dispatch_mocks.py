@@ -355,7 +355,10 @@ def test_tcp_link(tmp_path):
                     if key.data == "udp":
                         conn.sendall(udp.recv(65535))
                     else:
-                        data = conn.recv(65535)
+                        try:
+                            data = conn.recv(65535)
+                        except ConnectionResetError:  # the uploader closed with our answer unread
+                            data = b""
                         if not data:
                             return
                         for msg in parser.parse_buffer(data) or []:  # one datagram per frame
