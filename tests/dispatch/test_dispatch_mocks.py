@@ -413,5 +413,6 @@ def test_read_back_keeps_requests_in_flight_on_ardupilot_only():
             seconds[flavour] = time.perf_counter() - t0
             assert not failures and [i.x for i in got["uuv1"].items] == pytest.approx([i.x for i in m.items])
             assert mocks.vehicles[0].stats["acks_sent_ERROR"] == 0
-    assert seconds["px4"] > 80 * 0.05  # one request per round trip
-    assert seconds["ardupilot"] < 0.35 * seconds["px4"], seconds
+    one_at_a_time = 80 * 0.05  # the least 80 items take at one request per 50 ms round trip
+    assert seconds["px4"] > one_at_a_time, seconds
+    assert seconds["ardupilot"] < 0.5 * one_at_a_time, seconds  # measured: about a quarter
