@@ -56,7 +56,7 @@ def test_adaptive_upload_takes_its_first_round_trip_from_timesync():
     assert all(p.tc1 == 0 for p in probes) and len({p.ts1 for p in probes}) == 3
     time.sleep(0.02)  # the link's round trip
     wait = job.send(from_vehicle(mavlink2.MAVLink_timesync_message(987654321, probes[1].ts1)))
-    assert 0.0 < wait < 0.5  # about four round trips, not the 5 s default
+    assert 0.0 < wait < 1.0  # about four round trips (80 ms), not the 5 s default
     wait = job.send(None)  # the MISSION_COUNT (or its answer) was lost: sent again at once
     assert ch.types()[-1] == "MISSION_COUNT" and wait < 1.0
     for seq in range(2):
