@@ -91,8 +91,7 @@ def encode_unsigned(msg, seq: int, sysid: int, compid: int) -> bytes:
     msgid = cls.id
     header = bytes((0xFD, len(payload), 0, 0, seq & 0xFF, sysid, compid,
                     msgid & 0xFF, (msgid >> 8) & 0xFF, msgid >> 16))
-    crc = mcrf4xx(bytes((cls.crc_extra,)), mcrf4xx(header[1:] + payload, 0xFFFF))
-    return header + payload + crc.to_bytes(2, "little")
+    return _with_crc(header, payload, cls.crc_extra)
 
 
 # --- MAVLink 2 signing of whole frames (for bytes that another library packed) ---------------------

@@ -320,24 +320,14 @@ class MissionClient:
         list_msg = mavlink2.MAVLink_mission_request_list_message(self.sysid, self.compid, mission_type)
         count = (yield from self._exchange(list_msg, lambda m: m.get_type() == "MISSION_COUNT", mission_type,
                                f"{name} download: no MISSION_COUNT in answer to MISSION_REQUEST_LIST")).count
-        if window <= 1:
-            out: list[WireItem] = []
-            for seq in range(count):
-                req = mavlink2.MAVLink_mission_request_int_message(self.sysid, self.compid, seq, mission_type)
-                msg = yield from self._exchange(
-                    req, lambda m, s=seq: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == s,
-                    mission_type, f"{name} download: timeout at item {seq} of {count}", at_item=seq)
-                out.append(_wire_from_msg(msg))
-                if progress is not None:
-                    progress(f"{name} verify", seq + 1, count)
-        else:
-            out = yield from self._download_windowed(count, mission_type, window, progress)
+        out = yield from self._download_items(count, mission_type, max(1, window), progress)
         self.ch.send(mavlink2.MAVLink_mission_ack_message(self.sysid, self.compid, MAV_MISSION_ACCEPTED,
                                                           mission_type))
         return out
 
-    def _download_windowed(self, count: int, mission_type: int, window: int, progress):
-        """Items 0..count-1 with up to ``window`` requests in flight; a timeout re-requests those still missing."""
+    def _download_items(self, count: int, mission_type: int, window: int, progress):
+        """Items 0..count-1 with up to ``window`` requests in flight (1: one at a time); a timeout
+        re-requests the oldest, and any other half a wait old."""
         name = mission_type_name(mission_type)
         got: dict[int, WireItem] = {}
         asked_at: dict[int, float] = {}  # in flight: seq -> when last requested

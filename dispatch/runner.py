@@ -121,12 +121,11 @@ class _Failed(Exception):
     pass
 
 
-def _upload_extra(vehicle, acc: _Acc, mission: Mission, mission_type: int, verify: bool, progress) -> str:
+def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int, verify: bool, progress) -> str:
     """Fence or rally: returns its status; a vehicle without support is reported, not failed.
 
     With nothing of this type in the plan, an empty upload clears what the vehicle holds ("cleared");
     a vehicle without the type then has nothing to clear ("none")."""
-    items = wire_items(mission, mission_type)
     label = mission_type_name(mission_type)
     try:
         yield from vehicle.upload(items, mission_type, progress)
@@ -241,10 +240,10 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
             raise _Failed("mission upload: no MISSION_ACK after the last item")
         # Like QGroundControl, the plan is the vehicle's whole state: a plan without a fence (or
         # rally points) clears the vehicle's old one, which could belong to another area.
-        acc.fence_items = len(wire_items(mission, MissionType.FENCE))
-        acc.fence = yield from _upload_extra(vehicle, acc, mission, MissionType.FENCE, verify, prog)
-        acc.rally_items = len(mission.rally_points)
-        acc.rally = yield from _upload_extra(vehicle, acc, mission, MissionType.RALLY, verify, prog)
+        fence, rally = wire_items(mission, MissionType.FENCE), wire_items(mission, MissionType.RALLY)
+        acc.fence_items, acc.rally_items = len(fence), len(rally)
+        acc.fence = yield from _upload_extra(vehicle, acc, mission, fence, MissionType.FENCE, verify, prog)
+        acc.rally = yield from _upload_extra(vehicle, acc, mission, rally, MissionType.RALLY, verify, prog)
         if start:
             first = 1 if mission.has_home_item else 0
             try:

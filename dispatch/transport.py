@@ -37,6 +37,11 @@ ROUTED_TYPES = frozenset({
 })
 MAV_TYPE_GCS = 6
 MAV_CMD_REQUEST_MESSAGE = 512  # param1 = the message id: 0, HEARTBEAT
+
+
+def signing_clock() -> int:
+    """MAVLink 2 signing time: 10 µs units since 2015-01-01; it must never go backwards."""
+    return int((time.time() - 1420070400) * 100_000)
 CLASH_WINDOW_S = 3.0
 REBOOT_THRESHOLD_S = 1.0  # two addresses heard within this window for one sysid = two vehicles
 
@@ -96,8 +101,7 @@ class Link:
             self.packer.signing.secret_key = signing_key
             self.packer.signing.sign_outgoing = True
             self.packer.signing.link_id = hub.next_link_id()
-            # Signing timestamps count 10 µs units since 2015-01-01 and must never go backwards.
-            self.packer.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+            self.packer.signing.timestamp = signing_clock()
         self.peers: dict[object, _Peer] = {}
         self.seen: dict[int, SeenSystem] = {}
         self.channels: dict[int, "Channel"] = {}
@@ -160,7 +164,7 @@ class Link:
             signing = self.packer.signing
             for frame in frames:
                 # as pymavlink does: use the timestamp, then step it (a receiver refuses a repeated one)
-                stamp = max(signing.timestamp, int((time.time() - 1420070400) * 100_000))
+                stamp = max(signing.timestamp, signing_clock())
                 signed = signed_frame(frame, self.signing_key, signing.link_id, stamp)
                 if signed is None:
                     return None

@@ -14,7 +14,7 @@ from .flavours import MISSION
 from .link import Address
 from .mission_server import MissionServer, source
 
-MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 0, 2, 3, 4
+MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 0, 3, 4
 
 
 class CommandServer:

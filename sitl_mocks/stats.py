@@ -17,7 +17,8 @@ class Stats(dict):
     ``legacy_items``, ``requests_sent``, ``rerequests``, ``invalid_sequence``, ``denied``,
     ``out_of_sequence_ignored`` (PX4), ``items_without_transfer``, ``acks_sent_<RESULT>``.
     Download: ``downloads_started``, ``items_sent``, ``acks_received``, ``downloads_acked``.
-    Other: ``clears``, ``commands``, ``command_<id>``, ``reboots``, ``went_silent``.
+    Other: ``clears``, ``commands``, ``command_<id>``, ``timesync_answered``, ``reboots``, ``went_silent``,
+    ``handler_errors``.
     """
 
     def __missing__(self, key: str) -> int:
