@@ -80,9 +80,12 @@ class RetryTimer:
     Fixed: ``timeout``.  Adaptive: four times the median of the last 16 round trips
     (never under ``ADAPTIVE_FLOOR_S``), growing 1.5 times with each timeout until the vehicle
     answers again (a gentler back-off than TCP's doubling: here loss is noise on the
-    link, not congestion).  The median, not a mean: on a lossy link a share of the
-    samples include the vehicle's own re-request interval, and they must not set the pace.
-    Until three samples are in, the wait is at most ``timeout``.
+    link, not congestion), up to the larger of four times that and ``timeout``.  The
+    median, not a mean: on a lossy link a share of the samples include the vehicle's own
+    re-request interval, and they must not set the pace.  Until three samples are in, the
+    wait is at most ``timeout``.
+
+    Adaptive mode retries sooner but is no less patient: see :meth:`exhausted`.
     """
 
     def __init__(self, timeout: float, adaptive: bool):
@@ -97,7 +100,7 @@ class RetryTimer:
             self.factor = 1.0
 
     def backoff(self) -> None:
-        self.factor = min(self.factor * 1.5, 4.0)
+        self.factor = min(self.factor * 1.5, 1e4)  # bounded in :attr:`value`
 
     def answered(self) -> None:
         """The vehicle answered (a round trip too ambiguous to sample): the link is alive, stop backing off."""
@@ -111,10 +114,23 @@ class RetryTimer:
     def value(self) -> float:
         if not self.adaptive or not self.samples:
             return self.base
-        value = max(ADAPTIVE_FLOOR_S, 4.0 * statistics.median(self.samples)) * self.factor
+        paced = max(ADAPTIVE_FLOOR_S, 4.0 * statistics.median(self.samples))
+        value = min(paced * self.factor, max(4.0 * paced, self.base))
         if len(self.samples) < 3:  # too few to trust above the configured timeout
             value = min(value, self.base)
         return min(ADAPTIVE_CEILING_S, value)
+
+    def exhausted(self, timeouts: int, limit: int, stalled_for: float) -> bool:
+        """Give up after ``timeouts`` timeouts in a row and ``stalled_for`` seconds without progress?
+
+        After more than ``limit`` timeouts; adaptive, only once the transfer has also stalled
+        for as long as the fixed timer would have waited, ``timeout`` x (``limit`` + 1).  On a
+        quick link the adaptive waits are milliseconds, and a vehicle (or a loaded ground
+        station running sixteen transfers) that pauses for a fraction of a second must not
+        fail an upload the fixed timer would have finished."""
+        if timeouts <= limit:
+            return False
+        return not self.adaptive or stalled_for >= self.base * (limit + 1)
 
 
 @dataclass
@@ -213,6 +229,7 @@ class MissionClient:
         resent: set[int] = set()  # seqs sent more than once: their round trips are ambiguous (Karn)
         highest_requested = -1  # highest seq the vehicle has asked for
         timeouts_in_row = 0
+        progress_at = time.monotonic()  # when the vehicle last asked for a new item
         deadline = time.monotonic() + self.timer.value
         while True:
             msg = (yield deadline - time.monotonic())
@@ -222,15 +239,15 @@ class MissionClient:
                 self.timer.backoff()
                 # Waiting for the final ACK: every item went out, so a read-back settles it sooner.
                 limit = min(self.retries, self.ack_retries) if count and (count - 1) in sent_at else self.retries
-                if timeouts_in_row > limit:
+                if self.timer.exhausted(timeouts_in_row, limit, now - progress_at):
                     if highest_requested < 0:
                         raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
-                                            f"{self.retries + 1} tries", "timeout", at_item=0)
+                                            f"{timeouts_in_row} tries", "timeout", at_item=0)
                     if count and (count - 1) in sent_at:
                         raise TransferError(f"{name} upload: no MISSION_ACK after the last item "
                                             f"({count} items sent)", "timeout", at_item=count)
                     raise TransferError(f"{name} upload: timeout at item {highest_requested + 1} of {count} "
-                                        f"(vehicle stopped requesting after {self.retries} retries)",
+                                        f"(vehicle stopped requesting after {timeouts_in_row - 1} retries)",
                                         "timeout", at_item=highest_requested + 1)
                 self.stats.retries += 1
                 if highest_requested < 0:
@@ -241,7 +258,7 @@ class MissionClient:
                     # once: send the last requested item and, growing with each timeout in a row,
                     # the ones after it.  A vehicle takes the item it expects whether or not it
                     # asked for it and drops (or INVALID_SEQUENCE-acks) the others.
-                    window = min(timeouts_in_row + 1, count - highest_requested)
+                    window = min(min(timeouts_in_row, self.retries) + 1, count - highest_requested)
                     for seq in range(highest_requested, highest_requested + window):
                         self.ch.send(self._item_msg(items[seq]))
                         resent.add(seq)
@@ -269,6 +286,7 @@ class MissionClient:
                         self.timer.answered()
                     highest_requested = seq
                     timeouts_in_row = 0
+                    progress_at = now
                     if progress is not None:
                         progress(f"{name} upload", seq, count)
                 else:
@@ -334,6 +352,7 @@ class MissionClient:
         resent: set[int] = set()
         next_seq = 0
         timeouts_in_row = 0
+        progress_at = time.monotonic()  # when the last new item arrived
 
         def ask(seq: int, now: float) -> None:
             if seq in asked_at:
@@ -352,10 +371,10 @@ class MissionClient:
             if msg is None:
                 timeouts_in_row += 1
                 self.timer.backoff()
-                if timeouts_in_row > self.retries:
+                if self.timer.exhausted(timeouts_in_row, self.retries, now - progress_at):
                     first = min(asked_at)
                     raise TransferError(f"{name} download: timeout at item {first} of {count} "
-                                        f"({self.retries + 1} tries)", "timeout", at_item=first)
+                                        f"({timeouts_in_row} tries)", "timeout", at_item=first)
                 self.stats.retries += 1
                 # The wait was the oldest request's: ask for it again, and for any others that
                 # are half a wait old (their answers are likely lost too).
@@ -376,6 +395,7 @@ class MissionClient:
                     self.timer.answered()
                 got[seq] = _wire_from_msg(msg)
                 timeouts_in_row = 0
+                progress_at = now
                 if progress is not None:
                     progress(f"{name} verify", len(got), count)
             elif mtype == "MISSION_ACK" and msg.type not in (MAV_MISSION_ACCEPTED, MAV_MISSION_INVALID_SEQUENCE):
@@ -388,7 +408,9 @@ class MissionClient:
     def _exchange(self, request, matches, mission_type: int, timeout_reason: str, at_item: int | None = None):
         """Send ``request`` until a matching answer arrives (or an error ack, or too many tries)."""
         self._probe_rtt()
-        for attempt in range(self.retries + 1):
+        started = time.monotonic()
+        attempt = 0
+        while True:
             if attempt:
                 self.stats.retries += 1
             sent = time.monotonic()
@@ -398,6 +420,7 @@ class MissionClient:
                 msg = (yield deadline - time.monotonic())
                 if msg is None:
                     self.timer.backoff()
+                    attempt += 1
                     break
                 if not self._is_from_vehicle(msg):
                     continue
@@ -418,7 +441,8 @@ class MissionClient:
                     raise TransferError(f"{timeout_reason.split(':')[0]}: vehicle answered "
                                         f"{mission_result_name(msg.type)}", kind, result=msg.type,
                                         at_item=at_item)
-        raise TransferError(timeout_reason + f" ({self.retries + 1} tries)", "timeout", at_item=at_item)
+            if self.timer.exhausted(attempt, self.retries, time.monotonic() - started):
+                raise TransferError(timeout_reason + f" ({attempt} tries)", "timeout", at_item=at_item)
 
     # --- clear, set current, start ------------------------------------------------------------
     def clear(self, mission_type: int = MissionType.MISSION):

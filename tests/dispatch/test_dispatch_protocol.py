@@ -112,3 +112,45 @@ def test_windowed_download_keeps_five_requests_in_flight_and_re_requests_the_los
         raise AssertionError("the download did not end with every item")
     assert [w.seq for w in got] == list(range(8)) and [w.x for w in got] == [w.x for w in held]
     assert ch.sent[-1].get_type() == "MISSION_ACK"
+
+
+def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one():
+    """On loopback the adaptive wait is milliseconds; a vehicle (or a loaded ground station)
+    that stalls for a moment must not fail an upload the fixed 0.2 s x 3 tries would finish."""
+    from dispatch.protocol import TransferError
+
+    def learnt_upload(adaptive: bool):
+        ch = FakeChannel()
+        client = MissionClient(ch, timeout=0.2, retries=2, adaptive=adaptive)
+        job = client.upload(items(100), 0)
+        next(job)
+        for seq in range(5):  # five quick round trips teach the adaptive timer the link
+            wait = job.send(from_vehicle(mavlink2.MAVLink_mission_request_int_message(255, 190, seq, 0)))
+        return job, wait
+
+    job, wait = learnt_upload(adaptive=True)
+    assert wait < 0.05  # it learnt a fast link
+    started = time.monotonic()
+    waits = []
+    for _ in range(12):  # twelve timeouts in a row, but in much less than 0.2 s x 3 of stall
+        waits.append(job.send(None))
+    assert time.monotonic() - started < 0.3
+    assert all(b > a - 1e-3 for a, b in zip(waits, waits[1:]))  # backing off ...
+    assert waits[0] < 0.05 and 0.15 < waits[-1] <= 0.2  # ... up to the configured timeout
+    time.sleep(0.6 - (time.monotonic() - started))
+    try:
+        job.send(None)
+    except TransferError as e:
+        assert e.kind == "timeout" and e.at_item == 5
+    else:
+        raise AssertionError("no give-up after a stall as long as the fixed timer's patience")
+
+    job, _ = learnt_upload(adaptive=False)
+    job.send(None)
+    job.send(None)
+    try:
+        job.send(None)  # the third timeout in a row: retries=2 are spent
+    except TransferError as e:
+        assert e.kind == "timeout"
+    else:
+        raise AssertionError("the fixed timer did not give up after its retries")
