@@ -46,6 +46,8 @@ fewer points than the finished lattices (irregular area, r = 5: 232 -> 219).
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -378,13 +380,26 @@ def _tightened(screened: list, fine: Samples, domain: ClassDomain, grid_nmi: flo
 def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float):
     """The structured layout of one value class: each connected piece on its own."""
     pieces = polygons_of(domain.water)
-    chosen = []
+    subs = []
     for piece in pieces:
         place = domain.place.intersection(piece.buffer(1e-9)) if len(pieces) > 1 else domain.place
         if place.is_empty or place.area < 1e-3 * piece.area:
             place = piece
-        sub = ClassDomain(domain.value_class, domain.radius, piece, place)
-        chosen.append(structured_piece_layout(piece, sub, spacing, grid_nmi))
+        # Prepared here, once: the pieces' layouts run in threads and must not prepare a shared geometry
+        shapely.prepare([piece, place])
+        subs.append(ClassDomain(domain.value_class, domain.radius, piece, place))
+
+    def lay_out(sub: ClassDomain) -> Candidate:
+        return structured_piece_layout(sub.water, sub, spacing, grid_nmi)
+
+    # The pieces are independent (one input, one result each), and shapely and numpy release
+    # the GIL for their array work, so threads lay them out side by side.
+    workers = min(len(subs), os.cpu_count() or 1)
+    if workers > 1:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            chosen = list(pool.map(lay_out, subs))
+    else:
+        chosen = [lay_out(sub) for sub in subs]
     # Each piece is proven covered on its own (samples and exact test), so their union
     # covers the class's water; make_layout checks the whole once more.
     pts = np.concatenate([c.points for c in chosen]) if chosen else np.empty((0, 2))
