@@ -80,10 +80,9 @@ class RetryTimer:
     Fixed: ``timeout``.  Adaptive: four times the median of the last 16 round trips
     (never under ``ADAPTIVE_FLOOR_S``), growing 1.5 times with each timeout until the vehicle
     answers again (a gentler back-off than TCP's doubling: here loss is noise on the
-    link, not congestion), up to the larger of four times that and ``timeout``.  The
-    median, not a mean: on a lossy link a share of the samples include the vehicle's own
-    re-request interval, and they must not set the pace.  Until three samples are in, the
-    wait is at most ``timeout``.
+    link, not congestion), up to four times.  The median, not a mean: on a lossy link a
+    share of the samples include the vehicle's own re-request interval, and they must not
+    set the pace.  Until three samples are in, the wait is at most ``timeout``.
 
     Adaptive mode retries sooner but is no less patient: see :meth:`exhausted`.
     """
@@ -93,18 +92,20 @@ class RetryTimer:
         self.adaptive = adaptive
         self.samples: deque[float] = deque(maxlen=16)
         self.factor = 1.0
+        self.patient = False  # retries spent, not yet given up: wait ``timeout`` at a time
 
     def sample(self, rtt: float) -> None:
         if rtt >= 0:
             self.samples.append(rtt)
-            self.factor = 1.0
+            self.answered()
 
     def backoff(self) -> None:
-        self.factor = min(self.factor * 1.5, 1e4)  # bounded in :attr:`value`
+        self.factor = min(self.factor * 1.5, 4.0)
 
     def answered(self) -> None:
         """The vehicle answered (a round trip too ambiguous to sample): the link is alive, stop backing off."""
         self.factor = 1.0
+        self.patient = False
 
     @property
     def srtt(self) -> float | None:
@@ -114,8 +115,9 @@ class RetryTimer:
     def value(self) -> float:
         if not self.adaptive or not self.samples:
             return self.base
-        paced = max(ADAPTIVE_FLOOR_S, 4.0 * statistics.median(self.samples))
-        value = min(paced * self.factor, max(4.0 * paced, self.base))
+        value = max(ADAPTIVE_FLOOR_S, 4.0 * statistics.median(self.samples)) * self.factor
+        if self.patient:
+            value = max(value, self.base)
         if len(self.samples) < 3:  # too few to trust above the configured timeout
             value = min(value, self.base)
         return min(ADAPTIVE_CEILING_S, value)
@@ -127,10 +129,15 @@ class RetryTimer:
         for as long as the fixed timer would have waited, ``timeout`` x (``limit`` + 1).  On a
         quick link the adaptive waits are milliseconds, and a vehicle (or a loaded ground
         station running sixteen transfers) that pauses for a fraction of a second must not
-        fail an upload the fixed timer would have finished."""
+        fail an upload the fixed timer would have finished.  Until then the waits are
+        ``timeout`` long, as the fixed timer's (no storm of resends into a stalled link)."""
         if timeouts <= limit:
             return False
-        return not self.adaptive or stalled_for >= self.base * (limit + 1)
+        if not self.adaptive or stalled_for >= self.base * (limit + 1):
+            self.patient = False  # the next transfer starts at the link's pace again
+            return True
+        self.patient = True
+        return False
 
 
 @dataclass
@@ -237,9 +244,13 @@ class MissionClient:
             if msg is None:
                 timeouts_in_row += 1
                 self.timer.backoff()
-                # Waiting for the final ACK: every item went out, so a read-back settles it sooner.
-                limit = min(self.retries, self.ack_retries) if count and (count - 1) in sent_at else self.retries
-                if self.timer.exhausted(timeouts_in_row, limit, now - progress_at):
+                if count and (count - 1) in sent_at and self.ack_retries < self.retries:
+                    # Waiting for the final ACK: every item went out, so the read-back that
+                    # follows settles it sooner, and with its own patience.
+                    give_up = timeouts_in_row > self.ack_retries
+                else:
+                    give_up = self.timer.exhausted(timeouts_in_row, self.retries, now - progress_at)
+                if give_up:
                     if highest_requested < 0:
                         raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
                                             f"{timeouts_in_row} tries", "timeout", at_item=0)

@@ -154,3 +154,27 @@ def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one
         assert e.kind == "timeout"
     else:
         raise AssertionError("the fixed timer did not give up after its retries")
+
+
+def test_a_lost_final_ack_is_left_to_the_read_back_at_once():
+    """Every item went out and a read-back follows (ack_retries < retries): the adaptive timer's
+    patience would only delay the read-back that settles it, so the upload gives up after its
+    ack retries however quick they were."""
+    from dispatch.protocol import TransferError
+
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.0, retries=5, adaptive=True, ack_retries=2)
+    job = client.upload(items(4), 0)
+    next(job)
+    for seq in range(4):
+        job.send(from_vehicle(mavlink2.MAVLink_mission_request_int_message(255, 190, seq, 0)))
+    started = time.monotonic()
+    job.send(None)
+    job.send(None)
+    try:
+        job.send(None)
+    except TransferError as e:
+        assert e.kind == "timeout" and e.at_item == 4 and "MISSION_ACK" in e.reason
+    else:
+        raise AssertionError("still waiting for the final ACK after its retries")
+    assert time.monotonic() - started < 0.5
