@@ -23,18 +23,11 @@ from missionplan.missions import build_mission  # noqa: E402
 
 FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures"  # ../shared beside the project
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-# The helpers live in mavsdk_oracle.py (shared with test_exported_files.py); the old names still work here.
-from mavsdk_oracle import (  # noqa: E402, F401
-    MAV_AUTOPILOT_ARDUPILOTMEGA,
-    MAV_AUTOPILOT_PX4,
-    HeartbeatVehicle,
+# The helpers live in mavsdk_oracle.py (shared with test_exported_files.py).
+from mavsdk_oracle import (  # noqa: E402
     assert_fence_and_rally,
-    assert_item,
     assert_mission_items,
     f32,
-    make_importer as _importer,
-    same,
-    wire_xy,
 )
 
 
