@@ -122,6 +122,17 @@ def test_one_seed_one_layout(scenario, layouts, method):
     assert again.value_class == layouts[method].value_class
 
 
+def test_the_default_on_threads_is_the_default_on_one(scenario, layouts, monkeypatch):
+    """The pieces of a class's water are laid out in threads, one per core: same points, same order."""
+    import missionplan.layout.structured as structured
+
+    monkeypatch.setattr(structured.os, "cpu_count", lambda: 1)
+    serial = make_layout(scenario, "default")
+    assert any(len(st["pieces"]) > 1 for st in layouts["default"].stats.values())  # threads were used
+    assert np.array_equal(serial.points, layouts["default"].points)
+    assert serial.value_class == layouts["default"].value_class
+
+
 @pytest.mark.parametrize("method", ("paper", "baseline"))
 def test_another_seed_another_random_layout(scenario, layouts, method):
     other = make_layout(scenario, method, seed=11)
