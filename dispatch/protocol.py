@@ -84,7 +84,7 @@ class RetryTimer:
     share of the samples include the vehicle's own re-request interval, and they must not
     set the pace.  Until three samples are in, the wait is at most ``timeout``.
 
-    Adaptive mode retries sooner but is no less patient: see :meth:`exhausted`.
+    Adaptive mode retries sooner but is no less patient: see :meth:`timed_out`.
     """
 
     def __init__(self, timeout: float, adaptive: bool):
@@ -98,9 +98,6 @@ class RetryTimer:
         if rtt >= 0:
             self.samples.append(rtt)
             self.answered()
-
-    def backoff(self) -> None:
-        self.factor = min(self.factor * 1.5, 4.0)
 
     def answered(self) -> None:
         """The vehicle answered (a round trip too ambiguous to sample): the link is alive, stop backing off."""
@@ -122,18 +119,20 @@ class RetryTimer:
             value = min(value, self.base)
         return min(ADAPTIVE_CEILING_S, value)
 
-    def exhausted(self, timeouts: int, limit: int, stalled_for: float) -> bool:
-        """Give up after ``timeouts`` timeouts in a row and ``stalled_for`` seconds without progress?
+    def timed_out(self, timeouts: int, limit: int, stalled_for: float, *, patient: bool = True) -> bool:
+        """A wait ran out (the ``timeouts``-th in a row, ``stalled_for`` seconds since the transfer
+        last made progress): backs off, and says whether to give up.
 
-        After more than ``limit`` timeouts; adaptive, only once the transfer has also stalled
-        for as long as the fixed timer would have waited, ``timeout`` x (``limit`` + 1).  On a
-        quick link the adaptive waits are milliseconds, and a vehicle (or a loaded ground
-        station running sixteen transfers) that pauses for a fraction of a second must not
-        fail an upload the fixed timer would have finished.  Until then the waits are
+        After more than ``limit`` timeouts; adaptive and ``patient``, only once the transfer has
+        also stalled for as long as the fixed timer would have waited, ``timeout`` x (``limit``
+        + 1).  On a quick link the adaptive waits are milliseconds, and a vehicle (or a loaded
+        ground station running sixteen transfers) that pauses for a fraction of a second must
+        not fail an upload the fixed timer would have finished.  Until then the waits are
         ``timeout`` long, as the fixed timer's (no storm of resends into a stalled link)."""
+        self.factor = min(self.factor * 1.5, 4.0)
         if timeouts <= limit:
             return False
-        if not self.adaptive or stalled_for >= self.base * (limit + 1):
+        if not (self.adaptive and patient) or stalled_for >= self.base * (limit + 1):
             self.patient = False  # the next transfer starts at the link's pace again
             return True
         self.patient = True
@@ -243,14 +242,11 @@ class MissionClient:
             now = time.monotonic()
             if msg is None:
                 timeouts_in_row += 1
-                self.timer.backoff()
-                if count and (count - 1) in sent_at and self.ack_retries < self.retries:
-                    # Waiting for the final ACK: every item went out, so the read-back that
-                    # follows settles it sooner, and with its own patience.
-                    give_up = timeouts_in_row > self.ack_retries
-                else:
-                    give_up = self.timer.exhausted(timeouts_in_row, self.retries, now - progress_at)
-                if give_up:
+                # Waiting for the final ACK with a read-back to follow: every item went out, and
+                # the read-back settles it sooner, with its own patience.
+                ack_only = bool(count) and (count - 1) in sent_at and self.ack_retries < self.retries
+                if self.timer.timed_out(timeouts_in_row, self.ack_retries if ack_only else self.retries,
+                                        now - progress_at, patient=not ack_only):
                     if highest_requested < 0:
                         raise TransferError(f"{name} upload: no answer to MISSION_COUNT after "
                                             f"{timeouts_in_row} tries", "timeout", at_item=0)
@@ -381,8 +377,7 @@ class MissionClient:
             now = time.monotonic()
             if msg is None:
                 timeouts_in_row += 1
-                self.timer.backoff()
-                if self.timer.exhausted(timeouts_in_row, self.retries, now - progress_at):
+                if self.timer.timed_out(timeouts_in_row, self.retries, now - progress_at):
                     first = min(asked_at)
                     raise TransferError(f"{name} download: timeout at item {first} of {count} "
                                         f"({timeouts_in_row} tries)", "timeout", at_item=first)
@@ -430,7 +425,6 @@ class MissionClient:
             while True:
                 msg = (yield deadline - time.monotonic())
                 if msg is None:
-                    self.timer.backoff()
                     attempt += 1
                     break
                 if not self._is_from_vehicle(msg):
@@ -452,7 +446,7 @@ class MissionClient:
                     raise TransferError(f"{timeout_reason.split(':')[0]}: vehicle answered "
                                         f"{mission_result_name(msg.type)}", kind, result=msg.type,
                                         at_item=at_item)
-            if self.timer.exhausted(attempt, self.retries, time.monotonic() - started):
+            if self.timer.timed_out(attempt, self.retries, time.monotonic() - started):
                 raise TransferError(timeout_reason + f" ({attempt} tries)", "timeout", at_item=at_item)
 
     # --- clear, set current, start ------------------------------------------------------------
