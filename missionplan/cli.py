@@ -58,7 +58,7 @@ def cmd_layout(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     check_replaceable_dir(args.output, what="a layout output", marker="layout.geojson",
-                          allowed=lambda rel: rel in ("layout.geojson", "layout.png"))
+                          allowed=lambda rel: rel in ("layout.geojson", "layout.png", "layout.html"))
     note(f"laying out detection points for {scenario.name} ...", quiet=args.quiet)
     layout = make_layout(scenario, args.method, seed=args.seed, spacing=args.spacing)
     with atomic_output_dir(args.output) as tmp:
@@ -86,10 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="output folder (replaced atomically)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--no-plots", action="store_true", help="skip plan.png and convergence.png")
+    p.add_argument("--no-plots", action="store_true", help="skip the maps (plan.png, plan.html, convergence.png)")
     p.set_defaults(func=cmd_plan)
 
-    p = sub.add_parser("layout", help="lay out detection points, prove coverage, write layout.geojson/.png")
+    p = sub.add_parser("layout", help="lay out detection points, prove coverage, write layout.geojson/.png/.html")
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("-o", "--output", required=True, help="output folder (replaced atomically)")
     p.add_argument("--method", choices=("default", "paper", "baseline"), default=None,

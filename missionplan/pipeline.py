@@ -129,10 +129,9 @@ class Plan:
                 files.write_wpl(v.mission, safe_child(tmp, f"{v.name}.waypoints"))
             (tmp / "plan.geojson").write_text(json.dumps(self.geojson(), indent=1))
             if plots:
-                from . import plotting
+                from .maps import write_plan_maps
 
-                plotting.plot_plan(self, tmp / "plan.png")
-                plotting.plot_convergence(self.routing.history, tmp / "convergence.png", title=self.scenario.name)
+                write_plan_maps(self, tmp)
             seconds = dict(self.seconds)
             seconds["write"] = time.perf_counter() - t0
             summary = self.summary()
@@ -183,7 +182,7 @@ class Plan:
 
 
 # What a plan output folder holds; Plan.write replaces only a folder of these (see check_output_dir).
-OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "convergence.png")
+OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "plan.html", "convergence.png")
 OUTPUT_SUFFIXES = (".plan", ".waypoints")
 
 

@@ -104,6 +104,15 @@ def command_name(command: int) -> str:
         return f"MAV_CMD {int(command)}"
 
 
+def fence_circle_ring(circle, vertices: int = CIRCLE_VERTICES) -> np.ndarray:
+    """A fence circle as a (vertices, 2) ring of (lon, lat) on the WGS84 geodesic circle (not closed)."""
+    lat, lon = circle.center
+    az = np.linspace(0.0, 360.0, vertices, endpoint=False)
+    lons, lats, _ = WGS84_GEOD.fwd(np.full_like(az, lon), np.full_like(az, lat), az,
+                                   np.full_like(az, circle.radius_m))
+    return np.column_stack([lons, lats])
+
+
 def mission_features(mission: Mission, **properties: Any) -> list[dict]:
     """The features of one mission; ``properties`` (a vehicle name, say) go on every feature."""
     feats: list[dict] = []
@@ -128,10 +137,7 @@ def mission_features(mission: Mission, **properties: Any) -> list[dict]:
                              inclusion=poly.inclusion, **properties))
     for circle in mission.fence_circles:
         lat, lon = circle.center
-        az = np.linspace(0.0, 360.0, CIRCLE_VERTICES, endpoint=False)
-        lons, lats, _ = WGS84_GEOD.fwd(np.full_like(az, lon), np.full_like(az, lat), az,
-                                       np.full_like(az, circle.radius_m))
-        ring = np.column_stack([lons, lats]).tolist()
+        ring = fence_circle_ring(circle).tolist()
         feats.append(feature({"type": "Polygon", "coordinates": [ring]}, kind="fence", inclusion=circle.inclusion,
                              radius_m=circle.radius_m, center=[lon, lat], **properties))
     for lat, lon, alt in mission.rally_points:

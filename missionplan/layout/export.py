@@ -46,12 +46,7 @@ def write_layout_files(folder: str | Path, scenario, layout, *, plot: bool = Tru
     out = [folder / "layout.geojson"]
     write_text_atomic(out[0], json.dumps(layout_geojson(scenario, layout), indent=1, allow_nan=False) + "\n")
     if plot:
-        from ..plotting import save_map
+        from ..maps import write_layout_maps
 
-        starts = {v.name: v.start for v in scenario.vehicles}
-        if len({tuple(s) for s in starts.values()}) == 1:
-            starts = {"start": next(iter(starts.values()))}
-        title = f"{scenario.name}: {layout.method} layout, {len(layout)} points, coverage {100 * layout.coverage.fraction:.2f}%"
-        save_map(folder / "layout.png", scenario, layout=layout, starts=starts, title=title)
-        out.append(folder / "layout.png")
+        out += write_layout_maps(scenario, layout, folder)
     return out

@@ -124,13 +124,15 @@ class GAHistory:
     When a run solves several sub-problems (one per cluster or per vehicle class), generation g's
     value is the largest over the sub-problems of each one's best/mean/worst at generation g,
     i.e. the longest route of the combined plan.  Sub-problems that stopped earlier keep their
-    last value.
+    last value.  ``final_search``: the last generation's best also holds the local search run
+    after the GA (the default method), so its drop there is that search's, not a generation's.
     """
 
     best: np.ndarray
     mean: np.ndarray
     worst: np.ndarray
     unit: str = "nmi"
+    final_search: bool = False
 
     @property
     def generations(self) -> int:

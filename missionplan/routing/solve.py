@@ -300,7 +300,8 @@ def _assemble(problem: RoutingProblem, cm: CostMatrix, start_node, vid: int, ord
     )
 
 
-def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], unit: str) -> GAHistory:
+def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], unit: str,
+                       final_search: bool = False) -> GAHistory:
     hists = [h for h in hists if len(h[0])]
     if not hists:
         z = np.zeros(0)
@@ -311,7 +312,7 @@ def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], u
         return np.concatenate([a, np.full(G - len(a), a[-1])]) if len(a) < G else a
 
     out = [np.max(np.vstack([pad(h[i]) for h in hists]), axis=0) for i in range(3)]
-    return GAHistory(out[0], out[1], out[2], unit)
+    return GAHistory(out[0], out[1], out[2], unit, final_search)
 
 
 def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *, seed: int = 0,
@@ -373,7 +374,9 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     if progress is not None:
         progress(total, total, "routing done")
     unit = "h" if problem.objective == "time" else "nmi"
-    return RoutingResult(routes, _combine_histories(hists, unit), time.perf_counter() - t0, problem.objective, notes)
+    final_search = bool(params.local_search and style == STYLE_DEFAULT)
+    return RoutingResult(routes, _combine_histories(hists, unit, final_search), time.perf_counter() - t0,
+                         problem.objective, notes)
 
 
 def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed: int = 0) -> RoutingResult:

@@ -28,7 +28,7 @@ def irregular_run(tmp_path_factory):
 def test_writes_geojson_and_png(irregular_run, capsys):
     rc, out = irregular_run
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == ["layout.geojson", "layout.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["layout.geojson", "layout.html", "layout.png"]
     assert (out / "layout.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads((out / "layout.geojson").read_text())
     kinds = [f["properties"]["kind"] for f in doc["features"]]

@@ -83,7 +83,7 @@ def test_summary_json_describes_every_vehicle_and_the_plan(planned, case):
     assert s["path_std_nmi"] == pytest.approx(math.sqrt(sum((p - mean) ** 2 for p in paths) / len(paths)), abs=2e-3)
     assert s["coverage"]["fraction"] == 1.0 and s["coverage"]["verified"] is True
     assert set(STAGES) <= set(s["seconds"]) and all(s["seconds"][k] >= 0 for k in STAGES)
-    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "plan.png", "convergence.png"} | {
+    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "plan.png", "plan.html", "convergence.png"} | {
         f for v in s["vehicles"] for f in v["files"].values()}
     assert (folder / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -114,7 +114,7 @@ def test_cli_plan_is_quiet_with_quiet_and_gives_the_same_files_for_the_same_seed
     captured = capsys.readouterr()
     assert (captured.out, captured.err) == ("", "")
     assert digests(out) == digests(api_folder) and len(digests(out)) == 8
-    assert not (out / "plan.png").exists()
+    assert not (out / "plan.png").exists() and not (out / "plan.html").exists()
 
 
 def test_cli_plan_shows_progress_on_stderr_and_a_table_on_stdout(tmp_path, capsys):
