@@ -317,48 +317,63 @@
     tn.textContent = "N";
   }
 
-  // ---- hover: the nearest waypoint of a visible vehicle within HOVER_PX
+  // ---- hover: the nearest waypoint of a visible vehicle within HOVER_PX, and any others on the same spot
   function nearest(px, py) {
     const [cx, cy] = toChart(px, py);
     const lim = HOVER_PX / view.s;
-    let best = null, bestD = lim * lim;
+    let bestD = lim * lim;
+    const near = [];
     for (const v of S.vehicles) {
       if (!v.on) continue;
       const f = v.wp.xy;
       for (let i = 0; i < f.length; i += 2) {
         const dx = f[i] - cx, dy = f[i + 1] - cy, d = dx * dx + dy * dy;
-        if (d <= bestD) { bestD = d; best = [v, i / 2]; }
+        if (d <= lim * lim) near.push([d, v, i / 2]);
+        if (d < bestD) bestD = d;
       }
     }
-    return best;
+    if (!near.length) return [];
+    const same = (Math.sqrt(bestD) + 1 / view.s) ** 2;  // within a pixel of the nearest
+    return near.filter(h => h[0] <= same).sort((a, b) => a[1].index - b[1].index || a[2] - b[2])
+      .map(h => [h[1], h[2]]);
   }
   const KIND = { start: "start", detection: "detection point", detour: "detour around an obstacle",
     return: "on the way back", end: "end of mission" };
+  const MAX_ALSO = 6;
   function showTip(px, py) {
-    const hit = nearest(px, py);
-    if (!hit) { tip.style.display = "none"; hoverRing.setAttribute("display", "none"); return; }
-    const [v, i] = hit;
+    const hits = nearest(px, py);
+    if (!hits.length) { tip.style.display = "none"; hoverRing.setAttribute("display", "none"); return; }
+    const [v, i] = hits[0];
     const w = v.wp;
     const hold = w.hold[i];
     const holdText = hold === null ? "" : hold === "inf" ? "holds until told otherwise" : "hold " + hold + " s";
     const z = w.z[i];
     const zText = z < 0 ? "depth " + (-z) + " m" : "altitude " + z + " m";
+    const what = (u, k) => "seq " + u.wp.seq[k] + " · " + u.wp.cmd[k] +
+      (u.wp.kind[k] ? " · " + (KIND[u.wp.kind[k]] || u.wp.kind[k]) : "");
     tip.replaceChildren();
-    const line = (text, bold) => { const d = htmlEl("div", {}, tip); if (bold) htmlEl("b", {}, d, text); else d.textContent = text; };
+    const line = (text, bold) => {
+      const d = htmlEl("div", {}, tip);
+      if (bold) htmlEl("b", {}, d, text); else d.textContent = text;
+      return d;
+    };
     line(v.name + " (" + v.class + ", " + v.firmware + ")", true);
-    line("seq " + w.seq[i] + " · " + w.cmd[i] + (w.kind[i] ? " · " + (KIND[w.kind[i]] || w.kind[i]) : ""));
+    line(what(v, i));
     line(latlonText(w.latlon[2 * i], w.latlon[2 * i + 1]));
     line([holdText, zText].filter(Boolean).join(" · "));
+    for (const [u, k] of hits.slice(1, 1 + MAX_ALSO)) line("also " + u.name + ": " + what(u, k)).className = "also";
+    if (hits.length > 1 + MAX_ALSO) line("and " + (hits.length - 1 - MAX_ALSO) + " more here").className = "also";
     tip.dataset.vehicle = v.name;
     tip.dataset.seq = w.seq[i];
     tip.dataset.lat = w.latlon[2 * i];
     tip.dataset.lon = w.latlon[2 * i + 1];
+    tip.dataset.hits = hits.length;
     const [sx, sy] = toScreen(w.xy[2 * i], w.xy[2 * i + 1]);
     hoverRing.setAttribute("cx", sx); hoverRing.setAttribute("cy", sy);
     hoverRing.setAttribute("stroke", v.colour); hoverRing.setAttribute("display", "inline");
     tip.style.display = "block";
     const r = tip.getBoundingClientRect();
-    tip.style.left = Math.min(view.w - r.width - 4, sx + 14) + "px";
+    tip.style.left = Math.max(4, Math.min(view.w - r.width - 4, sx + 14)) + "px";
     tip.style.top = Math.max(4, Math.min(view.h - r.height - 4, sy + 14)) + "px";
   }
   function showReadout(px, py) {
