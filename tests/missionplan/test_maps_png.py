@@ -202,3 +202,28 @@ def test_convergence_of_no_generations_says_so():
     empty = GAHistory(np.zeros(0), np.zeros(0), np.zeros(0), "nmi")
     fig, facts = draw_convergence(empty, title="x")
     assert facts is None and "no generations were run" in fig.texts[0].get_text()
+
+
+@pytest.mark.parametrize("origin", [(-36.0, 179.9), (89.8, 10.0)], ids=["antimeridian", "pole"])
+def test_charts_across_the_antimeridian_and_near_a_pole(origin):
+    from dataclasses import replace
+
+    from pipeline_cases import mixed_fleet
+
+    from missionplan import GeoPoint, make_layout
+
+    scenario = replace(mixed_fleet(), origin=GeoPoint(*origin))
+    drawn = draw_chart(scene_from_layout(scenario, make_layout(scenario)))
+    ax = drawn.map_axes
+    _check_outside(drawn)
+    if origin[0] > 80:  # no lat/lon chart this close to the pole: the planner's frame, in nmi
+        assert not drawn.chart.geographic and ax.get_xlabel() == "x east of the origin (nmi)"
+        starts = np.asarray(drawn.start_markers.get_offsets())
+        assert starts == pytest.approx(np.array([v.start for v in scenario.vehicles]), abs=1e-6)
+        return
+    texts = [t.get_text() for t in ax.get_xticklabels()]
+    assert any(t.endswith("E") for t in texts) and any(t.endswith("W") for t in texts)
+    lons = np.array([parse_dm(t) for t in texts])
+    unwrapped = np.where(lons < 0, lons + 360.0, lons)
+    steps = np.diff(unwrapped)
+    assert np.all(steps > 0) and np.allclose(steps, steps[0])  # one even scale across 180°
