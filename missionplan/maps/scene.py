@@ -83,10 +83,6 @@ class MapScene:
     tracks: tuple[VehicleTrack, ...] = ()
     fences: tuple[Fence, ...] = ()
 
-    @property
-    def has_routes(self) -> bool:
-        return bool(self.tracks)
-
 
 def _lonlat_geometry(geom, frame, segment: float):
     """A local-frame shapely geometry in (lon, lat), its long edges split first."""
@@ -104,14 +100,13 @@ def _base(scenario, layout, segment: float) -> dict:
     frame = scenario.frame
     obstacles = tuple((o.name, _lonlat_geometry(o.polygon, frame, segment)) for o in scenario.obstacles)
     regions = {}
-    classes = set(layout.value_class) if layout is not None else set()
-    if layout is not None and "all" not in classes:
+    if "all" not in layout.value_class:  # two classes: shade each one's water
         for vc in ("high", "low"):
             water = layout.regions.water_of(vc)
             parts = polygon_parts(water)
             if parts:
                 regions[vc] = _lonlat_geometry(shapely.MultiPolygon(parts), frame, segment)
-    n = len(layout.points) if layout is not None else 0
+    n = len(layout.points)
     points = frame.xy_to_lonlat_array(layout.points) if n else np.empty((0, 2))
     return dict(
         name=scenario.name,

@@ -12,6 +12,7 @@ the planner needs at this size; the routes may cross islands, which no real plan
 from __future__ import annotations
 
 import math
+from unittest import mock
 
 import numpy as np
 import shapely
@@ -20,6 +21,7 @@ from scipy.spatial import cKDTree
 from missionplan import GeoPoint, Obstacle, PlannerParams, Scenario, SeaArea, ValueMap, VehicleClass
 from missionplan.layout import Layout
 from missionplan.layout.coverage import CoverageReport
+from missionplan import missions
 from missionplan.missions import build_mission
 from missionplan.pipeline import Plan, VehiclePlan
 from missionplan.regions import classify_regions
@@ -97,20 +99,8 @@ def _nearest_neighbour_order(start, pts: np.ndarray) -> list[int]:
     return order
 
 
-def archipelago_plan(scenario: Scenario | None = None, **kw) -> Plan:
-    """A Plan of the synthetic archipelago: real missions, made-up layout and straight-leg routes."""
-    scenario = scenario or archipelago_scenario(**kw)
-    regions = classify_regions(scenario)
-    pts, classes, radii = [], [], []
-    for cls in scenario.vehicle_classes:
-        p = _grid_points(regions.water_of(cls.serves), cls.detection_radius_nmi)
-        pts.append(p)
-        classes += [cls.serves] * len(p)
-        radii.append(np.full(len(p), cls.detection_radius_nmi))
-    points = np.vstack(pts)
-    radius = np.concatenate(radii)
-    coverage = CoverageReport(fraction=1.0, verified=False, samples=0, per_class={})
-    layout = Layout(points, tuple(classes), radius, regions, coverage, "synthetic grid", 0.0, scenario.seed, 1.0)
+def _routes(scenario, points, classes) -> tuple[list[VehiclePlan], list[VehicleRoute]]:
+    """Each class's points shared among its vehicles by angle around the start, in nearest-neighbour order."""
     vehicles, routes = [], []
     for cls in scenario.vehicle_classes:
         idx = np.flatnonzero(np.asarray(classes) == cls.serves)
@@ -127,6 +117,27 @@ def archipelago_plan(scenario: Scenario | None = None, **kw) -> Plan:
             route = VehicleRoute(v.name, tuple(order), path, kinds, length, hours, True, math.inf, length)
             routes.append(route)
             vehicles.append(VehiclePlan(v, route, build_mission(scenario, v, path, kinds)))
+    return vehicles, routes
+
+
+def archipelago_plan(scenario: Scenario | None = None, **kw) -> Plan:
+    """A Plan of the synthetic archipelago: real missions, made-up layout and straight-leg routes."""
+    scenario = scenario or archipelago_scenario(**kw)
+    regions = classify_regions(scenario)
+    pts, classes, radii = [], [], []
+    for cls in scenario.vehicle_classes:
+        p = _grid_points(regions.water_of(cls.serves), cls.detection_radius_nmi)
+        pts.append(p)
+        classes += [cls.serves] * len(p)
+        radii.append(np.full(len(p), cls.detection_radius_nmi))
+    points = np.vstack(pts)
+    radius = np.concatenate(radii)
+    coverage = CoverageReport(fraction=1.0, verified=False, samples=0, per_class={})
+    layout = Layout(points, tuple(classes), radius, regions, coverage, "synthetic grid", 0.0, scenario.seed, 1.0)
+    # Every vehicle gets the same fence; build_mission would densify its 83 rings once per vehicle.
+    fence = missions.mission_fence(scenario)
+    with mock.patch.object(missions, "mission_fence", lambda _scenario: fence):
+        vehicles, routes = _routes(scenario, points, classes)
     g = np.arange(1, 501)
     best = max(r.time_h for r in routes) * (1 + 3.0 * np.exp(-g / 40.0))
     history = GAHistory(best, best * 1.05, best * 1.4, "h")

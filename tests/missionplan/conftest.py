@@ -28,3 +28,11 @@ def planned(tmp_path_factory):
         folder = result.write(tmp_path_factory.mktemp("planned") / name)
         out[name] = (scenario, result, folder)
     return out
+
+
+@pytest.fixture(scope="session")
+def archipelago():
+    """A synthetic plan of 82 islands, about 2000 detection points and 16 vehicles (see archipelago.py)."""
+    from archipelago import archipelago_plan
+
+    return archipelago_plan(radius=0.7)

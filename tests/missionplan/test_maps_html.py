@@ -255,10 +255,8 @@ def test_fences_are_drawn_as_the_plan_files_export_them(browser, planned):
     assert radius_px * m_per_px == pytest.approx(np.full(len(ring), circle["circle"]["radius"]), rel=0.01)
 
 
-def test_a_map_of_82_islands_2000_points_and_16_vehicles(browser, tmp_path):
-    from archipelago import archipelago_plan
-
-    plan = archipelago_plan(radius=0.7)
+def test_a_map_of_82_islands_2000_points_and_16_vehicles(browser, archipelago, tmp_path):
+    plan = archipelago
     n = len(plan.layout.points)
     assert n >= 1800 and len(plan.scenario.obstacles) == 82 and len(plan.vehicles) == 16
     path = tmp_path / "archipelago.html"

@@ -131,10 +131,8 @@ def test_the_scale_bar_is_as_long_as_it_says_along_the_parallel_it_names(planned
     assert metres / 1852.0 == pytest.approx(nmi, rel=3e-3)
 
 
-def test_a_chart_of_82_islands_2000_points_and_16_vehicles_keeps_its_legend_clear():
-    from archipelago import archipelago_plan
-
-    plan = archipelago_plan(radius=0.7)
+def test_a_chart_of_82_islands_2000_points_and_16_vehicles_keeps_its_legend_clear(archipelago):
+    plan = archipelago
     drawn = draw_chart(scene_from_plan(plan))
     texts = _check_outside(drawn)
     assert "islands / obstacles (82)" in texts
