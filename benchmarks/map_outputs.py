@@ -104,20 +104,22 @@ def main(argv: list[str] | None = None) -> int:
         print("building the synthetic archipelago ...", file=sys.stderr)
         rows.append(measure("archipelago*", archipelago_plan(radius=0.7), max(1, args.repeat), chromium))
 
-    head = (f"{'plan':<14}{'points':>7}{'veh':>5}{'isl':>5} | {'write':>6}{'no maps':>8}{'maps':>6} | "
+    head = (f"{'plan':<14}{'points':>7}{'veh':>5}{'isl':>5} | {'write':>6}{'no maps':>8}{'maps':>6}{'(cpu)':>7} | "
             f"{'png':>5}{'html':>6}{'conv':>6} s cpu | {'png':>6}{'html':>7}{'conv':>6} kB | {'browser':>8}")
     print(head)
     print("-" * len(head))
     for r in rows:
         w, n = r["write"][0], r["write_no_maps"][0]
+        cpu = r["write"][1] - r["write_no_maps"][1]
         p = r["parts"]
         s = {k: v / 1e3 for k, v in r["sizes"].items()}
         ms = "-" if r["browser_ms"] is None else f"{r['browser_ms']:.0f} ms"
-        print(f"{r['name']:<14}{r['points']:>7}{r['vehicles']:>5}{r['islands']:>5} | {w:>6.2f}{n:>8.2f}{w - n:>6.2f} | "
+        print(f"{r['name']:<14}{r['points']:>7}{r['vehicles']:>5}{r['islands']:>5} | {w:>6.2f}{n:>8.2f}{w - n:>6.2f}{cpu:>7.2f} | "
               f"{p['png'][1]:>5.2f}{p['html'][1]:>6.2f}{p['convergence'][1]:>6.2f}       | "
               f"{s['png']:>6.0f}{s['html']:>7.0f}{s['convergence']:>6.0f}    | {ms:>8}")
     print("write / no maps / maps: wall seconds of Plan.write with its maps, without, and the difference "
-          "(fastest of --repeat); png/html/conv: CPU seconds of each map alone; browser: the page's own "
+          "(fastest of --repeat), then the difference in CPU seconds; png/html/conv: CPU seconds of each map "
+          "alone; browser: the page's own "
           "drawing time in headless Chromium.  * synthetic layout and routes (tests/missionplan/archipelago.py)")
     return 0
 
