@@ -109,10 +109,18 @@ class MissionItem:
         return int(self.frame) not in NON_GLOBAL_FRAMES and int(self.command) < 100
 
 
+def _points(points) -> tuple[tuple[float, ...], ...]:
+    """Points as a tuple of tuples (from lists or arrays too): a frozen mission stays unchangeable."""
+    return tuple(tuple(float(c) for c in p) for p in points)
+
+
 @dataclass(frozen=True, slots=True)
 class FencePolygon:
     inclusion: bool
     vertices: tuple[tuple[float, float], ...]  # (lat, lon) degrees, not closed
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "vertices", _points(self.vertices))
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +128,9 @@ class FenceCircle:
     inclusion: bool
     center: tuple[float, float]  # (lat, lon)
     radius_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "center", tuple(float(c) for c in self.center))
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,6 +146,15 @@ class Mission:
     fence_polygons: tuple[FencePolygon, ...] = ()
     fence_circles: tuple[FenceCircle, ...] = ()
     rally_points: tuple[tuple[float, float, float], ...] = ()  # (lat, lon, alt rel. home)
+
+    def __post_init__(self) -> None:
+        # Lists from a caller become tuples: frozen through and through, and hashable by value.
+        object.__setattr__(self, "items", tuple(self.items))
+        if self.home is not None:
+            object.__setattr__(self, "home", tuple(float(c) for c in self.home))
+        object.__setattr__(self, "fence_polygons", tuple(self.fence_polygons))
+        object.__setattr__(self, "fence_circles", tuple(self.fence_circles))
+        object.__setattr__(self, "rally_points", _points(self.rally_points))
 
     @property
     def has_home_item(self) -> bool:

@@ -12,24 +12,29 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
 from .atomic import atomic_output_dir, check_replaceable_dir, safe_child
 from .frame import geodesic_length_nmi
+from .frozen import FrozenMap
 from .geometry import polygon_parts
 from .mission import Mission
 from .progress import Progress, note
 from .scenario import Scenario, Vehicle
 
+if TYPE_CHECKING:  # imported for the annotations only: the router loads numba, and plan() imports it when run
+    from .layout import Layout
+    from .routing import RoutingResult, VehicleRoute
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class VehiclePlan:
-    """One vehicle's share of the plan: its route and the mission built from it."""
+    """One vehicle's share of the plan: its route and the mission built from it (compared by identity)."""
 
     vehicle: Vehicle
-    route: object  # missionplan.routing.VehicleRoute
+    route: VehicleRoute
     mission: Mission
 
     @property
@@ -53,14 +58,21 @@ class VehiclePlan:
         return bool(self.route.feasible)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plan:
+    """The result of :func:`plan`.  Frozen through and through; compared and hashed by identity
+    (it holds the layout's and the routes' arrays, see :mod:`missionplan.frozen`)."""
+
     scenario: Scenario
-    layout: object  # missionplan.layout.Layout
-    routing: object  # missionplan.routing.RoutingResult
+    layout: Layout
+    routing: RoutingResult
     vehicles: tuple[VehiclePlan, ...]
     seed: int
-    seconds: dict = field(default_factory=dict)
+    seconds: Mapping[str, float] = field(default_factory=FrozenMap)  # per stage
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "vehicles", tuple(self.vehicles))
+        object.__setattr__(self, "seconds", FrozenMap(self.seconds))
 
     def vehicle(self, name: str) -> VehiclePlan:
         for v in self.vehicles:

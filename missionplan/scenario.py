@@ -46,6 +46,7 @@ from shapely.validation import explain_validity
 
 from .errors import ScenarioError, read_user_text
 from .frame import GeoPoint, LocalFrame
+from .frozen import FrozenMap
 
 # Names become file names: a letter or digit first (so a name never reads as a command-line
 # option), then letters, digits, '-' and '_'.  fullmatch: '$' alone would accept a trailing newline.
@@ -511,7 +512,11 @@ def _check_reach(geom, key: str) -> None:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A whole mission description.  Build it in Python or with :func:`load_scenario`."""
+    """A whole mission description.  Build it in Python or with :func:`load_scenario`.
+
+    Frozen through and through: ``starts`` is a read-only :class:`~missionplan.frozen.FrozenMap`
+    (or one (x, y) pair), and two scenarios with the same contents are equal and hash alike.
+    """
 
     name: str
     origin: GeoPoint
@@ -599,9 +604,8 @@ class Scenario:
         total = sum(c.count for c in self.vehicle_classes)
         if total > MAX_VEHICLES:
             raise ScenarioError(f"{total} vehicles in all, more than {MAX_VEHICLES}", key="vehicle_classes")
-        if isinstance(self.starts, Mapping):
-            _set(self, "starts", dict(self.starts))  # a copy: the caller's dict may change later
-        else:
+        per_vehicle = isinstance(self.starts, Mapping)
+        if not per_vehicle:
             _set(self, "starts", _xy(self.starts, "start.position"))
         vehicles: list[Vehicle] = []
         seen: dict[str, str] = {}  # casefolded -> as written: names become file names, and some
@@ -613,10 +617,12 @@ class Scenario:
                     raise ScenarioError(f"two vehicles are named {same}", key=f"vehicle_classes.{cls.name}")
                 seen[vname.casefold()] = vname
                 vehicles.append(Vehicle(vname, cls, self._start_of(vname)))
-        if isinstance(self.starts, Mapping):
+        if per_vehicle:
             unknown = sorted(set(map(str, self.starts)) - set(seen.values()))
             if unknown:
                 raise ScenarioError(f"no vehicle is named {unknown[0]!r}", key=f"start.vehicles.{unknown[0]}")
+            # Our own read-only copy, normalised: a frozen scenario must not change through its starts.
+            _set(self, "starts", FrozenMap({v.name: v.start for v in vehicles}))
         obstacles = [o.polygon for o in self.obstacles]
         for v in vehicles:
             p = shapely.Point(v.start)
@@ -645,9 +651,7 @@ class Scenario:
         if isinstance(self.starts, Mapping):
             if vehicle_name not in self.starts:
                 raise ScenarioError(f"no start is given for vehicle {vehicle_name!r}", key="start.vehicles")
-            start = _xy(self.starts[vehicle_name], f"start.vehicles.{vehicle_name}")
-            self.starts[vehicle_name] = start  # type: ignore[index]  # our own copy, normalised
-            return start
+            return _xy(self.starts[vehicle_name], f"start.vehicles.{vehicle_name}")
         return self.starts  # type: ignore[return-value]
 
     @functools.cached_property

@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any, Mapping
 
 import numpy as np
 
 from ..errors import CoverageError, ScenarioError
+from ..frozen import FrozenMap, freeze_mapping, readonly_array
 from ..regions import ValueRegions, classify_regions
 from ..scenario import LAYOUT_METHODS, Scenario
 from .baseline import baseline_class_layout
@@ -43,7 +45,14 @@ class Layout:
     seconds: float
     seed: int
     spacing: float
-    stats: dict = field(default_factory=dict)  # per value class: what each stage added
+    stats: Mapping[str, Any] = field(default_factory=FrozenMap)  # per value class: what each stage added
+
+    def __post_init__(self) -> None:
+        # Frozen through and through (see missionplan.frozen); compared and hashed by identity.
+        object.__setattr__(self, "points", readonly_array(self.points, float))
+        object.__setattr__(self, "radius", readonly_array(self.radius, float))
+        object.__setattr__(self, "value_class", tuple(self.value_class))
+        object.__setattr__(self, "stats", freeze_mapping(self.stats))
 
     def __len__(self) -> int:
         return len(self.points)

@@ -18,10 +18,13 @@ a detection point of that class.  Two independent checks:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 import shapely
 from scipy.spatial import cKDTree
+
+from ..frozen import FrozenMap
 
 # Polygons inscribed in the discs have 4*DISC_QUAD_SEGS vertices; their edges lie at
 # r*cos(pi/(4*DISC_QUAD_SEGS)) = r*(1 - 7.5e-5) from the centre.  Layouts are built
@@ -37,8 +40,11 @@ class CoverageReport:
     fraction: float  # covered samples / all samples, over every value class
     verified: bool  # samples all covered and the exact disc-union check leaves nothing
     samples: int
-    per_class: dict[str, float] = field(default_factory=dict)
+    per_class: Mapping[str, float] = field(default_factory=FrozenMap)
     uncovered_area: float = 0.0  # nmi^2 left by the exact check (0 when verified)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "per_class", FrozenMap(self.per_class))
 
     def __str__(self) -> str:
         parts = ", ".join(f"{k} {100 * v:.2f}%" for k, v in sorted(self.per_class.items()))

@@ -37,7 +37,7 @@ def layout_geojson(scenario, layout) -> dict:
     return feature_collection(
         feats, scenario=scenario.name, method=layout.method, seed=layout.seed, spacing=layout.spacing,
         points=len(layout), coverage=cov.fraction, coverage_verified=cov.verified,
-        coverage_per_class=cov.per_class, coverage_samples=cov.samples,
+        coverage_per_class=dict(cov.per_class), coverage_samples=cov.samples,
     )
 
 

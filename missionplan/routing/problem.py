@@ -1,4 +1,7 @@
-"""Hand-off types of the router: the problem it is given and the routes it returns."""
+"""Hand-off types of the router: the problem it is given and the routes it returns.
+
+They hold numpy arrays, made read-only, and compare and hash by identity (``eq=False``).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import UserInputError
+from ..frozen import readonly_array
 
 COST_MODES = ("visibility", "penalty")
 OBJECTIVES = ("time", "distance")
@@ -116,6 +120,11 @@ class VehicleRoute:
     endurance_nmi: float = math.inf
     cost: float = 0.0
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "order", tuple(int(i) for i in self.order))
+        object.__setattr__(self, "path_xy", readonly_array(self.path_xy, float))
+        object.__setattr__(self, "kinds", tuple(self.kinds))
+
 
 @dataclass(frozen=True, eq=False)
 class GAHistory:
@@ -134,6 +143,10 @@ class GAHistory:
     unit: str = "nmi"
     final_search: bool = False
 
+    def __post_init__(self) -> None:
+        for name in ("best", "mean", "worst"):
+            object.__setattr__(self, name, readonly_array(getattr(self, name), float))
+
     @property
     def generations(self) -> int:
         return len(self.best)
@@ -146,6 +159,10 @@ class RoutingResult:
     seconds: float
     objective: str = "distance"
     notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "routes", tuple(self.routes))
+        object.__setattr__(self, "notes", tuple(self.notes))
 
     @property
     def longest_nmi(self) -> float:
