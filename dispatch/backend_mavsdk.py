@@ -26,6 +26,7 @@ import ctypes
 import threading
 import time
 
+from missionplan.errors import InternalError
 from missionplan.mission import WireItem
 
 from .backend_pymavlink import PymavlinkSession, PymavlinkVehicle
@@ -101,7 +102,7 @@ class MavsdkVehicle(PymavlinkVehicle):
         lib.mavsdk_set_timeout_s(self._sdk._handle, float(timeout))
         result = self._sdk.add_any_connection("raw://")
         if int(result) != 0 and getattr(result, "name", "") != "SUCCESS":
-            raise RuntimeError(f"MAVSDK refused a raw connection: {result}")
+            raise InternalError(f"MAVSDK refused a raw connection: {result}")
         self._sent: set[tuple] = set()  # (message, mission type, seq) sent in this transfer
         self._resent = 0
         self._raw_handle = self._sdk.subscribe_raw_bytes_to_be_sent(self._from_sdk)

@@ -14,6 +14,8 @@ import tempfile
 from pathlib import Path
 from typing import Iterator
 
+from .errors import UserInputError
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -74,7 +76,7 @@ def safe_child(folder: Path, name: str) -> Path:
     """``folder/name``, refusing any name that would leave ``folder``."""
     child = (folder / name).resolve()
     if child.parent != folder.resolve():
-        raise ValueError(f"{name!r} would leave the output folder")
+        raise UserInputError(f"{name!r} would leave the output folder {str(folder)!r}", key="name")
     return child
 
 

@@ -1,8 +1,22 @@
-"""Errors raised by missionplan.
+"""Errors raised by missionplan (and by dispatch, which uses this module).
 
-Every error a user can cause (a bad scenario, a malformed mission file) is a
-:class:`UserInputError`: the CLI prints its one-line message and exits with
-status 2.  Everything else derives from :class:`MissionPlanError`.
+Every error the project raises derives from :class:`MissionPlanError`:
+
+- :class:`UserInputError` and its subclasses (:class:`ScenarioError`,
+  :class:`MissionFileError`, ``dispatch.fleet.FleetFileError``,
+  ``missionplan.bench.instances.BenchInputError``): the user's mistake, in a
+  file, an option or an argument of the Python API.  The CLIs print its one
+  line and exit with status 2.
+- :class:`CoverageError`, :class:`InfeasiblePlanError`: valid input that no
+  plan satisfies.  Exit status 1.
+- :class:`InternalError`: a stage was handed what the stage before it must
+  never produce, or a library the project drives failed.  Exit status 1.
+
+The only other exceptions are those of Python's own protocols: ``KeyError``
+from a lookup by name (``Scenario.vehicle``, ``Plan.vehicle``,
+``RoutingResult.route``), ``TypeError`` for an argument of the wrong type and
+``AttributeError`` for a missing attribute.  tests/test_errors.py holds the
+code to this.
 """
 
 from __future__ import annotations
@@ -51,6 +65,13 @@ class CoverageError(MissionPlanError):
 
 class InfeasiblePlanError(MissionPlanError):
     """No plan satisfies the constraints (for example a vehicle's endurance)."""
+
+
+class InternalError(MissionPlanError):
+    """A stage got what the stage before it must never hand over, or a library we drive failed.
+
+    Not the user's doing: a bug to report, with the message.
+    """
 
 
 def read_user_text(path, error: type[UserInputError] = UserInputError, what: str = "file") -> str:

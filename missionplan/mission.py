@@ -21,6 +21,8 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
+from .errors import UserInputError
+
 
 class MavCmd(IntEnum):
     """MAV_CMD values used here (names as in MAVLink's common.xml without the prefix)."""
@@ -243,7 +245,7 @@ def wire_items(mission: Mission, mission_type: int = MissionType.MISSION) -> lis
                                     x=lat, y=lon, z=alt), MissionType.RALLY)
             for i, (lat, lon, alt) in enumerate(mission.rally_points)
         ]
-    raise ValueError(f"unknown mission type {mission_type}")
+    raise UserInputError(f"unknown mission type {mission_type} (0 mission, 1 fence, 2 rally)", key="mission_type")
 
 
 def fence_items(mission: Mission) -> list[MissionItem]:

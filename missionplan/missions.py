@@ -51,6 +51,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from .errors import InternalError
 from .mission import Autopilot, FenceCircle, FencePolygon, MavCmd, MavFrame, MavType, Mission, MissionItem
 from .scenario import Scenario, Vehicle
 from .units import METERS_PER_NMI, knots_to_mps
@@ -71,24 +72,24 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
     """The mission for ``vehicle`` flying ``path_xy`` (an (n, 2) array of local nmi vertices).
 
     ``kinds[i]`` tags vertex i: ``start`` (only the first), ``detection``,
-    ``detour`` or ``return``.  Raises ValueError if the route does not fit the
-    vehicle (a programming error upstream, not a user's mistake).
+    ``detour`` or ``return``.  Raises :class:`~missionplan.errors.InternalError` if the
+    route does not fit the vehicle (the router's mistake, not the user's).
     """
     path = np.asarray(path_xy, dtype=float)
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1:
-        raise ValueError(f"path_xy must be an (n, 2) array, got shape {path.shape}")
+        raise InternalError(f"path_xy must be an (n, 2) array, got shape {path.shape}")
     kinds = tuple(str(k) for k in kinds)
     if len(kinds) != len(path):
-        raise ValueError(f"{len(kinds)} kinds for {len(path)} vertices")
+        raise InternalError(f"{len(kinds)} kinds for {len(path)} vertices")
     bad = sorted(set(kinds) - set(ROUTE_KINDS))
     if bad:
-        raise ValueError(f"unknown vertex kind {bad[0]!r} (known: {ROUTE_KINDS})")
+        raise InternalError(f"unknown vertex kind {bad[0]!r} (known: {ROUTE_KINDS})")
     if kinds[0] != "start" or "start" in kinds[1:]:
-        raise ValueError("the first vertex, and only the first, must be the start")
+        raise InternalError("the first vertex, and only the first, must be the start")
     if not np.all(np.isfinite(path)):
-        raise ValueError("path_xy holds NaN or infinite coordinates")
+        raise InternalError("path_xy holds NaN or infinite coordinates")
     if math.dist(path[0], vehicle.start) > START_TOLERANCE_NMI:
-        raise ValueError(f"the route starts at {tuple(path[0])}, not at {vehicle.name}'s start {vehicle.start}")
+        raise InternalError(f"the route starts at {tuple(path[0])}, not at {vehicle.name}'s start {vehicle.start}")
 
     cls = vehicle.vehicle_class
     frame = scenario.frame

@@ -10,19 +10,22 @@ small to hold a cell centre takes the value at its representative point.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
 from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry.base import BaseGeometry
 
-from .scenario import Scenario
+if TYPE_CHECKING:  # for the annotation only: scenario.py imports this module (Scenario.summary)
+    from .scenario import Scenario
 
 
 @dataclass(frozen=True, slots=True)
 class SubRegion:
     ix: int
     iy: int
-    water: object  # shapely geometry: the sub-region's open water
+    water: BaseGeometry  # the sub-region's open water
     mean_value: float
     value_class: str  # "high" or "low"
 
@@ -31,8 +34,8 @@ class SubRegion:
 class ValueRegions:
     cells: tuple[SubRegion, ...]
     global_mean: float
-    high: object  # union of high-value water
-    low: object
+    high: BaseGeometry  # union of high-value water
+    low: BaseGeometry
 
     def water_of(self, value_class: str):
         if value_class == "all":

@@ -47,6 +47,7 @@ from shapely.validation import explain_validity
 from .errors import ScenarioError, read_user_text
 from .frame import GeoPoint, LocalFrame
 from .frozen import FrozenMap
+from .regions import classify_regions
 
 # Names become file names: a letter or digit first (so a name never reads as a command-line
 # option), then letters, digits, '-' and '_'.  fullmatch: '$' alone would accept a trailing newline.
@@ -682,8 +683,6 @@ class Scenario:
 
     def summary(self) -> str:
         """A few lines for ``missionplan validate``: area, obstacles, value classes, fleet, starts."""
-        from .regions import classify_regions  # local import: regions depends on this module
-
         o = self.origin
         water = self.water
         vm = self.value_map

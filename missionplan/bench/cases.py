@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from .instances import BenchInputError
+
 MODES = ("baseline", "paper", "hybrid", "default")
 GROUPS = ("single", "four", "extended")
 
@@ -88,7 +90,7 @@ def scenario_for(case: BenchCase):
 
     scenario = load_scenario(case.scenario_path)
     if case.mode not in MODES:
-        raise ValueError(f"unknown bench mode {case.mode!r}")
+        raise BenchInputError(f"unknown bench mode {case.mode!r} (known: {', '.join(MODES)})", key="mode")
     # The baseline lays points out its own way and routes with the standard TSP GA
     # (see run_case); its planner keeps the paper's GA settings of Table 2.  The paper and the
     # baseline minimise the longest path (distance); the default keeps the scenario's objective.
@@ -141,7 +143,8 @@ def _run_baseline(case: BenchCase, scenario, t0: float) -> CaseResult:
     from ..routing import solve_tsp_baseline
 
     if len(scenario.vehicles) != 1:
-        raise ValueError(f"{case.instance}: the baseline plans for one vehicle, the scenario has {len(scenario.vehicles)}")
+        raise BenchInputError(f"the baseline plans for one vehicle, the scenario has {len(scenario.vehicles)}",
+                              file=case.scenario_path)
     vehicle = scenario.vehicles[0]
     layout = make_layout(scenario, "baseline", seed=case.seed)
     t_layout = time.perf_counter() - t0

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .report import AREA_FIGURES
 from .runner import BenchResults
+
+# The paper's figure numbers per area: one-vehicle scheme, four-vehicle scheme, convergence.
+AREA_FIGURES = {"circular": (3, 4, 5), "rectangular": (6, 7, 8), "irregular": (9, 10, 11)}
 
 
 def draw_figures(res: BenchResults, summary: dict, folder: Path) -> list[Path]:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..atomic import atomic_output_dir, check_replaceable_dir
 from .cases import CaseResult
+from .figures import draw_figures
 from .paper import SOURCE
 from .runner import BenchResults
 
@@ -36,7 +37,6 @@ AREA_TITLE = {
     "rectangular": "rectangular area, 90 x 60 nmi",
     "irregular": "irregular area, 120 x 120 nmi with three obstacles",
 }
-AREA_FIGURES = {"circular": (3, 4, 5), "rectangular": (6, 7, 8), "irregular": (9, 10, 11)}
 MODE_TITLE = {
     "baseline": "Baseline (random sampling + standard TSP GA)",
     "paper": "The paper's method (Poisson-Voronoi + dual-chromosome GA)",
@@ -536,8 +536,6 @@ def write_results(res: BenchResults, out_dir: str | Path, *, figures: bool = Tru
     """Writes results.json, results.md and figures/ into ``out_dir`` (atomically; replaces it whole).
 
     Refuses (BenchInputError) to replace a folder that is neither empty nor a bench output."""
-    from .figures import draw_figures
-
     check_bench_output(out_dir)
     summary = summarise(res)
     with atomic_output_dir(out_dir) as tmp:

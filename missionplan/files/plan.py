@@ -238,20 +238,22 @@ def _json_type(value: Any) -> str:
             dict: "an object"}.get(type(value), type(value).__name__)
 
 
-def _reject_constant(token: str):
-    raise ValueError(f"{token} is not valid JSON")
-
-
 def read_plan(path: str | Path) -> Mission:
     """Reads a QGroundControl .plan file.  Raises MissionFileError naming the file and key."""
     path = Path(path)
     text = read_text(path)
+
+    def reject_constant(token: str):  # Python's json reads NaN and Infinity, which JSON does not have
+        raise MissionFileError(f"not valid JSON: {token} is not valid JSON", file=path)
+
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        data = json.loads(text, parse_constant=reject_constant)
     except json.JSONDecodeError as exc:
         raise MissionFileError(f"not valid JSON: {exc.msg} (column {exc.colno})", file=path,
                                key=f"line {exc.lineno}") from None
-    except ValueError as exc:
+    except MissionFileError:
+        raise
+    except ValueError as exc:  # an integer too long for int()
         raise MissionFileError(f"not valid JSON: {exc}", file=path) from None
     doc = _Doc(path)
     if not isinstance(data, dict):

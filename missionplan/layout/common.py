@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry.base import BaseGeometry
 from scipy.spatial import cKDTree
 
 from ..geometry import polygon_parts
@@ -33,8 +34,8 @@ class ClassDomain:
 
     value_class: str  # "high" | "low" | "all"
     radius: float  # detection radius of the vehicle class that serves it
-    water: object  # shapely geometry to cover
-    place: object  # shapely geometry the points may lie in (water kept off the coast by the margin)
+    water: BaseGeometry  # to cover
+    place: BaseGeometry  # where the points may lie (water kept off the coast by the margin)
 
     @property
     def design_radius(self) -> float:

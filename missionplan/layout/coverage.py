@@ -24,6 +24,7 @@ import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 
+from ..errors import UserInputError
 from ..frozen import FrozenMap
 
 # Polygons inscribed in the discs have 4*DISC_QUAD_SEGS vertices; their edges lie at
@@ -124,7 +125,7 @@ def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.
     ``value_class`` (n,) of "high"/"low"/"all", ``radius`` (n,) per point.
     """
     if not 0 < grid_nmi <= 0.25:
-        raise ValueError("the coverage grid must be in (0, 0.25] nmi")
+        raise UserInputError(f"the coverage grid must be in (0, 0.25] nmi, got {grid_nmi!r}", key="grid_nmi")
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     classes = np.asarray(value_class, dtype=object)
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(points),))

@@ -24,9 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry.base import BaseGeometry
 from scipy.sparse.csgraph import shortest_path
 
-from ..errors import UserInputError
+from ..errors import InternalError, UserInputError
 from ..geometry import polygon_parts
 
 # Corners are pushed this far (nmi) off the inflated obstacle so that legs between them
@@ -48,7 +49,7 @@ class ObstacleSet:
     raw_edges: tuple[np.ndarray, ...]  # per shape: edges of the un-inflated obstacles inside it
     bounds: np.ndarray  # (K, 4)
     corners: np.ndarray  # (V, 2) corners that a shortest path may turn at
-    raw_union: object
+    raw_union: BaseGeometry  # the obstacles as given (not inflated), merged
 
     @property
     def empty(self) -> bool:
@@ -198,7 +199,7 @@ class CostMatrix:
         while chain[-1] != u:
             prev = int(self._corner_pred[u, chain[-1]])
             if prev < 0:  # cannot happen for a finite cost; keep the path honest if it does
-                raise RuntimeError(f"broken corner path {i}->{j}")
+                raise InternalError(f"broken corner path {i}->{j}")
             chain.append(prev)
         return self.corners[chain[::-1]]
 

@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from shapely.geometry import Polygon
 
 from ..errors import UserInputError
 from ..frozen import readonly_array
@@ -58,7 +59,7 @@ class RoutingProblem:
     vehicles: tuple[RouteVehicle, ...]
     obstacles: tuple = ()
     closed: bool = False
-    area: object = None  # shapely Polygon: routes stay inside it (its outside counts as an obstacle)
+    area: Polygon | None = None  # routes stay inside it (its outside counts as an obstacle)
     safety_margin_nmi: float = 0.25
     cost_mode: str = "visibility"
     penalty_alpha: float = 5.0

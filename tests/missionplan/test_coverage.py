@@ -112,5 +112,7 @@ def test_grid_samples_lie_in_the_water():
 
 
 def test_grid_coarser_than_a_quarter_mile_is_refused():
-    with pytest.raises(ValueError):
+    from missionplan.errors import UserInputError
+
+    with pytest.raises(UserInputError, match="grid_nmi"):
         check_coverage(regions_of(shapely.box(0, 0, 1, 1)), np.zeros((1, 2)), ["all"], 1.0, grid_nmi=0.5)

@@ -253,7 +253,9 @@ def test_px4_submarine_surfaces_with_a_last_waypoint(irregular):
     ],
 )
 def test_bad_routes_are_refused(irregular, path, kinds, message):
-    with pytest.raises(ValueError, match=message):
+    from missionplan.errors import InternalError
+
+    with pytest.raises(InternalError, match=message):  # the router's mistake, not the user's: exit 1
         build_mission(irregular, irregular.vehicle("uuv1"), path, kinds)
 
 
