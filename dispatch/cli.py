@@ -166,7 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="plan output folder (replaced atomically)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--loss", type=_loss, default=0.0, help="packet loss each way on the mock links (default 0)")
-    p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink")
+    p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
+                   help="protocol implementation for the uploads (default pymavlink)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_demo)
     return parser

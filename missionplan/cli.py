@@ -8,6 +8,8 @@ line on stderr and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import io
+import os
 import sys
 
 from .errors import MissionPlanError, UserInputError
@@ -117,14 +119,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Exit status when stdout's reader has gone (``missionplan validate x | head -1``): what a shell
+# reports for a process ended by SIGPIPE, as ``yes | head -1`` does.
+EXIT_STDOUT_CLOSED = 128 + 13
+
+
+def stdout_closed() -> int:
+    """Quiet exit after a BrokenPipeError on stdout: no traceback, and no second one at exit."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush of stdout must not fail again
+        os.close(devnull)
+    except (OSError, ValueError, io.UnsupportedOperation):  # stdout is no file (a test's capture)
+        pass
+    return EXIT_STDOUT_CLOSED
+
+
 def run_command(prog: str, parser: argparse.ArgumentParser, argv: list[str] | None) -> int:
     """Parses ``argv`` and runs the chosen ``func``; a user's mistake is one line and exit 2.
 
     Shared by the ``missionplan`` and ``dispatch`` commands.
     """
-    args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        try:
+            args = parser.parse_args(argv)  # inside: --help into a closed pipe fails the same way
+            return int(args.func(args) or 0)
+        finally:
+            sys.stdout.flush()  # here, not at exit (after --help too): a reader that has gone shows below
+    except BrokenPipeError:
+        return stdout_closed()
     except UserInputError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import errno
+import io
+import os
 import signal
 import sys
 import threading
@@ -72,10 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--vehicles", type=int, required=True, help="number of vehicles")
     serve.add_argument("--base-port", type=int, default=14560, help="port of the first vehicle (0: any free ports)")
     serve.add_argument("--sysid-base", type=int, default=1, help="system id of the first vehicle")
-    serve.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot")
+    serve.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
+                       help="whose mission protocol the vehicles speak (default ardupilot)")
     serve.add_argument("--mav-type", type=_mav_type, default=12, help="MAV_TYPE number or name (default submarine)")
     serve.add_argument("--loss", type=_probability, default=0.0, help="packet loss in each direction")
-    serve.add_argument("--seed", type=int, default=1)
+    serve.add_argument("--seed", type=int, default=1,
+                       help="seed of the injected faults (default 1): one seed, the same losses")
     serve.add_argument("--store", metavar="DIR", help="write what each vehicle accepted to DIR/vehicle-SYSID.json")
     serve.add_argument("--signing-key", type=_signing_key, help="MAVLink 2 signing secret, 64 hex digits")
     serve.add_argument("--duration", type=_non_negative, help="stop after this many seconds")
@@ -145,10 +149,20 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.command == "serve":
-        return _serve(args)
-    return 2  # pragma: no cover - argparse requires a subcommand
+    try:
+        try:
+            args = build_parser().parse_args(argv)
+            return _serve(args) if args.command == "serve" else 2
+        finally:
+            sys.stdout.flush()  # here, not at exit (after --help too)
+    except BrokenPipeError:  # stdout's reader has gone (``sitl-mocks serve ... | head -1``): stop quietly
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush must not fail again
+            os.close(devnull)
+        except (OSError, ValueError, io.UnsupportedOperation):
+            pass
+        return 128 + 13  # as a shell reports a process ended by SIGPIPE
 
 
 if __name__ == "__main__":  # pragma: no cover

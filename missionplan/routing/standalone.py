@@ -135,7 +135,7 @@ def add_route_parser(sub) -> None:
     p.add_argument("--vehicles", "-m", type=int, required=True, help="number of vehicles")
     p.add_argument("--closed", action="store_true", help="routes return to the start")
     p.add_argument("--start", help="common start X,Y (default 0,0)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="random seed of the GA (default 0); one seed, one result")
     p.add_argument("--generations", type=int, help="GA generations (default 3000)")
     p.add_argument("--population", type=int, help="GA population (default 120)")
     p.add_argument("--decomposition", choices=("joint", "kmeans"), default="joint",

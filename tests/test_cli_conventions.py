@@ -1,0 +1,70 @@
+"""Conventions all three commands (missionplan, dispatch, sitl-mocks) keep.
+
+- every option and argument of every subcommand has a help text;
+- a reader that goes away (``missionplan validate x | head -1``) ends the command quietly:
+  no traceback, exit status 141 as for a process ended by SIGPIPE.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import dispatch.cli
+import missionplan.cli
+import sitl_mocks.cli
+
+ROOT = Path(__file__).resolve().parents[1]
+PARSERS = {"missionplan": missionplan.cli.build_parser, "dispatch": dispatch.cli.build_parser,
+           "sitl-mocks": sitl_mocks.cli.build_parser}
+
+
+def walk(parser: argparse.ArgumentParser, path: str):
+    """(command path, action) for every action of ``parser`` and its subcommands."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from walk(sub, f"{path} {name}")
+        elif not isinstance(action, argparse._HelpAction):
+            yield path, action
+
+
+def test_the_walk_reaches_every_subcommand():
+    commands = {path for prog, build in PARSERS.items() for path, _ in walk(build(), prog)}
+    assert {"missionplan route", "missionplan bench", "missionplan convert", "dispatch demo", "dispatch upload",
+            "sitl-mocks serve"} <= commands
+
+
+@pytest.mark.parametrize("prog", sorted(PARSERS))
+def test_every_option_has_a_help_text(prog):
+    missing = [f"{path} {'/'.join(a.option_strings) or a.dest}" for path, a in walk(PARSERS[prog](), prog)
+               if not (a.help and a.help.strip()) or a.help == argparse.SUPPRESS]
+    assert missing == []
+
+
+def run_into_closed_pipe(args: list[str]) -> subprocess.CompletedProcess:
+    """Runs a command whose stdout is a pipe nobody reads any more (the reader closed it first)."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        return subprocess.run([sys.executable, "-m", *args], stdout=write_end, stderr=subprocess.PIPE, text=True,
+                              timeout=120, cwd=ROOT)
+    finally:
+        os.close(write_end)
+
+
+@pytest.mark.parametrize("args", [
+    ["missionplan", "validate", "examples/irregular.toml"],
+    ["dispatch", "ping", "--fleet", "FLEET", "--wait", "0.1"],
+    ["sitl_mocks", "serve", "--vehicles", "1", "--base-port", "0", "--duration", "0"],
+], ids=["missionplan", "dispatch", "sitl-mocks"])
+def test_a_closed_stdout_ends_the_command_quietly(args, tmp_path):
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text('[vehicles.uuv1]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n')
+    proc = run_into_closed_pipe([str(fleet) if a == "FLEET" else a for a in args])
+    assert proc.stderr == "" and proc.returncode == 141, proc.stderr
