@@ -117,7 +117,7 @@ def _count(text: str) -> int:
     return value
 
 
-def _common(p: argparse.ArgumentParser, *, transfers: bool = True) -> None:
+def _common(p: argparse.ArgumentParser, *, transfers: bool = True, progress: bool = False) -> None:
     p.add_argument("--fleet", required=True, help="fleet TOML file (vehicle name -> connection, system id)")
     p.add_argument("--only", metavar="NAME,...", help="only these vehicles")
     p.add_argument("--heartbeat-timeout", type=_positive, default=5.0, metavar="S",
@@ -130,7 +130,8 @@ def _common(p: argparse.ArgumentParser, *, transfers: bool = True) -> None:
                        help="derive the timeout from measured round trips (slow radios, lossy links)")
         p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                        help="protocol implementation (default pymavlink)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    if progress:
+        p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -139,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("upload", help="upload every vehicle's mission, fence and rally points, then verify")
     p.add_argument("plan_dir", metavar="OUT", help="plan folder written by `missionplan plan -o OUT`")
-    _common(p)
+    _common(p, progress=True)
     p.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
     p.add_argument("--start", action="store_true", help="set the first item current and send MISSION_START")
     p.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
@@ -148,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_upload)
 
     p = sub.add_parser("download", help="save each vehicle's current mission as .plan and .waypoints")
-    _common(p)
+    _common(p, progress=True)
     p.add_argument("-o", "--output", required=True, help="output folder (replaced atomically)")
     p.set_defaults(func=cmd_download)
 

@@ -31,13 +31,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     check_output_dir(args.output)  # before the planning, not after it
     result = plan(scenario, seed=args.seed, quiet=args.quiet)
     out = result.write(args.output, plots=not args.no_plots)
-    if not args.quiet:
-        print(f"{'vehicle':<12} {'class':<10} {'points':>6} {'path nmi':>9} {'time h':>7}  files")
-        for v in result.vehicles:
-            print(f"{v.name:<12} {v.vehicle.vehicle_class.name:<10} {v.detection_points:>6} {v.path_nmi:>9.1f} "
-                  f"{v.mission_time_h:>7.2f}  {out / (v.name + '.plan')}")
-        print(f"longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi; "
-              f"wrote {out}")
+    # The results go to stdout with or without --quiet, which silences the progress on stderr only.
+    print(f"{'vehicle':<12} {'class':<10} {'points':>6} {'path nmi':>9} {'time h':>7}  files")
+    for v in result.vehicles:
+        print(f"{v.name:<12} {v.vehicle.vehicle_class.name:<10} {v.detection_points:>6} {v.path_nmi:>9.1f} "
+              f"{v.mission_time_h:>7.2f}  {out / (v.name + '.plan')}")
+    print(f"longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi; "
+          f"wrote {out}")
     return 0
 
 
@@ -46,8 +46,7 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
     mission = read_mission(args.input)
     write_mission(mission, args.output)  # atomic: a failure leaves no file behind
-    if not args.quiet:
-        print(f"{args.input} -> {args.output}: {len(mission.items)} mission items")
+    print(f"{args.input} -> {args.output}: {len(mission.items)} mission items")
     return 0
 
 
@@ -105,7 +104,6 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("convert", help="convert a mission file between .plan, .waypoints/.txt and .geojson")
     p.add_argument("input", help="mission file to read (.plan, .waypoints or .txt)")
     p.add_argument("output", help="file to write (.plan, .waypoints, .txt or .geojson), by extension")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=cmd_convert)
 
     from .bench.cli import add_parser as add_bench_parser  # the bench's options live with the bench

@@ -68,3 +68,12 @@ def test_a_closed_stdout_ends_the_command_quietly(args, tmp_path):
     fleet.write_text('[vehicles.uuv1]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n')
     proc = run_into_closed_pipe([str(fleet) if a == "FLEET" else a for a in args])
     assert proc.stderr == "" and proc.returncode == 141, proc.stderr
+
+
+@pytest.mark.parametrize("prog", sorted(PARSERS))
+def test_quiet_means_no_progress_and_nothing_else(prog):
+    """--quiet silences progress on stderr only; results stay on stdout (tested per command where
+    the command is tested).  Commands without progress have no --quiet."""
+    quiet = {path: a.help for path, a in walk(PARSERS[prog](), prog) if "--quiet" in a.option_strings}
+    assert all(h == "no progress on stderr" for h in quiet.values()), quiet
+    assert not any(path.endswith((" convert", " validate", " ping", " clear")) for path in quiet)

@@ -60,9 +60,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     results = run_bench(instances, args.runs, jobs=args.jobs, seed=args.seed, planner_overrides=overrides,
                         progress=lambda done, n, text: bar.update(done, text))
     out = write_results(results, args.output, figures=not args.no_figures)
-    if not args.quiet:
-        note(f"bench: {len(results.results)} case(s) in {results.seconds:.0f}s, "
-             f"{len(results.failures)} failed; wrote {out}/results.md")
     for f in results.failures:
         note(f"bench: {f.case.key} failed: {f.error}")
+    # The outcome is a result, on stdout: --quiet silences the progress only.
+    print(f"bench: {len(results.results)} case(s) in {results.seconds:.0f}s, {len(results.failures)} failed; "
+          f"wrote {out}/results.md")
     return 1 if results.failures else 0

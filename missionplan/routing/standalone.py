@@ -123,9 +123,8 @@ def cmd_route(args) -> int:
     result = route_points(pts, args.vehicles, start=start, closed=args.closed, seed=args.seed, params=params,
                           progress=progress)
     write_text_atomic(args.output, result_json(result, start=start, closed=args.closed, seed=args.seed))
-    if not args.quiet:
-        print(f"{len(pts)} points, {args.vehicles} vehicle(s): longest {result.longest_nmi:.3f}, "
-              f"total {result.total_nmi:.3f} in {result.seconds:.1f}s -> {args.output}")
+    print(f"{len(pts)} points, {args.vehicles} vehicle(s): longest {result.longest_nmi:.3f}, "
+          f"total {result.total_nmi:.3f} in {result.seconds:.1f}s -> {args.output}")  # a result: not for --quiet
     return 0
 
 

@@ -196,7 +196,7 @@ def test_convert_between_formats(tmp_path, capsys):
     geo = tmp_path / "c.geojson"
     assert main(["convert", str(GOOD_PLAN), str(wpl)]) == 0
     assert main(["convert", str(wpl), str(plan)]) == 0
-    assert main(["convert", "--quiet", str(plan), str(geo)]) == 0
+    assert main(["convert", str(plan), str(geo)]) == 0
     original = read_mission(GOOD_PLAN)
     assert read_mission(plan).items == original.items
     assert read_mission(plan).home == original.home

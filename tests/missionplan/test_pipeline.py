@@ -103,7 +103,9 @@ def test_public_api_names_are_exported():
 
 
 def test_cli_plan_is_quiet_with_quiet_and_gives_the_same_files_for_the_same_seed(planned, tmp_path, capsys):
-    """The CLI on the TOML equals the API on the scenario loaded and reduced in Python, byte for byte."""
+    """The CLI on the TOML equals the API on the scenario loaded and reduced in Python, byte for byte.
+
+    --quiet silences the progress on stderr, not the results table on stdout."""
     _, _, api_folder = planned["irregular"]
     out = tmp_path / "out"
     np_state, py_state = np.random.get_state(), random.getstate()
@@ -112,7 +114,14 @@ def test_cli_plan_is_quiet_with_quiet_and_gives_the_same_files_for_the_same_seed
     after = np.random.get_state()
     assert random.getstate() == py_state and all(np.array_equal(a, b) for a, b in zip(np_state, after))
     captured = capsys.readouterr()
-    assert (captured.out, captured.err) == ("", "")
+    assert captured.err == ""
+    summary = json.loads((out / "summary.json").read_text())
+    rows = {line.split()[0]: line.split() for line in captured.out.splitlines()[1:-1]}
+    assert sorted(rows) == sorted(v["name"] for v in summary["vehicles"])
+    for v in summary["vehicles"]:
+        assert float(rows[v["name"]][3]) == pytest.approx(v["path_nmi"], abs=0.05)
+        assert rows[v["name"]][-1] == str(out / v["files"]["plan"])
+    assert captured.out.splitlines()[-1].startswith(f"longest path {summary['longest_path_nmi']:.1f} nmi")
     assert digests(out) == digests(api_folder) and len(digests(out)) == 8
     assert not (out / "plan.png").exists() and not (out / "plan.html").exists()
 

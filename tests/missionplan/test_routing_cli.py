@@ -16,7 +16,7 @@ def write_csv(path, pts, header="x,y"):
     return path
 
 
-def test_route_command_writes_complete_routes(tmp_path):
+def test_route_command_writes_complete_routes(tmp_path, capsys):
     rng = np.random.default_rng(0)
     pts = rng.uniform(-30, 30, (45, 2))
     src = write_csv(tmp_path / "pts.csv", pts)
@@ -25,6 +25,9 @@ def test_route_command_writes_complete_routes(tmp_path):
                "--population", "30", "--quiet", "-o", str(out)])
     assert rc == 0
     doc = json.loads(out.read_text())
+    captured = capsys.readouterr()  # --quiet: no progress, but the result line still
+    assert captured.err == ""
+    assert captured.out.startswith(f"45 points, 3 vehicle(s): longest {doc['longest']:.3f}, total {doc['total']:.3f}")
     assert sorted(i for r in doc["routes"] for i in r) == list(range(45))
     assert all(len(r) >= 1 for r in doc["routes"]) and len(doc["routes"]) == 3
     start = np.array([5.0, -5.0])
