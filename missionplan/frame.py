@@ -1,5 +1,12 @@
 """The local frame: (x east, y north) in nautical miles around a WGS84 origin.
 
+Order of coordinates, everywhere in the project: a geographic position is
+(lat, lon), as in :class:`GeoPoint`, the scenario's ``latlon`` and
+``polygon_latlon``, .plan files and mission items (x = lat, y = lon); a local
+point is (x, y).  Only GeoJSON and pyproj use (lon, lat); the functions that
+speak it say so in their names (``xy_to_lonlat_array``).  :meth:`LocalFrame.to_local`
+takes keywords only, so its arguments cannot be swapped by accident.
+
 An azimuthal equidistant projection centred on the origin keeps distances from
 the origin exact and distorts others very little over a search area of a few
 hundred nautical miles (distances across the frame stretch by about rho^2 / 6R^2
@@ -65,23 +72,37 @@ class LocalFrame:
         object.__setattr__(self, "_to_geo", Transformer.from_crs(local, "EPSG:4326", always_xy=True))
         object.__setattr__(self, "_to_local", Transformer.from_crs("EPSG:4326", local, always_xy=True))
 
-    def to_lonlat(self, x, y):
-        """Local (x, y) nmi -> (lon, lat) degrees. Accepts scalars or arrays."""
-        return self._to_geo.transform(x, y)
+    def to_latlon(self, x, y):
+        """Local (x, y) nmi -> (lat, lon) degrees, the order of GeoPoint. Accepts scalars or arrays."""
+        lon, lat = self._to_geo.transform(x, y)
+        return lat, lon
 
-    def to_local(self, lon, lat):
-        """(lon, lat) degrees -> local (x, y) nmi. Accepts scalars or arrays."""
+    def to_local(self, *args, lat=None, lon=None):
+        """``to_local(lat=..., lon=...)``: degrees -> local (x, y) nmi. Accepts scalars or arrays.
+
+        Keywords only: (lat, lon) and (lon, lat) both look like two numbers, and a swap would
+        not fail, it would put the point somewhere else.
+        """
+        if args or lat is None or lon is None:
+            raise TypeError("LocalFrame.to_local takes keywords only: to_local(lat=..., lon=...)")
         return self._to_local.transform(lon, lat)
 
+    def __getattr__(self, name: str):  # only called for names that do not exist
+        if name == "to_lonlat":
+            raise AttributeError("LocalFrame has no to_lonlat: use to_latlon(x, y), which returns (lat, lon) "
+                                 "like GeoPoint")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     def xy_to_lonlat_array(self, xy) -> np.ndarray:
-        """An (n, 2) array of local points -> an (n, 2) array of (lon, lat)."""
+        """An (n, 2) array of local points -> an (n, 2) array of (lon, lat), the order of GeoJSON."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        lon, lat = self.to_lonlat(xy[:, 0], xy[:, 1])
+        lon, lat = self._to_geo.transform(xy[:, 0], xy[:, 1])
         return np.column_stack([lon, lat])
 
     def lonlat_to_xy_array(self, lonlat) -> np.ndarray:
+        """An (n, 2) array of (lon, lat), the order of GeoJSON -> an (n, 2) array of local points."""
         lonlat = np.asarray(lonlat, dtype=float).reshape(-1, 2)
-        x, y = self.to_local(lonlat[:, 0], lonlat[:, 1])
+        x, y = self._to_local.transform(lonlat[:, 0], lonlat[:, 1])
         return np.column_stack([x, y])
 
 

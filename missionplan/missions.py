@@ -149,7 +149,7 @@ def mission_fence(scenario: Scenario) -> tuple[tuple[FencePolygon, ...], tuple[F
     circles: list[FenceCircle] = []
     circle = scenario.area.circle
     if circle is not None:
-        lon, lat = frame.to_lonlat(circle.center[0], circle.center[1])
+        lat, lon = frame.to_latlon(circle.center[0], circle.center[1])
         circles.append(FenceCircle(True, (float(lat), float(lon)), float(circle.radius) * METERS_PER_NMI))
     else:
         polygons.append(FencePolygon(True, _clockwise_latlon(scenario.area.polygon, frame)))

@@ -133,6 +133,47 @@ def _xy(value: object, key: str) -> tuple[float, float]:
     return (_finite(value[0], f"{key}[0]"), _finite(value[1], f"{key}[1]"))
 
 
+def latlon_to_local(origin: GeoPoint | LocalFrame, points: Iterable[Iterable[float]],
+                    key: str) -> list[tuple[float, float]]:
+    """(lat, lon) pairs in degrees -> local (x, y) nmi in the frame of ``origin``.
+
+    A swapped pair is refused, not moved: a latitude beyond +-90 that would be a valid longitude,
+    or points beyond the frame's reach that would lie near the origin the other way round, are
+    reported as swapped.
+    """
+    frame = origin if isinstance(origin, LocalFrame) else LocalFrame(origin)
+    try:
+        raw = list(points)
+    except TypeError:
+        raise ScenarioError("expected a sequence of [lat, lon] pairs", key=key) from None
+    pairs = []
+    for i, p in enumerate(raw):
+        if isinstance(p, np.ndarray):
+            p = p.tolist()
+        if not isinstance(p, (list, tuple)) or len(p) != 2:
+            raise ScenarioError(f"expected a pair of numbers [lat, lon], got {p!r}", key=f"{key}[{i}]")
+        lat, lon = _finite(p[0], f"{key}[{i}][0]"), _finite(p[1], f"{key}[{i}][1]")
+        swapped = " (lat and lon swapped? give [lat, lon] pairs)" if abs(lon) <= 90 and abs(lat) <= 180 else ""
+        if not -90 <= lat <= 90:
+            raise ScenarioError(f"latitude {p[0]!r} is outside [-90, 90]{swapped}", key=f"{key}[{i}][0]")
+        if not -180 <= lon <= 180:
+            raise ScenarioError(f"longitude {p[1]!r} is outside [-180, 180]", key=f"{key}[{i}][1]")
+        pairs.append((lat, lon))
+    if not pairs:
+        return []
+    lats = np.array([p[0] for p in pairs])
+    lons = np.array([p[1] for p in pairs])
+    x, y = (np.atleast_1d(c) for c in frame.to_local(lat=lats, lon=lons))
+    if np.max(np.hypot(x, y)) > MAX_FRAME_RADIUS_NMI and np.all(np.abs(lons) <= 90):
+        sx, sy = (np.atleast_1d(c) for c in frame.to_local(lat=lons, lon=lats))
+        if np.max(np.hypot(sx, sy)) <= MAX_FRAME_RADIUS_NMI:
+            o = frame.origin
+            raise ScenarioError(
+                f"these points lie {np.max(np.hypot(x, y)):.4g} nmi from the origin ({o.lat:g}, {o.lon:g}) but "
+                "would lie near it with lat and lon swapped: give [lat, lon] pairs", key=key)
+    return list(zip(x.tolist(), y.tolist()))
+
+
 def _polygon(vertices: Iterable[Iterable[float]], key: str) -> Polygon:
     try:
         raw = list(vertices)
@@ -199,7 +240,15 @@ class SeaArea:
 
     @staticmethod
     def from_vertices(vertices: Iterable[Iterable[float]], key: str = "area.polygon") -> "SeaArea":
+        """The area from local (x, y) vertices in nmi (the TOML's ``polygon``)."""
         return SeaArea(_polygon(vertices, key))
+
+    @staticmethod
+    def from_latlon(origin: GeoPoint | LocalFrame, vertices: Iterable[Iterable[float]],
+                    key: str = "area.polygon_latlon") -> "SeaArea":
+        """The area from (lat, lon) vertices in degrees (the TOML's ``polygon_latlon``), placed in
+        the local frame of ``origin``, which must be the scenario's origin."""
+        return SeaArea(_polygon(latlon_to_local(origin, vertices, key), key))
 
     @staticmethod
     def from_circle(center: tuple[float, float], radius: float) -> "SeaArea":
@@ -219,7 +268,15 @@ class Obstacle:
 
     @staticmethod
     def from_vertices(name: str, vertices: Iterable[Iterable[float]], key: str = "obstacles.polygon") -> "Obstacle":
+        """The obstacle from local (x, y) vertices in nmi (the TOML's ``polygon``)."""
         return Obstacle(name, _polygon(vertices, key))
+
+    @staticmethod
+    def from_latlon(name: str, origin: GeoPoint | LocalFrame, vertices: Iterable[Iterable[float]],
+                    key: str = "obstacles.polygon_latlon") -> "Obstacle":
+        """The obstacle from (lat, lon) vertices in degrees (the TOML's ``polygon_latlon``), placed in
+        the local frame of ``origin``, which must be the scenario's origin."""
+        return Obstacle(name, _polygon(latlon_to_local(origin, vertices, key), key))
 
 
 def _grid_shape(bounds: tuple[float, float, float, float], cell_size: float) -> tuple[int, int]:
@@ -725,7 +782,7 @@ class Scenario:
         if isinstance(self.starts, Mapping):
             lines.append(f"  starts: one per vehicle; {ending}")
         else:
-            lon, lat = self.frame.to_lonlat(*self.starts)
+            lat, lon = self.frame.to_latlon(*self.starts)
             x, y = self.starts
             lines.append(f"  start: all at ({x:g}, {y:g}) nmi = {float(lat):.6f}, {float(lon):.6f}; {ending}")
         return "\n".join(lines)
@@ -780,7 +837,7 @@ class _Reader:
         return self.take(name, float, default, what="a number")
 
     def point(self, name: str, default: Any = ...) -> tuple[float, float]:
-        value = self.take(name, list, default, what="a pair of numbers [x, y]")
+        value = self.take(name, list, default, what=f"a pair of numbers {_pair_form(name)}")
         if value is default:
             return value
         return _pair(value, self, name)
@@ -821,30 +878,28 @@ def _number(value: Any, reader: _Reader, name: str) -> float:
     return v
 
 
+def _pair_form(name: str) -> str:
+    """How a pair is written: [lat, lon] for the *latlon keys, [x, y] (local nmi) for the rest."""
+    return "[lat, lon]" if "latlon" in name else "[x, y]"
+
+
 def _pair(value: Any, reader: _Reader, name: str) -> tuple[float, float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise reader.err(name, "expected a pair of numbers [x, y]")
+        raise reader.err(name, f"expected a pair of numbers {_pair_form(name)}")
     return (_number(value[0], reader, f"{name}[0]"), _number(value[1], reader, f"{name}[1]"))
 
 
 def _vertices(value: Any, reader: _Reader, name: str) -> list[tuple[float, float]]:
     if not isinstance(value, (list, tuple)):
-        raise reader.err(name, "expected an array of [x, y] pairs")
+        raise reader.err(name, f"expected an array of {_pair_form(name)} pairs")
     return [_pair(v, reader, f"{name}[{i}]") for i, v in enumerate(value)]
 
 
 def _latlon_to_local(pairs, frame: LocalFrame, reader: _Reader, name: str) -> list[tuple[float, float]]:
-    if not pairs:
-        return []
-    for i, (lat, lon) in enumerate(pairs):
-        if not -90 <= lat <= 90:
-            raise reader.err(f"{name}[{i}][0]", f"latitude {lat!r} is outside [-90, 90]")
-        if not -180 <= lon <= 180:
-            raise reader.err(f"{name}[{i}][1]", f"longitude {lon!r} is outside [-180, 180]")
-    lats = np.array([p[0] for p in pairs])
-    lons = np.array([p[1] for p in pairs])
-    x, y = frame.to_local(lons, lats)
-    return list(zip(np.atleast_1d(x).tolist(), np.atleast_1d(y).tolist()))
+    try:
+        return latlon_to_local(frame, pairs, reader._k(name))
+    except ScenarioError as exc:
+        raise ScenarioError(exc.problem, file=reader.file, key=exc.key) from None
 
 
 def _shape(reader: _Reader, frame: LocalFrame, allow_circle: bool) -> tuple[list | None, Circle | None, str]:

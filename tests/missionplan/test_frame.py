@@ -30,12 +30,12 @@ def box(half: float, n: int) -> tuple[np.ndarray, np.ndarray]:
 def test_round_trip_under_a_millimetre_over_200_nmi(lat, lon):
     frame = LocalFrame(GeoPoint(lat, lon))
     x, y = box(100.0, 201)  # 200 x 200 nmi around the origin, every nautical mile
-    lon_, lat_ = frame.to_lonlat(x, y)
+    lat_, lon_ = frame.to_latlon(x, y)
     assert np.all(np.abs(lat_) <= 90) and np.all(np.abs(lon_) <= 180)
-    x2, y2 = frame.to_local(lon_, lat_)
+    x2, y2 = frame.to_local(lat=lat_, lon=lon_)
     assert np.max(np.hypot(x2 - x, y2 - y)) < MM_IN_NMI
     # The other way round, measured on the ellipsoid: lon/lat -> local -> lon/lat.
-    lon3, lat3 = frame.to_lonlat(x2, y2)
+    lat3, lon3 = frame.to_latlon(x2, y2)
     _, _, d = GEOD.inv(lon_, lat_, lon3, lat3)
     assert np.max(d) < 1e-3
 
@@ -51,7 +51,7 @@ def test_distances_from_origin_and_directions_match_geodesics(lat, lon):
     az = rng.uniform(-180, 180, 500)
     dist_nmi = rng.uniform(0, 150, 500)
     lon2, lat2, _ = GEOD.fwd(np.full(500, lon), np.full(500, lat), az, dist_nmi * NMI)
-    x, y = frame.to_local(lon2, lat2)
+    x, y = frame.to_local(lat=lat2, lon=lon2)
     assert np.max(np.abs(np.hypot(x, y) - dist_nmi)) < MM_IN_NMI
     if abs(lat) < 89:  # at a pole "north" has no direction
         expect_x = dist_nmi * np.sin(np.radians(az))
@@ -69,8 +69,8 @@ def test_distances_across_a_120_nmi_area_within_0_1_percent(lat, lon, layout):
     b = rng.uniform(lo, hi, size=(2000, 2))
     planar = np.hypot(*(a - b).T)
     keep = planar > 1.0
-    lon_a, lat_a = frame.to_lonlat(a[:, 0], a[:, 1])
-    lon_b, lat_b = frame.to_lonlat(b[:, 0], b[:, 1])
+    lat_a, lon_a = frame.to_latlon(a[:, 0], a[:, 1])
+    lat_b, lon_b = frame.to_latlon(b[:, 0], b[:, 1])
     _, _, geodesic_m = GEOD.inv(lon_a, lat_a, lon_b, lat_b)
     rel = np.abs(planar[keep] - geodesic_m[keep] / NMI) / (geodesic_m[keep] / NMI)
     assert rel.max() < 1e-3
@@ -96,7 +96,7 @@ def test_polygon_area_across_the_antimeridian_matches_geod(tmp_path):
 def test_area_over_the_north_pole():
     frame = LocalFrame(GeoPoint(90.0, 0.0))
     x, y = box(60.0, 5)
-    lon, lat = frame.to_lonlat(x, y)
+    lat, lon = frame.to_latlon(x, y)
     assert np.all(lat > 88.5)  # 85 nmi (the corners) from the pole is 1.4 degrees of latitude
     _, _, d = GEOD.inv(np.zeros_like(lon), np.full_like(lat, 90.0), lon, lat)
     assert np.allclose(d / NMI, np.hypot(x, y), atol=MM_IN_NMI)
@@ -105,9 +105,9 @@ def test_area_over_the_north_pole():
 def test_vectorised_shapes_and_scalars():
     frame = LocalFrame(GeoPoint(19.5, 114.5))
     x = np.linspace(0, 120, 300).reshape(20, 15)
-    lon, lat = frame.to_lonlat(x, x.T.reshape(20, 15))
+    lat, lon = frame.to_latlon(x, x.T.reshape(20, 15))
     assert lon.shape == (20, 15) and lat.shape == (20, 15)
-    lon0, lat0 = frame.to_lonlat(0.0, 0.0)
+    lat0, lon0 = frame.to_latlon(0.0, 0.0)
     assert float(lon0) == pytest.approx(114.5, abs=1e-12) and float(lat0) == pytest.approx(19.5, abs=1e-12)
     pts = np.random.default_rng(0).uniform(0, 120, size=(400, 2))
     lonlat = frame.xy_to_lonlat_array(pts)
@@ -126,4 +126,19 @@ def test_frame_pickles_and_compares_by_origin():
     frame = LocalFrame(GeoPoint(19.5, 114.5))
     again = pickle.loads(pickle.dumps(frame))
     assert again == frame and again != LocalFrame(GeoPoint(19.5, 114.6))
-    np.testing.assert_allclose(again.to_lonlat(50.0, 50.0), frame.to_lonlat(50.0, 50.0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(again.to_latlon(50.0, 50.0), frame.to_latlon(50.0, 50.0), rtol=0, atol=1e-12)
+
+
+def test_geographic_order_is_lat_lon_and_cannot_be_swapped_silently():
+    """GeoPoint(lat, lon), to_latlon -> (lat, lon), to_local(lat=, lon=): one order, and the old
+    positional (lon, lat) call fails naming the right form."""
+    frame = LocalFrame(GeoPoint(19.5, 114.5))
+    lon2, lat2, _ = GEOD.fwd(114.5, 19.5, 90.0, 10 * NMI)  # 10 nmi due east (x = 10, y = 0)
+    x, y = frame.to_local(lat=lat2, lon=lon2)
+    assert (float(x), float(y)) == pytest.approx((10.0, 0.0), abs=1e-6)
+    lat, lon = frame.to_latlon(10.0, 0.0)
+    assert (float(lat), float(lon)) == pytest.approx((lat2, lon2), abs=1e-9)
+    with pytest.raises(TypeError, match=r"to_local\(lat=\.\.\., lon=\.\.\.\)"):
+        frame.to_local(lon2, lat2)
+    with pytest.raises(AttributeError, match="use to_latlon"):
+        frame.to_lonlat(10.0, 0.0)
