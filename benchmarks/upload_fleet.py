@@ -39,8 +39,8 @@ def _serve(n: int, sysid_base: int, loss: float, delay_s: float, seed: int, conn
     from sitl_mocks import Faults, MockFleet
 
     faults = Faults(loss_up=loss, loss_down=loss, delay_s=delay_s)
-    with MockFleet(n=n, sysid_base=sysid_base, faults=faults, seed=seed) as fleet:
-        conn.send([(v.connection, v.sysid) for v in fleet.vehicles])
+    with MockFleet(n=n, system_id_base=sysid_base, faults=faults, seed=seed) as fleet:
+        conn.send([(v.connection, v.system_id) for v in fleet.vehicles])
         while True:
             request = conn.recv()
             if request is None:

@@ -31,17 +31,22 @@ def cmd_upload(args: argparse.Namespace) -> int:
         write_text_atomic(args.report, report.to_json())
     for w in report.warnings:
         print(f"dispatch: warning: {w}", file=sys.stderr)
-    for name in report.skipped:
-        print(f"dispatch: note: {name} is in the plan but not in {args.fleet}; not uploaded", file=sys.stderr)
     for v in report.vehicles:
         print(v.line())
+    done = "verified" if not args.no_verify else "uploaded"
     if report.ok:
-        print(f"all {len(report.vehicles)} vehicles {'verified' if not args.no_verify else 'uploaded'} "
-              f"in {report.seconds:.2f} s")
+        print(f"all {len(report.vehicles)} vehicles {done} in {report.seconds:.2f} s")
         return 0
-    failed = report.failed()
-    print(f"dispatch: {len(failed)} of {len(report.vehicles)} vehicles failed: "
-          + "; ".join(f"{v.name}: {v.reason}" for v in failed), file=sys.stderr)
+    # A plan only partly uploaded is a failure too, unless --only said which part (then nothing is skipped).
+    problems = [f"{v.name}: {v.reason}" for v in report.failed()]
+    if report.skipped:
+        names = ", ".join(report.skipped)
+        problems.append(f"{names} {'is' if len(report.skipped) == 1 else 'are'} in the plan but not in {args.fleet}: "
+                        f"not uploaded (to upload part of the plan, name it: --only "
+                        f"{','.join(v.name for v in report.vehicles)})")
+    total = len(report.vehicles) + len(report.skipped)
+    print(f"dispatch: {len(report.failed()) + len(report.skipped)} of {total} vehicles of the plan not {done}: "
+          + "; ".join(problems), file=sys.stderr)
     return 1
 
 
@@ -53,7 +58,7 @@ def cmd_download(args: argparse.Namespace) -> int:
                                         heartbeat_timeout=args.heartbeat_timeout,
                                         progress=_stderr_progress(args.quiet))
     for name, m in missions.items():
-        print(f"{name}: {len(m.items)} items, {sum(len(p.vertices) for p in m.fence_polygons)} fence vertices, "
+        print(f"{name}: {len(m.items)} mission items, {sum(len(p.vertices) for p in m.fence_polygons)} fence vertices, "
               f"{len(m.rally_points)} rally points -> {args.output}/{name}.plan, {name}.waypoints")
     for name, reason in failures.items():
         print(f"dispatch: {name}: {reason}", file=sys.stderr)
@@ -119,7 +124,8 @@ def _count(text: str) -> int:
 
 def _common(p: argparse.ArgumentParser, *, transfers: bool = True, progress: bool = False) -> None:
     p.add_argument("--fleet", required=True, help="fleet TOML file (vehicle name -> connection, system id)")
-    p.add_argument("--only", metavar="NAME,...", help="only these vehicles")
+    p.add_argument("--only", metavar="NAME[,NAME...]",
+                   help="only these vehicles of the fleet file (upload: the part of the plan to upload)")
     p.add_argument("--heartbeat-timeout", type=_positive, default=5.0, metavar="S",
                    help="how long to wait for each vehicle's heartbeat (default 5)")
     if transfers:

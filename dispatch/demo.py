@@ -84,11 +84,11 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
         for i, vp in enumerate(result.vehicles):
             cls = vp.vehicle.vehicle_class
             lat, lon = vp.mission.home[:2] if vp.mission.home else (0.0, 0.0)
-            mock = MockVehicle(sysid=i + 1, port=0, flavour=FLAVOURS[cls.firmware], mav_type=cls.mav_type,
+            mock = MockVehicle(system_id=i + 1, port=0, flavour=FLAVOURS[cls.firmware], mav_type=cls.mav_type,
                                faults=faults, seed=result.seed + i, home=(lat, lon, 0.0), loop=loop)
             stack.enter_context(mock)
             mocks[vp.name] = mock
-        fleet = Fleet(tuple(VehicleLink(name, m.connection, m.sysid) for name, m in mocks.items()))
+        fleet = Fleet(tuple(VehicleLink(name, m.connection, m.system_id) for name, m in mocks.items()))
         (tmp / FLEET_FILE).write_text(fleet_toml(fleet))
         missions = {vp.name: vp.mission for vp in result.vehicles}
         report = upload_fleet(missions, fleet, backend=backend, timeout=timeout, retries=retries,
@@ -99,15 +99,17 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
     by_name = report.by_name()
     print(f"\nplan written to {out / PLAN_DIR} ({len(result.layout.points)} detection points, longest path "
           f"{result.longest_path_nmi:.1f} nmi); uploaded to {len(mocks)} mock vehicles on 127.0.0.1:")
-    header = f"{'vehicle':<10} {'sysid':>5} {'firmware':<9} {'points':>6} {'items':>6} {'fence':>6} {'rally':>6} " \
-             f"{'retries':>7} {'seconds':>8}  verified"
+    # "mission items" as the .plan files and summary.json count them (ArduPilot gets its home on top)
+    header = f"{'vehicle':<10} {'system id':>9} {'firmware':<9} {'points':>6} {'mission items':>13} {'fence':>6} " \
+             f"{'rally':>6} {'retries':>7} {'seconds':>8}  verified"
     print(header)
     print("-" * len(header))
     for vp in result.vehicles:
         r = by_name[vp.name]
         verdict = "yes" if (r.ok and r.verified and held_ok[vp.name]) else f"NO: {r.reason or 'mock holds other items'}"
-        print(f"{vp.name:<10} {r.sysid:>5} {vp.vehicle.vehicle_class.firmware:<9} {vp.detection_points:>6} "
-              f"{r.items:>6} {r.fence_items:>6} {r.rally_items:>6} {r.retries:>7} {r.seconds:>8.2f}  {verdict}")
+        print(f"{vp.name:<10} {r.system_id:>9} {vp.vehicle.vehicle_class.firmware:<9} {vp.detection_points:>6} "
+              f"{r.mission_items:>13} {r.fence_items:>6} {r.rally_items:>6} {r.retries:>7} {r.seconds:>8.2f}  "
+              f"{verdict}")
     ok = report.ok and all(held_ok.values())
     print(f"{'all vehicles verified' if ok else 'SOME VEHICLES FAILED'} in {report.seconds:.2f} s "
           f"(backend {report.backend}{f', {loss:.0%} loss each way' if loss else ''})")

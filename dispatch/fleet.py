@@ -76,7 +76,7 @@ class Fleet:
     @classmethod
     def of(cls, vehicles, *, gcs_system_id: int = GCS_DEFAULT_SYSID) -> "Fleet":
         """From ``{name: (connection, system_id)}`` or VehicleLinks, e.g. a MockFleet's vehicles:
-        ``Fleet.of({f"uuv{v.sysid}": (v.connection, v.sysid) for v in mocks})``."""
+        ``Fleet.of({f"uuv{v.system_id}": (v.connection, v.system_id) for v in mocks})``."""
         if isinstance(vehicles, dict):
             vehicles = [VehicleLink(name, conn, sysid) for name, (conn, sysid) in vehicles.items()]
         return cls(tuple(vehicles), gcs_system_id)

@@ -8,16 +8,24 @@ from dataclasses import asdict, dataclass, field
 
 @dataclass(frozen=True, slots=True)
 class VehicleReport:
+    """One vehicle's upload.
+
+    Item counts are those of the plan file: ``mission_items`` counts the mission as the .plan
+    (and ``missionplan plan``'s summary.json, and ``dispatch download``) hold it, without the
+    home.  ``wire_items`` is what the mission upload sent: ArduPilot's home at seq 0 on top.
+    """
+
     name: str
-    sysid: int
+    system_id: int
     ok: bool
     reason: str  # "" when ok; otherwise why it failed, in words
-    items: int  # mission items on the wire (with ArduPilot's home)
+    mission_items: int  # the plan's mission items (no home item)
+    wire_items: int  # MISSION_ITEM_INTs of the mission upload (ArduPilot: the home at seq 0 as well)
     retries: int
     bytes_sent: int
     bytes_received: int
     seconds: float
-    verified: bool
+    mission: str = "not sent"  # not sent | failed | uploaded | verified
     fence_items: int = 0
     rally_items: int = 0
     fence: str = "none"  # none | uploaded | verified | cleared | unsupported
@@ -27,9 +35,19 @@ class VehicleReport:
     vehicle_type: int | None = None
     notes: tuple[str, ...] = ()
 
+    @property
+    def verified(self) -> bool:
+        """The vehicle holds the plan's mission: read back and compared item by item."""
+        return self.mission == "verified"
+
     def line(self) -> str:
         status = "ok" if self.ok else "FAILED"
-        what = f"{self.items} items" + (", verified" if self.verified else "")
+        home = self.wire_items - self.mission_items
+        on_wire = f" (+ home at seq 0: {self.wire_items} on the wire)" if home == 1 else ""
+        if self.mission in ("uploaded", "verified"):
+            what = f"{self.mission_items} mission items {self.mission}{on_wire}"
+        else:
+            what = f"mission of {self.mission_items} items {self.mission}"
         if self.fence != "none":
             what += f", fence {self.fence}"
         if self.rally != "none":
@@ -38,7 +56,7 @@ class VehicleReport:
             what += ", started"
         tail = f": {self.reason}" if self.reason else ""
         notes = "".join(f"; {n}" for n in self.notes)
-        return (f"{self.name} (sysid {self.sysid}) {status} - {what}, {self.retries} retries, "
+        return (f"{self.name} (system id {self.system_id}) {status} - {what}, {self.retries} retries, "
                 f"{self.bytes_sent} B sent, {self.bytes_received} B received, {self.seconds:.2f} s{tail}{notes}")
 
 
@@ -48,11 +66,12 @@ class FleetReport:
     seconds: float
     backend: str
     warnings: tuple[str, ...] = ()
-    skipped: tuple[str, ...] = field(default=())  # plan vehicles without a fleet entry
+    skipped: tuple[str, ...] = field(default=())  # plan vehicles without a fleet entry (not uploaded)
 
     @property
     def ok(self) -> bool:
-        return bool(self.vehicles) and all(v.ok for v in self.vehicles)
+        """Every vehicle of the plan got its mission: none failed and none was skipped."""
+        return bool(self.vehicles) and all(v.ok for v in self.vehicles) and not self.skipped
 
     def by_name(self) -> dict[str, VehicleReport]:
         return {v.name: v for v in self.vehicles}
@@ -67,7 +86,8 @@ class FleetReport:
             "seconds": round(self.seconds, 4),
             "warnings": list(self.warnings),
             "skipped": list(self.skipped),
-            "vehicles": [dict(asdict(v), notes=list(v.notes), seconds=round(v.seconds, 4)) for v in self.vehicles],
+            "vehicles": [dict(asdict(v), verified=v.verified, notes=list(v.notes), seconds=round(v.seconds, 4))
+                         for v in self.vehicles],
         }
 
     def to_json(self) -> str:
@@ -77,7 +97,7 @@ class FleetReport:
 @dataclass(frozen=True, slots=True)
 class PingResult:
     name: str
-    sysid: int
+    system_id: int
     answered: bool
     autopilot: int | None = None
     vehicle_type: int | None = None
@@ -86,12 +106,12 @@ class PingResult:
 
     def line(self) -> str:
         if not self.answered:
-            return f"{self.name} (sysid {self.sysid}): no heartbeat - {self.reason}"
+            return f"{self.name} (system id {self.system_id}): no heartbeat - {self.reason}"
         from pymavlink.dialects.v20 import common as mavlink2
 
         ap = mavlink2.enums["MAV_AUTOPILOT"].get(self.autopilot)
         vt = mavlink2.enums["MAV_TYPE"].get(self.vehicle_type)
-        return (f"{self.name} (sysid {self.sysid}, compid {self.component_id}): "
+        return (f"{self.name} (system id {self.system_id}, component id {self.component_id}): "
                 f"autopilot {ap.name if ap else self.autopilot}, type {vt.name if vt else self.vehicle_type}"
                 + (f" - {self.reason}" if self.reason else ""))
 

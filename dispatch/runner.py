@@ -97,21 +97,23 @@ def load_plan_dir(plan_dir: str | Path) -> dict[str, Mission]:
 class _Acc:
     """Mutable bookkeeping for one vehicle while its thread runs; frozen into a VehicleReport at the end."""
 
-    def __init__(self, name: str, sysid: int):
-        self.name, self.sysid = name, sysid
-        self.items = 0
+    def __init__(self, name: str, system_id: int, mission: Mission):
+        self.name, self.system_id = name, system_id
+        self.mission_items = len(mission.items)
+        self.wire_items = len(mission.items) + (1 if mission.has_home_item else 0)
+        self.mission = "not sent"
         self.fence_items = self.rally_items = 0
         self.fence = self.rally = "none"
-        self.verified = False
         self.started = False
         self.autopilot = self.vehicle_type = None
         self.notes: list[str] = []
 
     def report(self, vehicle, ok: bool, reason: str, seconds: float) -> VehicleReport:
         return VehicleReport(
-            name=self.name, sysid=self.sysid, ok=ok, reason=reason, items=self.items,
-            retries=vehicle.retries if vehicle else 0, bytes_sent=vehicle.bytes_sent if vehicle else 0,
-            bytes_received=vehicle.bytes_received if vehicle else 0, seconds=seconds, verified=self.verified,
+            name=self.name, system_id=self.system_id, ok=ok, reason=reason, mission_items=self.mission_items,
+            wire_items=self.wire_items, retries=vehicle.retries if vehicle else 0,
+            bytes_sent=vehicle.bytes_sent if vehicle else 0,
+            bytes_received=vehicle.bytes_received if vehicle else 0, seconds=seconds, mission=self.mission,
             fence_items=self.fence_items, rally_items=self.rally_items, fence=self.fence, rally=self.rally,
             started=self.started, autopilot=self.autopilot, vehicle_type=self.vehicle_type,
             notes=tuple(self.notes))
@@ -188,7 +190,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
                 progress: ProgressFn | None, boot_wait: float = 0.0):
     """The whole upload of one vehicle, as a job (see dispatch.jobs); returns its VehicleReport."""
     t0 = time.perf_counter()
-    acc = _Acc(link.name, link.system_id)
+    acc = _Acc(link.name, link.system_id, mission)
     reboots_before = None
 
     def prog(phase: str, done: int, total: int) -> None:
@@ -216,7 +218,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         reboots_before = vehicle.reboots()
         vehicle.expect_readback(verify)
         items = wire_items(mission, MissionType.MISSION)
-        acc.items = len(items)
+        acc.mission = "failed"  # until the upload (and the read-back) say otherwise
         ack_missing = False
         try:
             yield from _upload_with_boot_wait(vehicle, items, prog, boot_wait)
@@ -235,9 +237,11 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
             diff = mission_difference(items, got, autopilot=mission.autopilot)
             if diff is not None:
                 raise _Failed(f"mission verification failed: {diff}")
-            acc.verified = True
+            acc.mission = "verified"
         elif ack_missing:
             raise _Failed("mission upload: no MISSION_ACK after the last item")
+        else:
+            acc.mission = "uploaded"
         # Like QGroundControl, the plan is the vehicle's whole state: a plan without a fence (or
         # rally points) clears the vehicle's old one, which could belong to another area.
         fence, rally = wire_items(mission, MissionType.FENCE), wire_items(mission, MissionType.RALLY)
@@ -302,8 +306,9 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     called as ``progress(vehicle, phase, done, total)``.  ``boot_wait``: keep retrying for
     that long while a vehicle answers NO_SPACE (a just-started ArduPilot SITL does for
     several seconds); 0 reports it at once.  Vehicles of the
-    plan without a fleet entry are listed in ``FleetReport.skipped``; fleet vehicles the
-    plan does not have raise :class:`~dispatch.fleet.FleetFileError`.
+    plan without a fleet entry are listed in ``FleetReport.skipped`` and make the report not
+    ``ok``, unless ``only`` names the vehicles to upload; fleet vehicles the plan does not have
+    raise :class:`~dispatch.fleet.FleetFileError`.
     """
     fleet = _as_fleet(fleet).only(only)
     source = None
@@ -324,8 +329,9 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
                 for v, link in zip(vehicles, fleet.vehicles)]
         results = session.run(jobs)
         reports = tuple(r if isinstance(r, VehicleReport) else
-                        VehicleReport(link.name, link.system_id, False, f"internal error: {r}", 0, 0, 0, 0, 0.0,
-                                      False) for r, link in zip(results, fleet.vehicles))
+                        _Acc(link.name, link.system_id, missions[link.name]).report(None, False, f"internal error: {r}",
+                                                                                     0.0)
+                        for r, link in zip(results, fleet.vehicles))
         warnings = _cross_link_warnings(fleet, session)
     return FleetReport(reports, time.perf_counter() - t0, backend, tuple(warnings), skipped)
 

@@ -114,7 +114,7 @@ def main() -> None:
     with MockFleet(n=args.vehicles, flavour=args.flavour, faults=faults, seed=args.seed, rerequest_s=0.1) as fleet:
         results: dict[int, int | None] = {}
         threads = [threading.Thread(target=lambda v=v: results.__setitem__(
-            v.sysid, upload(v.port, v.sysid, args.items, args.flavour))) for v in fleet]
+            v.system_id, upload(v.port, v.system_id, args.items, args.flavour))) for v in fleet]
         t0 = time.monotonic()
         for t in threads:
             t.start()

@@ -21,6 +21,9 @@ code to this.
 
 from __future__ import annotations
 
+import difflib
+from typing import Iterable
+
 
 class MissionPlanError(Exception):
     """Base class of every error raised by missionplan."""
@@ -72,6 +75,29 @@ class InternalError(MissionPlanError):
 
     Not the user's doing: a bug to report, with the message.
     """
+
+
+def spelling_hint(value: object, allowed: Iterable[str]) -> str:
+    """`` (use 'surface_boat')`` when ``value`` is another spelling of an allowed name (other case,
+    '-' or ' ' for '_'), `` (did you mean 'px4'?)`` for a near miss, else ''."""
+    if not isinstance(value, str):
+        return ""
+    allowed = [a for a in allowed if isinstance(a, str)]
+    normal = value.strip().lower().replace("-", "_").replace(" ", "_")
+    if normal in allowed:
+        return f" (use {normal!r})"
+    close = near_miss(normal, allowed)
+    return f" (did you mean {close!r}?)" if close else ""
+
+
+def near_miss(name: str, candidates: Iterable[str]) -> str | None:
+    """The one of ``candidates`` that ``name`` looks like a typo or a short form of, if any."""
+    candidates = [c for c in candidates if isinstance(c, str)]
+    part_of = [c for c in candidates if name in c.split("_")]  # rover -> ground_rover
+    if len(part_of) == 1:
+        return part_of[0]
+    close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.75)
+    return close[0] if close else None
 
 
 def read_user_text(path, error: type[UserInputError] = UserInputError, what: str = "file") -> str:

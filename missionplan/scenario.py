@@ -44,7 +44,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
-from .errors import ScenarioError, read_user_text
+from .errors import ScenarioError, near_miss, read_user_text, spelling_hint
 from .frame import GeoPoint, LocalFrame
 from .frozen import FrozenMap
 from .regions import classify_regions
@@ -70,6 +70,7 @@ MAX_ALTITUDE_M = 10_000.0
 MAX_DWELL_S = 86_400.0
 
 FIRMWARES = ("ardupilot", "px4")
+# MAV_TYPE names in lower case (MAV_TYPE_SURFACE_BOAT -> surface_boat), as sitl-mocks --mav-type spells them.
 VEHICLE_TYPES = {"submarine": 12, "surface_boat": 11, "ground_rover": 10, "generic": 0}
 VALUE_CLASSES = ("high", "low", "all")
 END_ACTIONS = ("hold", "return", "surface")
@@ -453,7 +454,8 @@ class VehicleClass:
         for name, allowed in (("firmware", FIRMWARES), ("vehicle_type", tuple(VEHICLE_TYPES)), ("serves", VALUE_CLASSES)):
             value = getattr(self, name)
             if not isinstance(value, str) or value not in allowed:
-                raise ScenarioError(f"{name} must be one of {allowed}, got {value!r}", key=f"{key}.{name}")
+                raise ScenarioError(f"{name} must be one of {allowed}, got {value!r}{spelling_hint(value, allowed)}",
+                                    key=f"{key}.{name}")
         if isinstance(self.names, str):
             raise ScenarioError("names must be a sequence of names, not one string", key=f"{key}.names")
         try:
@@ -523,7 +525,9 @@ class PlannerParams:
             ("objective", OBJECTIVES),
         ):
             if getattr(self, name) not in allowed:
-                raise ScenarioError(f"must be one of {allowed}, got {getattr(self, name)!r}", key=f"planner.{name}")
+                value = getattr(self, name)
+                raise ScenarioError(f"must be one of {allowed}, got {value!r}{spelling_hint(value, allowed)}",
+                                    key=f"planner.{name}")
         # Upper limits keep a typo (an extra zero or six) from exhausting memory later in the planner.
         for name, most in (("poisson_candidates", 1000), ("voronoi_fill_max_iterations", 10**7),
                            ("population", 100_000), ("generations", 10**7)):
@@ -619,7 +623,8 @@ class Scenario:
         if not isinstance(self.return_to_start, bool):
             raise ScenarioError(f"must be true or false, got {self.return_to_start!r}", key="start.return")
         if not isinstance(self.end_action, str) or self.end_action not in END_ACTIONS:
-            raise ScenarioError(f"must be one of {END_ACTIONS}, got {self.end_action!r}", key="start.end_action")
+            raise ScenarioError(f"must be one of {END_ACTIONS}, got {self.end_action!r}"
+                                f"{spelling_hint(self.end_action, END_ACTIONS)}", key="start.end_action")
         if not _is_int(self.seed) or self.seed < 0:
             raise ScenarioError(f"seed must be an integer >= 0, got {self.seed!r}", key="seed")
         area = self.area.polygon

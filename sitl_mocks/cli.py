@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import difflib
 import errno
 import io
 import os
@@ -13,11 +14,19 @@ import threading
 from .faults import Faults
 from .fleet import MockFleet
 
-MAV_TYPES = {"submarine": 12, "surface-boat": 11, "rover": 10, "quadrotor": 2, "fixed-wing": 1, "generic": 0}
+# MAV_TYPE names in lower case (MAV_TYPE_SURFACE_BOAT -> surface_boat), the spelling of a scenario's vehicle_type.
+MAV_TYPES = {"submarine": 12, "surface_boat": 11, "ground_rover": 10, "quadrotor": 2, "fixed_wing": 1, "generic": 0}
+
+
+# Options spelled one way across the project (the fleet file's system_id): the old forms name the new.
+RENAMED_OPTIONS = {"--sysid-base": "--system-id-base"}
 
 
 class _OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        for old, new in RENAMED_OPTIONS.items():
+            if message.startswith("unrecognized arguments:") and old in message.split():
+                message = f"{old} is spelled {new}"
         self.exit(2, f"sitl-mocks: {message}\n")
 
 
@@ -54,10 +63,15 @@ def _signing_key(text: str) -> bytes:
 def _mav_type(text: str) -> int:
     if text.isdigit():
         return int(text)
-    try:
-        return MAV_TYPES[text.lower()]
-    except KeyError:
-        raise argparse.ArgumentTypeError(f"unknown MAV_TYPE {text!r}: a number or one of {', '.join(MAV_TYPES)}") from None
+    if text in MAV_TYPES:
+        return MAV_TYPES[text]
+    # Another spelling of a known name is refused, naming the one spelling (as a scenario's vehicle_type).
+    normal = text.strip().lower().replace("-", "_").replace(" ", "_")
+    part_of = [name for name in MAV_TYPES if normal in name.split("_")]  # rover -> ground_rover
+    close = part_of if len(part_of) == 1 else difflib.get_close_matches(normal, MAV_TYPES, n=1, cutoff=0.75)
+    hint = f"use {normal}" if normal in MAV_TYPES else f"did you mean {close[0]}?" if close else ""
+    raise argparse.ArgumentTypeError(f"unknown MAV_TYPE {text!r}" + (f" ({hint})" if hint else "")
+                                     + f": a number or one of {', '.join(MAV_TYPES)}")
 
 
 def _host_port(text: str) -> tuple[str, int]:
@@ -73,14 +87,15 @@ def build_parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="run N mock vehicles on ports P, P+1, ...")
     serve.add_argument("--vehicles", type=int, required=True, help="number of vehicles")
     serve.add_argument("--base-port", type=int, default=14560, help="port of the first vehicle (0: any free ports)")
-    serve.add_argument("--sysid-base", type=int, default=1, help="system id of the first vehicle")
+    serve.add_argument("--system-id-base", type=int, default=1, help="system id of the first vehicle (default 1)")
     serve.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
                        help="whose mission protocol the vehicles speak (default ardupilot)")
     serve.add_argument("--mav-type", type=_mav_type, default=12, help="MAV_TYPE number or name (default submarine)")
     serve.add_argument("--loss", type=_probability, default=0.0, help="packet loss in each direction")
     serve.add_argument("--seed", type=int, default=1,
                        help="seed of the injected faults (default 1): one seed, the same losses")
-    serve.add_argument("--store", metavar="DIR", help="write what each vehicle accepted to DIR/vehicle-SYSID.json")
+    serve.add_argument("--store", metavar="DIR",
+                       help="write what each vehicle accepted to DIR/vehicle-SYSTEM_ID.json")
     serve.add_argument("--signing-key", type=_signing_key, help="MAVLink 2 signing secret, 64 hex digits")
     serve.add_argument("--duration", type=_non_negative, help="stop after this many seconds")
     serve.add_argument("--time-scale", type=_non_negative, default=1.0, help="simulated seconds per wall second")
@@ -97,8 +112,9 @@ def _serve(args: argparse.Namespace) -> int:
     if not 0 <= args.base_port <= 65535 - args.vehicles + 1:
         print(f"sitl-mocks: --base-port {args.base_port} leaves no room for {args.vehicles} ports", file=sys.stderr)
         return 2
-    if not 1 <= args.sysid_base <= 256 - args.vehicles:
-        print(f"sitl-mocks: --sysid-base {args.sysid_base} leaves no room for {args.vehicles} system ids (1..255)",
+    if not 1 <= args.system_id_base <= 256 - args.vehicles:
+        print(f"sitl-mocks: --system-id-base {args.system_id_base} leaves no room for {args.vehicles} system ids "
+              "(1..255)",
               file=sys.stderr)
         return 2
     if args.mavlink1 and args.signing_key is not None:
@@ -106,7 +122,7 @@ def _serve(args: argparse.Namespace) -> int:
         return 2
     faults = Faults(loss_up=args.loss, loss_down=args.loss)
     try:
-        fleet = MockFleet(n=args.vehicles, base_port=args.base_port, sysid_base=args.sysid_base,
+        fleet = MockFleet(n=args.vehicles, base_port=args.base_port, system_id_base=args.system_id_base,
                           flavour=args.flavour, mav_type=args.mav_type, faults=faults, seed=args.seed,
                           store_dir=args.store, signing_key=args.signing_key, time_scale=args.time_scale,
                           mavlink_version=1 if args.mavlink1 else 2, gcs_address=args.gcs_address)
@@ -134,7 +150,7 @@ def _serve(args: argparse.Namespace) -> int:
     try:
         with fleet:
             for vehicle in fleet.vehicles:
-                print(f"sysid {vehicle.sysid} {args.flavour} {vehicle.connection}", flush=True)
+                print(f"system id {vehicle.system_id} {args.flavour} {vehicle.connection}", flush=True)
             try:
                 done.wait(args.duration)
             except KeyboardInterrupt:
@@ -143,7 +159,7 @@ def _serve(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, previous)
     for vehicle in fleet.vehicles:
         stats = vehicle.stats
-        print(f"sysid {vehicle.sysid}: {stats['uploads_accepted']} uploads accepted, "
+        print(f"system id {vehicle.system_id}: {stats['uploads_accepted']} uploads accepted, "
               f"{stats['uploads_failed']} failed, {stats['items_received']} items received", file=sys.stderr)
     return 0
 

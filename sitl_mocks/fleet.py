@@ -10,7 +10,7 @@ import numpy as np
 
 from .faults import Faults
 from .loop import EventLoop
-from .vehicle import MockVehicle
+from .vehicle import RENAMED, MockVehicle, refuse_renamed
 
 
 def _free_consecutive_ports(n: int, host: str) -> list[socket.socket]:
@@ -50,7 +50,7 @@ class MockFleet:
         self,
         n: int = 4,
         base_port: int = 0,
-        sysid_base: int = 1,
+        system_id_base: int = 1,
         flavour: str = "ardupilot",
         mav_type: int = 12,
         faults: Faults | None = None,
@@ -61,10 +61,11 @@ class MockFleet:
         host: str = "127.0.0.1",
         **vehicle_options: Any,
     ) -> None:
+        refuse_renamed("MockFleet", {k: v for k, v in vehicle_options.items() if k in RENAMED})
         if n < 1:
             raise ValueError(f"a fleet needs at least one vehicle, got n={n}")
-        if not 1 <= sysid_base <= 255 or sysid_base + n - 1 > 255:
-            raise ValueError(f"system ids {sysid_base}..{sysid_base + n - 1} do not fit in 1..255")
+        if not 1 <= system_id_base <= 255 or system_id_base + n - 1 > 255:
+            raise ValueError(f"system ids {system_id_base}..{system_id_base + n - 1} do not fit in 1..255")
         if base_port and base_port + n - 1 > 65535:
             raise ValueError(f"ports {base_port}..{base_port + n - 1} do not fit in 1..65535")
         per_vehicle_faults = dict(per_vehicle_faults or {})
@@ -83,7 +84,7 @@ class MockFleet:
         try:
             for index in range(n):
                 self.vehicles.append(MockVehicle(
-                    sysid=sysid_base + index, port=ports[index], flavour=flavour, mav_type=mav_type,
+                    system_id=system_id_base + index, port=ports[index], flavour=flavour, mav_type=mav_type,
                     faults=per_vehicle_faults.get(index, faults), store_dir=store_dir, signing_key=signing_key,
                     host=host, rng=rngs[index], loop=self.loop, **vehicle_options))
         except BaseException:

@@ -27,8 +27,8 @@ def plan_json(items: list[dict], opaque_id: int) -> dict:
 def snapshot(vehicle: Any) -> dict:
     """Everything :class:`~sitl_mocks.vehicle.MockVehicle` holds, from its public API (call under its lock)."""
     return {
-        "sysid": vehicle.sysid,
-        "compid": vehicle.compid,
+        "system_id": vehicle.system_id,
+        "component_id": vehicle.component_id,
         "flavour": vehicle.flavour.name,
         "autopilot": vehicle.flavour.autopilot,
         "mav_type": vehicle.mav_type,

@@ -13,6 +13,7 @@ import os
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,12 +41,25 @@ def _mission_server_class(flavour: fl.Flavour) -> type[MissionServer]:
     return PX4MissionServer if flavour.name == "px4" else ArduPilotMissionServer
 
 
+# Names spelled one way across the project (the fleet file's system_id): the short forms are refused.
+RENAMED = {"sysid": "system_id", "compid": "component_id", "sysid_base": "system_id_base"}
+
+
+def refuse_renamed(where: str, kwargs: dict) -> None:
+    """A TypeError for unexpected keyword arguments that names the right spelling of a renamed one."""
+    if kwargs:
+        name = next(iter(kwargs))
+        right = RENAMED.get(name)
+        raise TypeError(f"{where}() got an unexpected keyword argument {name!r}"
+                        + (f": it is spelled {right}=" if right else ""))
+
+
 class MockVehicle:
     """A mock autopilot. Use as a context manager, or call :meth:`start` and :meth:`stop`."""
 
     def __init__(
         self,
-        sysid: int = 1,
+        system_id: int = 1,
         port: int = 0,
         flavour: str = "ardupilot",
         mav_type: int = 12,
@@ -67,14 +81,16 @@ class MockVehicle:
         uid: int | None = None,
         rng: np.random.Generator | None = None,
         loop: EventLoop | None = None,
+        **renamed: Any,
     ) -> None:
-        if not 1 <= int(sysid) <= 255:
-            raise ValueError(f"sysid must be 1..255, got {sysid!r}")
+        refuse_renamed("MockVehicle", renamed)
+        if not 1 <= int(system_id) <= 255:
+            raise ValueError(f"system_id must be 1..255, got {system_id!r}")
         if mavlink_version not in (1, 2):
             raise ValueError(f"mavlink_version must be 1 or 2, got {mavlink_version!r}")
         self.flavour = fl.flavour_named(flavour) if isinstance(flavour, str) else flavour
-        self.sysid = int(sysid)
-        self.compid = 1
+        self.system_id = int(system_id)
+        self.component_id = 1
         self.mav_type = int(mav_type)
         self.mavlink_version = mavlink_version
         self.home = (float(home[0]), float(home[1]), float(home[2]))
@@ -93,13 +109,13 @@ class MockVehicle:
 
         self._lock = threading.RLock()
         self._stats = Stats()
-        self._link = Link(sysid=self.sysid, compid=self.compid, mavlink_version=mavlink_version,
+        self._link = Link(sysid=self.system_id, compid=self.component_id, mavlink_version=mavlink_version,
                           signing_key=self.signing_key, faults=faults or Faults(), fault_key=fault_key, host=host,
                           port=port, gcs_address=gcs_address, stats=self._stats, lock=self._lock, loop=loop)
         self.host = host
         self.port = self._link.port
         self.gcs_address = gcs_address
-        self.store_path = Path(store_dir) / f"vehicle-{self.sysid}.json" if store_dir is not None else None
+        self.store_path = Path(store_dir) / f"vehicle-{self.system_id}.json" if store_dir is not None else None
 
         self._loop = loop
         self._own_loop = loop is None
@@ -212,7 +228,7 @@ class MockVehicle:
         if self._started:
             return self
         if self._loop is None:
-            self._loop = EventLoop(name=f"mock-vehicle-{self.sysid}")
+            self._loop = EventLoop(name=f"mock-vehicle-{self.system_id}")
         if not self._loop.running:
             self._loop.start()
         self._started = True
@@ -241,8 +257,13 @@ class MockVehicle:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
+    def __getattr__(self, name: str):  # only called for names that do not exist
+        if name in RENAMED:
+            raise AttributeError(f"MockVehicle has no {name}: it is spelled {RENAMED[name]}")
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     def __repr__(self) -> str:
-        return f"MockVehicle(sysid={self.sysid}, port={self.port}, flavour={self.flavour.name!r})"
+        return f"MockVehicle(system_id={self.system_id}, port={self.port}, flavour={self.flavour.name!r})"
 
     # ------------------------------------------------------------------------------------------------
     # lifecycle and wiring (loop thread)
@@ -289,10 +310,10 @@ class MockVehicle:
         target = getattr(msg, "target_system", None)
         if target is None:
             return True
-        if target not in (0, self.sysid):
+        if target not in (0, self.system_id):
             return False
         if self.flavour.checks_target_component:
-            return getattr(msg, "target_component", 0) in (0, self.compid, 190)
+            return getattr(msg, "target_component", 0) in (0, self.component_id, 190)
         return True
 
     def _handle(self, msg, addr) -> None:

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -77,3 +78,61 @@ def test_quiet_means_no_progress_and_nothing_else(prog):
     quiet = {path: a.help for path, a in walk(PARSERS[prog](), prog) if "--quiet" in a.option_strings}
     assert all(h == "no progress on stderr" for h in quiet.values()), quiet
     assert not any(path.endswith((" convert", " validate", " ping", " clear")) for path in quiet)
+
+
+# --------------------------------------------------------------------------- one spelling of each thing
+
+
+def test_vehicle_type_names_are_the_mav_type_names_everywhere():
+    from missionplan.mission import MavType
+    from missionplan.scenario import VEHICLE_TYPES
+
+    for name, value in sitl_mocks.cli.MAV_TYPES.items():
+        assert MavType[name.upper()] == value  # MAV_TYPE_SURFACE_BOAT -> surface_boat
+    for name, value in VEHICLE_TYPES.items():
+        assert sitl_mocks.cli.MAV_TYPES[name] == value
+
+
+@pytest.mark.parametrize("given,hint", [("surface-boat", "(use surface_boat)"), ("Submarine", "(use submarine)"),
+                                        ("rover", "(did you mean ground_rover?)"), ("fixed-wing", "(use fixed_wing)")])
+def test_sitl_mocks_refuses_other_spellings_of_a_vehicle_type(given, hint, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        sitl_mocks.cli.main(["serve", "--vehicles", "1", "--mav-type", given])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.count("\n") == 1
+    assert f"unknown MAV_TYPE {given!r} {hint}" in err
+
+
+def test_a_scenario_refuses_other_spellings_of_a_vehicle_type(tmp_path, capsys):
+    text = (ROOT / "tests" / "missionplan" / "data" / "irregular.toml").read_text()
+    assert 'vehicle_type = "submarine"' in text
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace('vehicle_type = "submarine"', 'vehicle_type = "surface-boat"', 1))
+    assert missionplan.cli.main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.endswith(": vehicle_classes.fine.vehicle_type: vehicle_type must be one of ('submarine', "
+                        "'surface_boat', 'ground_rover', 'generic'), got 'surface-boat' (use 'surface_boat')\n")
+
+
+def test_system_id_is_spelled_one_way(tmp_path, capsys):
+    """The fleet file says system_id; so do the mocks, their CLI, their store and dispatch's reports."""
+    from sitl_mocks import MockFleet, MockVehicle
+
+    with pytest.raises(TypeError, match="it is spelled system_id="):
+        MockVehicle(sysid=3)
+    with pytest.raises(TypeError, match="it is spelled system_id_base="):
+        MockFleet(n=1, sysid_base=3)
+    with MockVehicle(system_id=3, store_dir=tmp_path) as vehicle:
+        assert vehicle.system_id == 3 and vehicle.component_id == 1
+        with pytest.raises(AttributeError, match="it is spelled system_id"):
+            vehicle.sysid  # noqa: B018
+        vehicle.write_json()
+    stored = json.loads((tmp_path / "vehicle-3.json").read_text())
+    assert (stored["system_id"], stored["component_id"]) == (3, 1) and "sysid" not in stored
+    with pytest.raises(SystemExit):
+        sitl_mocks.cli.main(["serve", "--vehicles", "1", "--sysid-base", "3"])
+    assert capsys.readouterr().err == "sitl-mocks: --sysid-base is spelled --system-id-base\n"
+    from dispatch.report import PingResult, VehicleReport
+
+    fields = {f for cls in (VehicleReport, PingResult) for f in cls.__dataclass_fields__}
+    assert "system_id" in fields and not any("sysid" in f for f in fields)

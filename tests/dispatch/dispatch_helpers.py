@@ -39,7 +39,7 @@ def make_mission(n_items: int, rng: np.random.Generator, *, autopilot: int = Aut
 
 def fleet_of(mock_vehicles, names=None, **kw) -> Fleet:
     names = names or [f"uuv{k + 1}" for k in range(len(mock_vehicles))]
-    return Fleet(tuple(VehicleLink(n, v.connection, v.sysid, **kw) for n, v in zip(names, mock_vehicles)))
+    return Fleet(tuple(VehicleLink(n, v.connection, v.system_id, **kw) for n, v in zip(names, mock_vehicles)))
 
 
 def holds_plan(vehicle, mission: Mission) -> bool:

@@ -31,16 +31,19 @@ def test_demo_uploads_every_planned_vehicle_and_verifies(tmp_path, capsys):
     assert len(rows) == len(names) == 4
     for row, vehicle in zip(rows, summary["vehicles"]):
         assert row.endswith("yes"), row
-        # items column = the mission's WPL lines (home line 0 included, as ArduPilot holds it)
+        # "mission items" = the mission's WPL lines without the home line 0 = summary.json's count
         loader = mavwp.MAVWPLoader()
         loader.load(str(out / "plan" / vehicle["files"]["waypoints"]))
-        assert int(row.split()[4]) == loader.count()
+        assert int(row.split()[4]) == loader.count() - 1 == vehicle["mission_items"]
     assert "all vehicles verified" in table
     fleet = (out / "fleet.toml").read_text()
     assert all(f"[vehicles.{n}]" in fleet for n in names)
     report = json.loads((out / "upload-report.json").read_text())
     assert sorted(v["name"] for v in report["vehicles"]) == sorted(names)
     assert all(v["verified"] for v in report["vehicles"])
+    by_name = {v["name"]: v for v in report["vehicles"]}  # the upload report counts as summary.json does
+    assert all(by_name[v["name"]]["mission_items"] == v["mission_items"] == by_name[v["name"]]["wire_items"] - 1
+               for v in summary["vehicles"])
     # a second run replaces the demo's own output; a folder with anything else is refused
     assert main(["demo", str(quick_scenario(tmp_path)), "-o", str(out), "--quiet"]) == 0
     (out / "notes.txt").write_text("mine")

@@ -27,7 +27,7 @@ def write_plan_dir(path, missions):
 def write_fleet(path, mocks, names):
     lines = ["[gcs]", "system_id = 250"]
     for name, v in zip(names, mocks.vehicles):
-        lines += [f"[vehicles.{name}]", f'connection = "{v.connection}"', f"system_id = {v.sysid}"]
+        lines += [f"[vehicles.{name}]", f'connection = "{v.connection}"', f"system_id = {v.system_id}"]
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -48,7 +48,7 @@ def test_upload_download_clear_ping(tmp_path, capsys):
         data = json.loads(report.read_text())
         assert data["ok"] and [v["name"] for v in data["vehicles"]] == names
         for v, mock in zip(data["vehicles"], mocks.vehicles):
-            assert v["verified"] and v["items"] == 81 and v["bytes_sent"] > 0 and v["seconds"] > 0
+            assert v["verified"] and (v["mission_items"], v["wire_items"]) == (80, 81) and v["bytes_sent"] > 0 and v["seconds"] > 0
             assert isinstance(v["retries"], int)
             # the file round trip (.plan) and the upload agree with the mock's own store
             assert holds_plan(mock, read_mission(plan_dir / f"{v['name']}.plan"))
@@ -93,8 +93,8 @@ def test_failures_exit_1_and_name_each_vehicle(tmp_path, capsys):
         rc = main(["upload", str(plan_dir), "--fleet", str(fleet), "--quiet", "--timeout", "0.5"])
         out, err = capsys.readouterr()
         assert rc == 1
-        assert "uuv1 (sysid 1) ok" in out
-        assert "1 of 2 vehicles failed: uuv2: mission upload: vehicle answered MAV_MISSION_ERROR" in err
+        assert "uuv1 (system id 1) ok" in out
+        assert "1 of 2 vehicles of the plan not verified: uuv2: mission upload: vehicle answered MAV_MISSION_ERROR" in err
 
 
 def test_user_mistakes_exit_2(tmp_path, capsys):

@@ -45,7 +45,7 @@ def test_upload_to_mavsdk_server(mavsdk_vehicle, backend):
     report = upload_fleet({"sub": mission}, fleet, timeout=0.5, backend=backend, heartbeat_timeout=5)
     v = report.by_name()["sub"]
     assert report.ok, v.reason
-    assert v.verified and v.items == n and v.bytes_sent > n * 30 and v.bytes_received > n * 30
+    assert v.verified and v.mission_items == v.wire_items == n and v.bytes_sent > n * 30 and v.bytes_received > n * 30
     assert done.wait(3.0)
     # The server calls back for every upload; the empty fence and rally uploads (which clear
     # old ones) come after the mission.

@@ -31,7 +31,7 @@ def test_sixteen_vehicles_500_items_with_fence_and_rally():
         for v, mock in zip(fleet.vehicles, mocks.vehicles):
             r = report.by_name()[v.name]
             m = missions[v.name]
-            assert r.verified and r.items == 501 and r.sysid == mock.sysid
+            assert r.verified and (r.mission_items, r.wire_items) == (500, 501) and r.system_id == mock.system_id
             assert r.bytes_sent > 500 * 35 and r.bytes_received > 500 * 30 and r.seconds > 0
             assert holds_plan(mock, m)  # its own plan, not a neighbour's
             # rather than wait for its 1 Hz heartbeat, we asked for one; the adaptive timer probed the link
@@ -66,7 +66,8 @@ def test_px4_fleet_has_no_home_item():
         report = upload_fleet(missions, fleet_of(mocks.vehicles), **FAST)
         assert report.ok, [v.line() for v in report.failed()]
         for name, mock in zip(missions, mocks.vehicles):
-            assert report.by_name()[name].items == 120
+            r = report.by_name()[name]
+            assert r.mission_items == r.wire_items == 120  # PX4: no home item
             assert holds_plan(mock, missions[name])
 
 
@@ -183,7 +184,7 @@ def _free_port() -> int:
 def test_vehicles_sharing_one_listening_port_are_told_apart_by_sysid():
     rng = np.random.default_rng(4)
     port = _free_port()
-    mocks = [MockVehicle(sysid=s, gcs_address=("127.0.0.1", port), seed=s) for s in (11, 12, 13)]
+    mocks = [MockVehicle(system_id=s, gcs_address=("127.0.0.1", port), seed=s) for s in (11, 12, 13)]
     for m in mocks:
         m.start()
     try:
@@ -201,7 +202,7 @@ def test_vehicles_sharing_one_listening_port_are_told_apart_by_sysid():
 def test_two_vehicles_with_one_sysid_on_a_link_fail_as_a_clash():
     rng = np.random.default_rng(5)
     port = _free_port()
-    mocks = [MockVehicle(sysid=21, gcs_address=("127.0.0.1", port), seed=s) for s in (1, 2)]
+    mocks = [MockVehicle(system_id=21, gcs_address=("127.0.0.1", port), seed=s) for s in (1, 2)]
     for m in mocks:
         m.start()
     try:
@@ -216,7 +217,7 @@ def test_two_vehicles_with_one_sysid_on_a_link_fail_as_a_clash():
 
 def test_same_sysid_on_two_links_is_a_warning():
     rng = np.random.default_rng(6)
-    with MockFleet(n=1, seed=1, sysid_base=30) as a, MockFleet(n=1, seed=2, sysid_base=30) as b:
+    with MockFleet(n=1, seed=1, system_id_base=30) as a, MockFleet(n=1, seed=2, system_id_base=30) as b:
         fleet = Fleet((VehicleLink("uuv1", a.vehicles[0].connection, 30),
                        VehicleLink("uuv2", b.vehicles[0].connection, 30)))
         missions = {"uuv1": make_mission(20, rng), "uuv2": make_mission(20, rng)}
@@ -370,7 +371,7 @@ def test_tcp_link(tmp_path):
         t.start()
         try:
             m = make_mission(60, rng)
-            fleet = Fleet((VehicleLink("uuv1", f"tcp:127.0.0.1:{port}", mock.sysid),))
+            fleet = Fleet((VehicleLink("uuv1", f"tcp:127.0.0.1:{port}", mock.system_id),))
             report = upload_fleet({"uuv1": m}, fleet, **FAST)
             assert report.ok, report.vehicles[0].line()
             assert holds_plan(mock, m)

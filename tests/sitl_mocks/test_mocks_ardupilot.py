@@ -20,7 +20,7 @@ def with_home(items: list[dict]) -> list[dict]:
 
 @pytest.fixture
 def vehicle():
-    with MockVehicle(sysid=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0) as v:
+    with MockVehicle(system_id=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0) as v:
         yield v
 
 
@@ -52,7 +52,7 @@ def test_autopilot_version_on_request_has_capabilities_and_uid(vehicle, gcs):
 
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_timesync_request_is_answered_at_once_echoing_ts1(flavour):
-    with MockVehicle(sysid=SYS, flavour=flavour) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, flavour=flavour) as v, Gcs(v.port) as g:
         g.heartbeat()
         g.recv("HEARTBEAT", timeout=2.0)
         g.send(g.mav.timesync_encode(0, 123456789))
@@ -261,7 +261,7 @@ def test_fence_and_rally_transfer_with_their_mission_type(vehicle, gcs):
 
 
 def test_build_without_fence_or_rally_answers_count_zero():
-    with MockVehicle(sysid=SYS, supports_fence_rally=False) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, supports_fence_rally=False) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         items, _ = g.download(SYS, mission_type=1)
         assert items == []
@@ -270,7 +270,7 @@ def test_build_without_fence_or_rally_answers_count_zero():
 
 
 def test_mavlink1_vehicle_speaks_v1_and_ignores_v2():
-    with MockVehicle(sysid=SYS, mavlink_version=1) as v:
+    with MockVehicle(system_id=SYS, mavlink_version=1) as v:
         with Gcs(v.port) as g2:
             g2.heartbeat()
             assert g2.recv("HEARTBEAT", timeout=0.6) is None  # it does not understand MAVLink 2
@@ -314,7 +314,7 @@ def test_mission_start_without_mission_fails(vehicle, gcs):
 
 
 def test_refuse_fault_nacks_every_upload():
-    with MockVehicle(sysid=SYS, faults=Faults(refuse=14)) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, faults=Faults(refuse=14)) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         for _ in range(2):
             ack, requested = g.upload(with_home(waypoints(3)), SYS, timeout=2.0)
@@ -323,7 +323,7 @@ def test_refuse_fault_nacks_every_upload():
 
 
 def test_boot_no_space_window_like_a_fresh_sitl():
-    with MockVehicle(sysid=SYS, faults=Faults(boot_no_space_s=0.6)) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, faults=Faults(boot_no_space_s=0.6)) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         ack, _ = g.upload(with_home(waypoints(2)), SYS, timeout=1.0)
         assert ack.type == 4

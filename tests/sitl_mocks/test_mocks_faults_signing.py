@@ -62,7 +62,7 @@ def lossy_run(seed: int) -> tuple[list[int], int]:
         with Gcs(v.port) as g:
             answered = set()
             for i in range(40):
-                g.send(g.mav.command_long_encode(v.sysid, 1, 31000 + i, 0, 0, 0, 0, 0, 0, 0, 0))
+                g.send(g.mav.command_long_encode(v.system_id, 1, 31000 + i, 0, 0, 0, 0, 0, 0, 0, 0))
                 ack = g.recv("COMMAND_ACK", timeout=0.03)
                 if ack is not None:
                     answered.add(ack.command - 31000)
@@ -81,7 +81,7 @@ def test_loss_on_the_network_is_reproducible_from_the_seed():
 
 
 def test_duplicate_and_delay():
-    with MockVehicle(sysid=4, faults=Faults(duplicate=1.0, delay_s=0.15)) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, faults=Faults(duplicate=1.0, delay_s=0.15)) as v, Gcs(v.port) as g:
         g.heartbeat()
         t0 = time.monotonic()
         first = g.recv("HEARTBEAT", timeout=2.0)
@@ -93,7 +93,7 @@ def test_duplicate_and_delay():
 
 
 def test_reorder_lets_later_packets_overtake():
-    with MockVehicle(sysid=4, faults=Faults(reorder=0.4, reorder_hold_s=0.05), seed=2) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, faults=Faults(reorder=0.4, reorder_hold_s=0.05), seed=2) as v, Gcs(v.port) as g:
         g.heartbeat()
         g.recv("HEARTBEAT", timeout=1.0)
         for i in range(30):
@@ -110,7 +110,7 @@ def test_reorder_lets_later_packets_overtake():
 
 def test_upload_survives_loss_both_ways_px4():
     faults = Faults(loss_up=0.15, loss_down=0.15, jitter_s=0.005)
-    with MockVehicle(sysid=4, flavour="px4", faults=faults, seed=3, rerequest_s=0.05) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, flavour="px4", faults=faults, seed=3, rerequest_s=0.05) as v, Gcs(v.port) as g:
         assert g.wait_heartbeat(5.0) is not None
         sent = waypoints(50)
         ack = None
@@ -125,7 +125,7 @@ def test_upload_survives_loss_both_ways_px4():
 
 
 def test_reboot_mid_upload_forgets_the_transfer():
-    with MockVehicle(sysid=4, faults=Faults(reboot_after_items=10, reboot_downtime_s=0.5)) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, faults=Faults(reboot_after_items=10, reboot_downtime_s=0.5)) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         sent = [dict(waypoints(1)[0], seq=0, current=0)] + [dict(it, seq=it["seq"] + 1) for it in waypoints(40)]
         ack, requested = g.upload(sent, 4, timeout=0.8)
@@ -139,7 +139,7 @@ def test_reboot_mid_upload_forgets_the_transfer():
 
 def test_reboot_keeps_the_old_px4_mission():
     old = waypoints(5, lat0=-30.0)
-    with MockVehicle(sysid=4, flavour="px4") as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, flavour="px4") as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         assert g.upload(old, 4)[0].type == 0
         v.set_faults(Faults(reboot_after_items=3, reboot_downtime_s=0.2))
@@ -149,13 +149,13 @@ def test_reboot_keeps_the_old_px4_mission():
 
 
 def test_silent_vehicle_sends_nothing():
-    with MockVehicle(sysid=4, faults=Faults(silent=True)) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, faults=Faults(silent=True)) as v, Gcs(v.port) as g:
         assert g.wait_heartbeat(0.8) is None
         assert v.stats["ignored_while_silent"] >= 1
 
 
 def test_silent_after_items():
-    with MockVehicle(sysid=4, faults=Faults(silent_after_items=5)) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=4, faults=Faults(silent_after_items=5)) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         ack, requested = g.upload(waypoints(20), 4, timeout=1.0)
         assert ack is None and requested == list(range(5))
@@ -166,7 +166,7 @@ def verify_signature(buf: bytes, key: bytes) -> bool:
 
 
 def test_signed_vehicle_ignores_unsigned_and_wrongly_signed_and_signs_its_own():
-    with MockVehicle(sysid=5, signing_key=KEY.hex()) as v:
+    with MockVehicle(system_id=5, signing_key=KEY.hex()) as v:
         with Gcs(v.port) as plain:
             plain.heartbeat()
             assert plain.recv("HEARTBEAT", timeout=0.6) is None
@@ -186,18 +186,18 @@ def test_signed_vehicle_ignores_unsigned_and_wrongly_signed_and_signs_its_own():
 
 def test_signing_key_must_be_32_bytes():
     with pytest.raises(ValueError):
-        MockVehicle(sysid=1, signing_key="abcd")
+        MockVehicle(system_id=1, signing_key="abcd")
 
 
 def test_store_json_holds_exactly_what_arrived(tmp_path):
-    with MockVehicle(sysid=6, flavour="px4", store_dir=tmp_path) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=6, flavour="px4", store_dir=tmp_path) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         sent = waypoints(30)
         sent[4] = dict(sent[4], param1=float("nan"))
         assert g.upload(sent, 6)[0].type == 0
         path = tmp_path / "vehicle-6.json"
         data = json.loads(path.read_text())
-        assert data["sysid"] == 6 and data["flavour"] == "px4"
+        assert data["system_id"] == 6 and data["flavour"] == "px4"
         assert [(i["x"], i["y"]) for i in data["mission"]["items"]] == [(s["x"], s["y"]) for s in sent]
         assert data["mission"]["items"][4]["param1"] == "nan"
         assert data["uploads"][-1]["result_name"] == "ACCEPTED" and data["uploads"][-1]["count"] == 30

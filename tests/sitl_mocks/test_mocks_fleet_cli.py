@@ -17,15 +17,15 @@ from sitl_mocks import Faults, MockFleet, MockVehicle
 
 
 def test_fleet_ports_sysids_and_connections():
-    with MockFleet(n=5, sysid_base=20, flavour="px4") as fleet:
+    with MockFleet(n=5, system_id_base=20, flavour="px4") as fleet:
         ports = [v.port for v in fleet]
         assert ports == list(range(ports[0], ports[0] + 5))
-        assert [v.sysid for v in fleet] == [20, 21, 22, 23, 24]
+        assert [v.system_id for v in fleet] == [20, 21, 22, 23, 24]
         assert fleet.connections == [f"udpout:127.0.0.1:{p}" for p in ports]
         for v in fleet:
             with Gcs(v.port) as g:
                 hb = g.wait_heartbeat()
-                assert hb.get_srcSystem() == v.sysid and hb.autopilot == 12
+                assert hb.get_srcSystem() == v.system_id and hb.autopilot == 12
 
 
 def test_per_vehicle_faults_override():
@@ -51,15 +51,15 @@ def test_shutdown_leaves_no_threads_or_sockets():
     while threading.active_count() > before and time.monotonic() < deadline:
         time.sleep(0.02)
     assert threading.active_count() <= before
-    with MockVehicle(sysid=1) as v:
+    with MockVehicle(system_id=1) as v:
         pass
     assert v._link.sock.fileno() == -1
 
 
 def test_fixed_port_in_use_raises():
-    with MockVehicle(sysid=1) as v:
+    with MockVehicle(system_id=1) as v:
         with pytest.raises(OSError):
-            MockVehicle(sysid=2, port=v.port)
+            MockVehicle(system_id=2, port=v.port)
 
 
 def test_vehicle_can_send_to_a_ground_station_address_first():
@@ -67,7 +67,7 @@ def test_vehicle_can_send_to_a_ground_station_address_first():
     gcs_sock.bind(("127.0.0.1", 0))
     gcs_sock.settimeout(2.0)
     try:
-        with MockVehicle(sysid=33, gcs_address=gcs_sock.getsockname()):
+        with MockVehicle(system_id=33, gcs_address=gcs_sock.getsockname()):
             data, addr = gcs_sock.recvfrom(4096)  # nobody spoke to it; it speaks first, as SITL --out does
             from pymavlink.dialects.v20 import common
 
@@ -86,7 +86,7 @@ def test_fleet_with_pymavlink_ground_stations_in_parallel():
         def run(v):
             with Gcs(v.port) as g:
                 g.wait_heartbeat()
-                results[v.sysid] = g.upload(sent, v.sysid, timeout=30)[0]
+                results[v.system_id] = g.upload(sent, v.system_id, timeout=30)[0]
 
         t0 = time.monotonic()
         threads = [threading.Thread(target=run, args=(v,)) for v in fleet]
@@ -95,7 +95,7 @@ def test_fleet_with_pymavlink_ground_stations_in_parallel():
         for t in threads:
             t.join(60)
         elapsed = time.monotonic() - t0
-        assert all(results[v.sysid] is not None and results[v.sysid].type == 0 for v in fleet)
+        assert all(results[v.system_id] is not None and results[v.system_id].type == 0 for v in fleet)
         assert all(len(v.mission_items()) == 500 for v in fleet)
         assert elapsed < 30
 
@@ -133,7 +133,7 @@ def test_cli_module_entry_point_reports_errors_without_traceback():
 def test_cli_port_in_use_is_one_line_exit_2(capsys):
     from sitl_mocks.cli import main
 
-    with MockVehicle(sysid=1) as v:
+    with MockVehicle(system_id=1) as v:
         code = main(["serve", "--vehicles", "1", "--base-port", str(v.port), "--duration", "0.1"])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "in use" in err
@@ -142,11 +142,11 @@ def test_cli_port_in_use_is_one_line_exit_2(capsys):
 def test_cli_serve_runs_a_fleet_that_takes_uploads(tmp_path):
     store = tmp_path / "store"
     proc = subprocess.Popen([sys.executable, "-m", "sitl_mocks", "serve", "--vehicles", "3", "--base-port", "0",
-                             "--sysid-base", "40", "--flavour", "px4", "--store", str(store), "--duration", "2.5"],
+                             "--system-id-base", "40", "--flavour", "px4", "--store", str(store), "--duration", "2.5"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         lines = [proc.stdout.readline() for _ in range(3)]
-        found = [re.search(r"sysid (\d+) px4 udpout:127\.0\.0\.1:(\d+)", ln) for ln in lines]
+        found = [re.search(r"system id (\d+) px4 udpout:127\.0\.0\.1:(\d+)", ln) for ln in lines]
         assert all(found), lines
         sysids = [int(m.group(1)) for m in found]
         ports = [int(m.group(2)) for m in found]

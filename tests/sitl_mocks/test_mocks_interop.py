@@ -59,7 +59,7 @@ def mission_for(flavour: str, n: int) -> list[dict]:
 
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_mavsdk_mission_raw_upload_download(flavour):
-    with MockVehicle(sysid=7, flavour=flavour) as v:
+    with MockVehicle(system_id=7, flavour=flavour) as v:
         instance, system = mavsdk_system(v)
         try:
             raw = MissionRaw(system)
@@ -87,7 +87,7 @@ def test_mavsdk_geofence_and_rally_round_trip(flavour):
     rally = [{"seq": i, "frame": 3, "command": 5100, "current": 0, "autocontinue": 0, "param1": 0.0, "param2": 0.0,
               "param3": 0.0, "param4": 0.0, "x": -353650000 + 1000 * i, "y": 1491650000, "z": 0.0, "mission_type": 2}
              for i in range(3)]
-    with MockVehicle(sysid=8, flavour=flavour) as v:
+    with MockVehicle(system_id=8, flavour=flavour) as v:
         instance, system = mavsdk_system(v)
         try:
             raw = MissionRaw(system)
@@ -103,7 +103,7 @@ def test_mavsdk_geofence_and_rally_round_trip(flavour):
 
 
 def test_mavsdk_sees_no_space_as_too_many_items():
-    with MockVehicle(sysid=7, flavour="ardupilot") as v:
+    with MockVehicle(system_id=7, flavour="ardupilot") as v:
         instance, system = mavsdk_system(v)
         try:
             with pytest.raises(MissionRawError) as err:
@@ -114,7 +114,7 @@ def test_mavsdk_sees_no_space_as_too_many_items():
 
 
 def test_mavsdk_clear_and_set_current():
-    with MockVehicle(sysid=7, flavour="px4") as v:
+    with MockVehicle(system_id=7, flavour="px4") as v:
         instance, system = mavsdk_system(v)
         try:
             raw = MissionRaw(system)
@@ -140,7 +140,7 @@ def test_fleet_of_16_takes_500_items_each_concurrently():
             try:
                 MissionRaw(system).upload_mission(to_mavsdk(sent))
             except Exception as exc:  # reported below
-                errors.append(f"{vehicle.sysid}: {exc!r}"[:200])
+                errors.append(f"{vehicle.system_id}: {exc!r}"[:200])
             finally:
                 instance.destroy()
 
@@ -163,7 +163,7 @@ def test_pymavlink_mavutil_and_wploader_upload_a_wpl_file():
 
     if not FIXTURE_WPL.exists():
         pytest.skip(f"fixture {FIXTURE_WPL} not found")
-    with MockVehicle(sysid=11, flavour="ardupilot") as v:
+    with MockVehicle(system_id=11, flavour="ardupilot") as v:
         conn = mavutil.mavlink_connection(v.connection, source_system=250, source_component=190, dialect="ardupilotmega")
         try:
             conn.mav.heartbeat_send(6, 8, 0, 0, 4)
@@ -204,7 +204,7 @@ MAVPROXY = shutil.which("mavproxy.py")
 def test_mavproxy_wp_load(tmp_path):
     if not FIXTURE_WPL.exists():
         pytest.skip(f"fixture {FIXTURE_WPL} not found")
-    with MockVehicle(sysid=12, flavour="ardupilot") as v:
+    with MockVehicle(system_id=12, flavour="ardupilot") as v:
         cmd = [sys.executable, MAVPROXY, f"--master={v.connection}", "--no-state", "--non-interactive",
                "--target-system=12", "--target-component=1", f"--cmd=wp load {FIXTURE_WPL}"]
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
@@ -231,7 +231,7 @@ def test_mavproxy_wp_load(tmp_path):
 def test_mavsdk_start_mission_runs_it_on_px4():
     sent = mission_for("px4", 6)
     home = (sent[0]["x"] / 1e7, sent[0]["y"] / 1e7, 0.0)
-    with MockVehicle(sysid=7, flavour="px4", home=home, time_scale=50.0) as v:
+    with MockVehicle(system_id=7, flavour="px4", home=home, time_scale=50.0) as v:
         instance, system = mavsdk_system(v)
         try:
             raw = MissionRaw(system)

@@ -32,7 +32,7 @@ def px4_plan_crc(items: list[dict]) -> int:
 
 @pytest.fixture
 def vehicle():
-    with MockVehicle(sysid=SYS, flavour="px4", mav_type=11) as v:
+    with MockVehicle(system_id=SYS, flavour="px4", mav_type=11) as v:
         yield v
 
 
