@@ -21,7 +21,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from missionplan.errors import UserInputError
+from missionplan.errors import UserInputError, missing_key, near_miss, unknown_key
 
 
 class FleetFileError(UserInputError):
@@ -147,16 +147,21 @@ _GCS_KEYS = {"system_id"}
 _VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key"}
 
 
-def _unknown(keys, allowed, *, file, prefix) -> None:
+def _unknown(keys, allowed, *, file, prefix, required=()) -> None:
+    """A required key first (naming a near miss among the unknown keys), then any unknown key."""
     extra = sorted(set(keys) - allowed)
+    for name in required:
+        if name not in keys:
+            raise FleetFileError(missing_key(name, extra), file=file, key=prefix.rstrip(".") or None)
     if extra:
-        raise FleetFileError(f"unknown key (allowed: {', '.join(sorted(allowed))})", file=file,
-                             key=f"{prefix}{extra[0]}")
+        raise FleetFileError(unknown_key(extra[0], allowed), file=file, key=f"{prefix}{extra[0]}")
 
 
 def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
     file = None if source is None else str(source)
-    _unknown(data, _TOP_KEYS, file=file, prefix="")
+    # No [vehicles] at all is explained below; a misspelled one is a missing key naming the typo.
+    misspelled = "vehicles" not in data and near_miss("vehicles", set(data) - _TOP_KEYS)
+    _unknown(data, _TOP_KEYS, file=file, prefix="", required=("vehicles",) if misspelled else ())
     gcs = data.get("gcs", {})
     if not isinstance(gcs, dict):
         raise FleetFileError("must be a table", file=file, key="gcs")
@@ -171,10 +176,7 @@ def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
         prefix = f"vehicles.{name}."
         if not isinstance(table, dict):
             raise FleetFileError("must be a table", file=file, key=f"vehicles.{name}")
-        _unknown(table, _VEHICLE_KEYS, file=file, prefix=prefix)
-        for required in ("connection", "system_id"):
-            if required not in table:
-                raise FleetFileError("is required", file=file, key=prefix + required)
+        _unknown(table, _VEHICLE_KEYS, file=file, prefix=prefix, required=("connection", "system_id"))
         parse_connection(table["connection"], file=file, key=prefix + "connection")
         sysid = _int_in(table["system_id"], 1, 255, file=file, key=prefix + "system_id")
         compid = _int_in(table.get("component_id", 1), 0, 255, file=file, key=prefix + "component_id")

@@ -90,14 +90,37 @@ def spelling_hint(value: object, allowed: Iterable[str]) -> str:
     return f" (did you mean {close!r}?)" if close else ""
 
 
+def missing_key(name: str, found: Iterable[str] = ()) -> str:
+    """``missing key NAME``, naming a key of ``found`` (the table's unknown keys) that looks like a typo of it."""
+    typo = near_miss(name, found)
+    return f"missing key {name}" + (f" (found {typo}: a typo?)" if typo else "")
+
+
+def unknown_key(name: str, allowed: Iterable[str] | None) -> str:
+    """``unknown key (allowed: a, b)``, with the allowed key it looks like a typo of."""
+    if allowed is None:
+        return "unknown key (a typo?)"
+    allowed = sorted(allowed)
+    typo = near_miss(name, allowed)
+    return f"unknown key ({f'did you mean {typo}? ' if typo else ''}allowed: {', '.join(allowed)})"
+
+
 def near_miss(name: str, candidates: Iterable[str]) -> str | None:
     """The one of ``candidates`` that ``name`` looks like a typo or a short form of, if any."""
     candidates = [c for c in candidates if isinstance(c, str)]
     part_of = [c for c in candidates if name in c.split("_")]  # rover -> ground_rover
     if len(part_of) == 1:
         return part_of[0]
+    short_of = [c for c in candidates if len(name) >= 4 and c[:1] == name[:1] and _subsequence(name, c)]
+    if len(short_of) == 1:  # sysid -> system_id, compid -> component_id
+        return short_of[0]
     close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.75)
     return close[0] if close else None
+
+
+def _subsequence(short: str, long: str) -> bool:
+    rest = iter(long)
+    return all(ch in rest for ch in short)
 
 
 def read_user_text(path, error: type[UserInputError] = UserInputError, what: str = "file") -> str:

@@ -44,7 +44,7 @@ import shapely
 from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
-from .errors import ScenarioError, near_miss, read_user_text, spelling_hint
+from .errors import InternalError, ScenarioError, missing_key, near_miss, read_user_text, spelling_hint, unknown_key
 from .frame import GeoPoint, LocalFrame
 from .frozen import FrozenMap
 from .regions import classify_regions
@@ -671,6 +671,8 @@ class Scenario:
         if not per_vehicle:
             _set(self, "starts", _xy(self.starts, "start.position"))
         vehicles: list[Vehicle] = []
+        all_names = {n for cls in self.vehicle_classes for n in cls.vehicle_names()}
+        typos = [str(k) for k in self.starts if k not in all_names] if per_vehicle else []
         seen: dict[str, str] = {}  # casefolded -> as written: names become file names, and some
         for cls in self.vehicle_classes:  # file systems (macOS, Windows) ignore case
             for vname in cls.vehicle_names():
@@ -679,7 +681,7 @@ class Scenario:
                     same = f"{vname!r}" if other == vname else f"{other!r} and {vname!r} (file names ignore case)"
                     raise ScenarioError(f"two vehicles are named {same}", key=f"vehicle_classes.{cls.name}")
                 seen[vname.casefold()] = vname
-                vehicles.append(Vehicle(vname, cls, self._start_of(vname)))
+                vehicles.append(Vehicle(vname, cls, self._start_of(vname, typos)))
         if per_vehicle:
             unknown = sorted(set(map(str, self.starts)) - set(seen.values()))
             if unknown:
@@ -710,10 +712,12 @@ class Scenario:
                 key="value_map",
             )
 
-    def _start_of(self, vehicle_name: str) -> tuple[float, float]:
+    def _start_of(self, vehicle_name: str, typos: list[str]) -> tuple[float, float]:
         if isinstance(self.starts, Mapping):
             if vehicle_name not in self.starts:
-                raise ScenarioError(f"no start is given for vehicle {vehicle_name!r}", key="start.vehicles")
+                typo = near_miss(vehicle_name, typos)
+                raise ScenarioError(f"no start is given for vehicle {vehicle_name!r}"
+                                    + (f" (found {typo}: a typo?)" if typo else ""), key="start.vehicles")
             return _xy(self.starts[vehicle_name], f"start.vehicles.{vehicle_name}")
         return self.starts  # type: ignore[return-value]
 
@@ -798,15 +802,55 @@ class Scenario:
 # --------------------------------------------------------------------------------------------
 
 
-class _Reader:
-    """Takes keys out of one TOML table and complains about wrong, missing or unknown ones."""
+# The keys of every table of a scenario file (a table's other keys are refused as typos).
+_TOP_KEYS = ("name", "seed", "origin", "area", "obstacles", "value_map", "subregions", "vehicle_classes", "start",
+             "planner")
+_ORIGIN_KEYS = ("lat", "lon")
+_AREA_KEYS = ("polygon", "polygon_latlon", "circle")
+_CIRCLE_KEYS = ("center", "radius")
+_OBSTACLE_KEYS = ("name", "polygon", "polygon_latlon")
+_VALUE_MAP_KEYS = ("cell_size", "origin", "values", "file", "generator", "uniform")
+_GENERATOR_KEYS = ("kind", "background", "noise", "seed", "hotspots")
+_HOTSPOT_KEYS = ("center", "sigma", "weight")
+_SUBREGION_KEYS = ("nx", "ny")
+_START_KEYS = ("position", "latlon", "vehicles", "return", "end_action")
 
-    def __init__(self, table: Any, key: str, file: Path):
+
+class _Reader:
+    """Takes keys out of one TOML table and complains about wrong, missing or unknown ones.
+
+    ``keys`` are the table's keys (None: any, as the vehicle names of ``start.vehicles``).
+    """
+
+    def __init__(self, table: Any, key: str, file: Path, keys: Iterable[str] | None):
         if not isinstance(table, Mapping):
             raise ScenarioError(f"expected a table, got {_type_name(table)}", file=file, key=key or None)
         self.table = dict(table)
         self.key = key
         self.file = file
+        self.keys = None if keys is None else tuple(keys)
+
+    def _known(self, name: str) -> None:
+        if self.keys is not None and name not in self.keys:  # the loader and the key lists disagree
+            raise InternalError(f"the scenario loader reads {self._k(name)!r}, not among {self.keys}")
+
+    def unknown(self) -> list[str]:
+        """The table's keys that it does not have (typos), among those not taken yet."""
+        return [k for k in self.table if self.keys is not None and k not in self.keys]
+
+    def missing(self, name: str) -> ScenarioError:
+        return self.err(None, missing_key(name, self.unknown()))
+
+    def one_of(self, names: tuple[str, ...]) -> str:
+        """The one of ``names`` the table holds; none or several is an error (naming a near miss)."""
+        given = [k for k in names if self.has(k)]
+        if len(given) == 1:
+            return given[0]
+        options = ", ".join(names[:-1]) + f" or {names[-1]}"
+        if given:
+            raise self.err(None, f"give exactly one of {options} (got {', '.join(given)})")
+        typo = next((t for t in self.unknown() if near_miss(t, names)), None)
+        raise self.err(None, f"give exactly one of {options}" + (f" (found {typo}: a typo?)" if typo else ""))
 
     def _k(self, name: str) -> str:
         return f"{self.key}.{name}" if self.key else name
@@ -815,12 +859,14 @@ class _Reader:
         return ScenarioError(problem, file=self.file, key=self._k(name) if name else (self.key or None))
 
     def has(self, name: str) -> bool:
+        self._known(name)
         return name in self.table
 
     def take(self, name: str, kind, default: Any = ..., *, what: str | None = None):
+        self._known(name)
         if name not in self.table:
             if default is ...:
-                raise self.err(name, "missing key")
+                raise self.missing(name)
             return default
         value = self.table.pop(name)
         kinds = kind if isinstance(kind, tuple) else (kind,)
@@ -847,16 +893,16 @@ class _Reader:
             return value
         return _pair(value, self, name)
 
-    def sub(self, name: str, default: Any = ...) -> "_Reader | None":
+    def sub(self, name: str, keys: Iterable[str] | None, default: Any = ...) -> "_Reader | None":
         value = self.take(name, dict, default, what="a table")
         if value is None:
             return None
-        return _Reader(value, self._k(name), self.file)
+        return _Reader(value, self._k(name), self.file, keys)
 
     def done(self) -> None:
         if self.table:
             name = sorted(self.table)[0]
-            raise self.err(name, "unknown key (a typo?)")
+            raise self.err(name, unknown_key(name, self.keys))
 
 
 def _kind_name(kinds) -> str:
@@ -909,15 +955,11 @@ def _latlon_to_local(pairs, frame: LocalFrame, reader: _Reader, name: str) -> li
 
 def _shape(reader: _Reader, frame: LocalFrame, allow_circle: bool) -> tuple[list | None, Circle | None, str]:
     """Reads exactly one of polygon / polygon_latlon / circle from a table."""
-    given = [k for k in ("polygon", "polygon_latlon", "circle") if reader.has(k)]
-    if not allow_circle and "circle" in given:
+    if not allow_circle and "circle" in reader.table:
         raise reader.err("circle", "obstacles must be polygons")
-    if len(given) != 1:
-        options = "polygon, polygon_latlon or circle" if allow_circle else "polygon or polygon_latlon"
-        raise reader.err(None, f"give exactly one of {options}" + (f" (got {', '.join(given)})" if given else ""))
-    kind = given[0]
+    kind = reader.one_of(("polygon", "polygon_latlon", "circle") if allow_circle else ("polygon", "polygon_latlon"))
     if kind == "circle":
-        c = reader.sub("circle")
+        c = reader.sub("circle", _CIRCLE_KEYS)
         center = c.point("center")
         radius = c.number("radius")
         c.done()
@@ -935,12 +977,9 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
     bounds = tuple(area.polygon.bounds)
     cell = r.number("cell_size", None)
     origin = r.point("origin", None)
-    given = [k for k in ("values", "file", "generator", "uniform") if r.has(k)]
-    if len(given) != 1:
-        raise r.err(None, "give exactly one of values, file, generator or uniform" + (f" (got {', '.join(given)})" if given else ""))
-    kind = given[0]
+    kind = r.one_of(("values", "file", "generator", "uniform"))
     if kind != "generator" and cell is None:
-        raise r.err("cell_size", "missing key")
+        raise r.missing("cell_size")
     if cell is not None and cell <= 0:
         raise r.err("cell_size", f"must be > 0, got {cell!r}")
     x0, y0 = origin if origin is not None else (bounds[0], bounds[1])
@@ -968,7 +1007,7 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
     elif kind == "file":
         vm = _value_map(_read_value_file(r, base), cell, x0, y0, r, "file")
     else:
-        g = r.sub("generator")
+        g = r.sub("generator", _GENERATOR_KEYS)
         kind_name = g.take("kind", str)
         if kind_name != "gaussian":
             raise g.err("kind", f"unknown generator {kind_name!r} (known: 'gaussian')")
@@ -983,7 +1022,7 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
         spots_raw = g.take("hotspots", list, what="an array of tables")
         spots = []
         for i, s in enumerate(spots_raw):
-            sr = _Reader(s, f"{g._k('hotspots')}[{i}]", r.file)
+            sr = _Reader(s, f"{g._k('hotspots')}[{i}]", r.file, _HOTSPOT_KEYS)
             center = sr.point("center")
             sigma = sr.number("sigma")
             weight = sr.number("weight", 1.0)
@@ -1050,7 +1089,7 @@ _CLASS_KEYS = {
 
 
 def _load_class(raw: Any, i: int, file: Path) -> VehicleClass:
-    r = _Reader(raw, f"vehicle_classes[{i}]", file)
+    r = _Reader(raw, f"vehicle_classes[{i}]", file, ("name", "names", *_CLASS_KEYS))
     name = r.take("name", str)
     try:
         check_name(name, "")
@@ -1129,7 +1168,7 @@ def scenario_from_dict(data: Mapping[str, Any], path: str | Path = "<scenario>")
 
 
 def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
-    r = _Reader(data, "", file)
+    r = _Reader(data, "", file, _TOP_KEYS)
     # Without a name the file's stem names the scenario, made safe ("my area.toml" -> "my_area").
     default_name = re.sub(r"[^A-Za-z0-9_-]", "_", file.stem if file.suffix else "")[:64]
     if not SAFE_NAME.fullmatch(default_name) or default_name.lower() in RESERVED_NAMES:
@@ -1142,7 +1181,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     seed = r.take("seed", int, 0)
     if seed < 0:
         raise r.err("seed", f"must be >= 0, got {seed}")
-    o = r.sub("origin")
+    o = r.sub("origin", _ORIGIN_KEYS)
     lat = o.number("lat")
     lon = o.number("lon")
     o.done()
@@ -1153,7 +1192,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     origin = GeoPoint(lat, lon)
     frame = LocalFrame(origin)
 
-    a = r.sub("area")
+    a = r.sub("area", _AREA_KEYS)
     pts, circle, akey = _shape(a, frame, allow_circle=True)
     a.done()
     try:
@@ -1163,7 +1202,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
 
     obstacles = []
     for i, raw in enumerate(r.take("obstacles", list, [], what="an array of tables ([[obstacles]])")):
-        orr = _Reader(raw, f"obstacles[{i}]", file)
+        orr = _Reader(raw, f"obstacles[{i}]", file, _OBSTACLE_KEYS)
         oname = orr.take("name", str, f"obstacle{i + 1}")
         opts, _, okey = _shape(orr, frame, allow_circle=False)
         orr.done()
@@ -1173,13 +1212,13 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
         except ScenarioError as exc:
             raise ScenarioError(exc.problem, file=file, key=exc.key or f"obstacles[{i}].name") from None
 
-    vm_reader = r.sub("value_map", None)
+    vm_reader = r.sub("value_map", _VALUE_MAP_KEYS, None)
     if vm_reader is None:
         value_map = ValueMap.uniform(tuple(area.polygon.bounds), 1.0, 1.0)
     else:
         value_map = _load_value_map(vm_reader, area, file.parent, seed)
 
-    sub = r.sub("subregions", None)
+    sub = r.sub("subregions", _SUBREGION_KEYS, None)
     subregions = (4, 4)
     if sub is not None:
         subregions = (sub.take("nx", int), sub.take("ny", int))
@@ -1188,7 +1227,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     classes_raw = r.take("vehicle_classes", list, what="an array of tables ([[vehicle_classes]])")
     classes = tuple(_load_class(c, i, file) for i, c in enumerate(classes_raw))
 
-    st = r.sub("start", None)
+    st = r.sub("start", _START_KEYS, None)
     starts: Any = (0.0, 0.0)
     start_key = "start"  # where the user wrote a common start, for error messages
     return_to_start = False
@@ -1196,13 +1235,11 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     if st is not None:
         return_to_start = st.take("return", bool, False)
         end_action = st.take("end_action", str, "return" if return_to_start else "hold")
-        given = [k for k in ("position", "latlon", "vehicles") if st.has(k)]
-        if len(given) != 1:
-            raise st.err(None, "give exactly one of position, latlon or vehicles")
-        start_key = f"start.{given[0]}"
-        if given[0] == "position":
+        kind = st.one_of(("position", "latlon", "vehicles"))
+        start_key = f"start.{kind}"
+        if kind == "position":
             starts = st.point("position")
-        elif given[0] == "latlon":
+        elif kind == "latlon":
             lat, lon = st.point("latlon")
             if not -90 <= lat <= 90:
                 raise st.err("latlon[0]", f"latitude {lat!r} is outside [-90, 90]")
@@ -1210,14 +1247,14 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
                 raise st.err("latlon[1]", f"longitude {lon!r} is outside [-180, 180]")
             starts = tuple(_latlon_to_local([(lat, lon)], frame, st, "latlon")[0])
         else:
-            vr = st.sub("vehicles")
+            vr = st.sub("vehicles", None)
             starts = {}
             for vname in list(vr.table):
                 starts[vname] = vr.point(vname)
             vr.done()
         st.done()
 
-    planner = _load_planner(r.sub("planner", None), file)
+    planner = _load_planner(r.sub("planner", tuple(_PLANNER_KINDS), None), file)
     r.done()
     try:
         return Scenario(

@@ -43,24 +43,39 @@ VALUE_MAP = IRREGULAR[IRREGULAR.index("[value_map]"):IRREGULAR.index("[subregion
 CASES = [
     # unknown keys (typos)
     ("typo-top", irregular("seed = 1", "sead = 1"), "sead", "unknown key"),
-    ("typo-class", irregular("speed_kn = 4.0", "sped_kn = 4.0"), "vehicle_classes.fine.sped_kn", "unknown key"),
+    ("typo-class", irregular("speed_kn = 4.0", "sped_kn = 4.0"), "vehicle_classes.fine.sped_kn",
+     "unknown key (did you mean speed_kn? allowed: altitude_m, count, depth_m, detection_radius_nmi, dwell_s, "
+     "endurance_nmi, firmware, name, names, serves, speed_kn, vehicle_type)"),
     ("typo-origin", irregular("lon = 114.5", "lon = 114.5\nlong = 114.5"), "origin.long", "unknown key"),
-    ("typo-planner", irregular("population = 120", "populaton = 120"), "planner.populaton", "unknown key"),
+    ("typo-planner", irregular("population = 120", "populaton = 120"), "planner.populaton",
+     "unknown key (did you mean population? allowed: coverage_grid_nmi, crossover_probability, decomposition, "),
+    ("typo-gibberish", irregular("seed = 1", "seed = 1\nzzz = 1"), "zzz", "unknown key (allowed: area, name, "
+     "obstacles, origin, planner, seed, start, subregions, value_map, vehicle_classes)"),
+    # a misspelled required key is missing, and the message names the near miss
+    ("typo-required", irregular("detection_radius_nmi = 5.0", "detection_radius_nm = 5.0"), "vehicle_classes.fine",
+     "missing key detection_radius_nmi (found detection_radius_nm: a typo?)"),
+    ("typo-required-top", irregular("[origin]", "[orgin]"), "", "missing key origin (found orgin: a typo?)"),
+    ("typo-required-lat", irregular("lat = 19.5", "latt = 19.5"), "origin", "missing key lat (found latt: a typo?)"),
+    ("typo-area-shape", irregular("polygon = [[0.0, 0.0], [0.0, 120.0]", "polygn = [[0.0, 0.0], [0.0, 120.0]"),
+     "area", "give exactly one of polygon, polygon_latlon or circle (found polygn: a typo?)"),
+    ("typo-start-vehicle",
+     irregular(START, "vehicles = { uuv1 = [1.0, 1.0], uuv2 = [1.0, 2.0], uvv3 = [1.0, 2.0], uuv4 = [2.0, 1.0] }"),
+     "start.vehicles", "no start is given for vehicle 'uuv3' (found uvv3: a typo?)"),
     ("typo-start", irregular("return = false", "retrun = false"), "start.retrun", "unknown key"),
     ("typo-hotspot", irregular("sigma = 15.0", "sigma = 15.0\nsigam = 1.0"),
      "value_map.generator.hotspots[0].sigam", "unknown key"),
     ("typo-newline-key", irregular("seed = 1", 'seed = 1\n"se\\ned" = 2'), r"se\ned", "unknown key"),  # one line
     # missing keys
-    ("missing-lat", irregular("lat = 19.5\n", ""), "origin.lat", "missing"),
-    ("missing-origin", irregular("[origin]\nlat = 19.5\nlon = 114.5\n", ""), "origin", "missing"),
-    ("missing-radius", irregular("detection_radius_nmi = 5.0\n", ""), "vehicle_classes.fine.detection_radius_nmi",
-     "missing"),
+    ("missing-lat", irregular("lat = 19.5\n", ""), "origin", "missing key lat"),
+    ("missing-origin", irregular("[origin]\nlat = 19.5\nlon = 114.5\n", ""), "", "missing key origin"),
+    ("missing-radius", irregular("detection_radius_nmi = 5.0\n", ""), "vehicle_classes.fine",
+     "missing key detection_radius_nmi"),
     ("missing-classes", IRREGULAR[: IRREGULAR.index("# Two vehicles")] + IRREGULAR[IRREGULAR.index("[start]"):],
-     "vehicle_classes", "missing"),
+     "", "missing key vehicle_classes"),
     ("missing-area-shape", irregular("polygon = [[0.0, 0.0], [0.0, 120.0]", "polygn = [[0.0, 0.0], [0.0, 120.0]"),
      "area", "exactly one of"),
-    ("missing-cell-size", irregular(VALUE_MAP, "[value_map]\nuniform = 0.5\n\n"), "value_map.cell_size", "missing"),
-    ("missing-sigma", irregular("sigma = 15.0\n", ""), "value_map.generator.hotspots[0].sigma", "missing"),
+    ("missing-cell-size", irregular(VALUE_MAP, "[value_map]\nuniform = 0.5\n\n"), "value_map", "missing key cell_size"),
+    ("missing-sigma", irregular("sigma = 15.0\n", ""), "value_map.generator.hotspots[0]", "missing key sigma"),
     # wrong types
     ("type-count", irregular("count = 2", 'count = "two"'), "vehicle_classes.fine.count", "integer"),
     ("type-count-float", irregular("count = 2", "count = 2.5"), "vehicle_classes.fine.count", "integer"),
@@ -251,7 +266,10 @@ def assert_one_clean_line(rc: int, out: str, err: str, path: Path, key: str, wor
     assert err.endswith("\n") and err.count("\n") == 1, err
     assert "Traceback" not in err
     assert str(path) in err, err
-    assert f": {key}: " in err, err
+    if key:
+        assert f": {key}: " in err, err
+    else:  # a key of the top level: the file, then the problem
+        assert err.startswith(f"missionplan: error: {path}: {words}"), err
     assert words in err, err
 
 
