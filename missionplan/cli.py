@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 import os
 import sys
 
@@ -42,12 +43,41 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
-    from .files import read_mission, write_mission
+    from .files import convert_mission, read_mission, write_mission
+    from .mission import Autopilot
 
     mission = read_mission(args.input)
+    firmware = None if args.firmware is None else Autopilot[args.firmware.upper()]
+    mission, notes = convert_mission(mission, args.input, args.output, firmware=firmware,
+                                     vehicle_type=args.vehicle_type, cruise_speed_mps=args.cruise_speed)
     write_mission(mission, args.output)  # atomic: a failure leaves no file behind
+    for line in notes:  # what the target format cannot hold, or what was assumed for it
+        print(f"missionplan: note: {line}", file=sys.stderr)
     print(f"{args.input} -> {args.output}: {len(mission.items)} mission items")
     return 0
+
+
+def _vehicle_type(text: str) -> int:
+    """--vehicle-type: a scenario's vehicle_type name or a MAV_TYPE number."""
+    from .errors import spelling_hint
+    from .scenario import VEHICLE_TYPES
+
+    if text.isdigit() and int(text) <= 255:
+        return int(text)
+    if text in VEHICLE_TYPES:
+        return VEHICLE_TYPES[text]
+    raise argparse.ArgumentTypeError(f"unknown vehicle type {text!r}{spelling_hint(text, VEHICLE_TYPES)}: a MAV_TYPE "
+                                     f"number or one of {', '.join(VEHICLE_TYPES)}")
+
+
+def _speed(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a speed > 0 in m/s, got {text!r}")
+    return value
 
 
 def cmd_layout(args: argparse.Namespace) -> int:
@@ -104,6 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("convert", help="convert a mission file between .plan, .waypoints/.txt and .geojson")
     p.add_argument("input", help="mission file to read (.plan, .waypoints or .txt)")
     p.add_argument("output", help="file to write (.plan, .waypoints, .txt or .geojson), by extension")
+    p.add_argument("--firmware", choices=("ardupilot", "px4"), default=None,
+                   help="the firmware the mission is for (.plan firmwareType; a WPL file says none: ardupilot)")
+    p.add_argument("--vehicle-type", type=_vehicle_type, default=None, metavar="TYPE",
+                   help="submarine, surface_boat, ground_rover, generic or a MAV_TYPE number (.plan vehicleType; "
+                        "a WPL file says none: generic)")
+    p.add_argument("--cruise-speed", type=_speed, default=None, metavar="M/S",
+                   help=".plan cruiseSpeed and hoverSpeed in m/s (a WPL file says none: its first "
+                        "DO_CHANGE_SPEED, else QGroundControl's 15)")
     p.set_defaults(func=cmd_convert)
 
     from .bench.cli import add_parser as add_bench_parser  # the bench's options live with the bench
