@@ -33,7 +33,7 @@ result = plan(scenario)
 for v in result.vehicles:
     m = v.mission
     print(f"{v.name}: {v.detection_points} points, {v.path_nmi:.1f} nmi, {v.mission_time_h:.2f} h; "
-          f"{len(m.items)} items for autopilot {m.autopilot.name}, z {m.items[1].z:g} m, "
+          f"{len(m.items)} mission items for autopilot {m.autopilot.name}, z {m.items[1].z:g} m, "
           f"ends with {m.items[-1].command.name}")
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("out") / scenario.name
 result.write(out)
