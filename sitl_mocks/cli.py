@@ -171,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             return _serve(args) if args.command == "serve" else 2
         finally:
             sys.stdout.flush()  # here, not at exit (after --help too)
-    except BrokenPipeError:  # stdout's reader has gone (``sitl-mocks serve ... | head -1``): stop quietly
+    except BrokenPipeError:  # stdout's reader has gone (``sitl-mocks serve ... | head -1``): stop quietly,
+        # as missionplan.cli.stdout_closed does (sitl_mocks imports nothing from missionplan)
         try:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())  # the interpreter's last flush must not fail again

@@ -232,8 +232,9 @@ def test_cli_runs_a_quick_bench(tmp_path, capsys):
     code = main(["bench", "--instances", "extended", "--only", "C1", "--runs", "1", "--jobs", "1",
                  "--population", "10", "--generations", "10", "--no-figures", "-o", str(out)])
     assert code == 0
-    err = capsys.readouterr().err
-    assert "bench [" in err and "wrote" in err  # progress and the closing line on stderr
+    captured = capsys.readouterr()
+    assert "bench [" in captured.err  # progress on stderr, the outcome (a result) on stdout
+    assert captured.out == f"bench: 2 case(s) in {captured.out.split()[3]}, 0 failed; wrote {out}/results.md\n"
     data = json.loads((out / "results.json").read_text())
     assert set(data["extended"]["C1"]["modes"]) == {"paper", "default"}
     assert data["meta"]["planner_overrides"]["population"] == 10
