@@ -234,7 +234,8 @@ def test_cli_runs_a_quick_bench(tmp_path, capsys):
     assert code == 0
     captured = capsys.readouterr()
     assert "bench [" in captured.err  # progress on stderr, the outcome (a result) on stdout
-    assert captured.out == f"bench: 2 case(s) in {captured.out.split()[3]}, 0 failed; wrote {out}/results.md\n"
+    assert re.fullmatch(rf"bench: 2 case\(s\) in \d+s, 0 failed; wrote {re.escape(str(out))}/results.md\n",
+                        captured.out), captured.out
     data = json.loads((out / "results.json").read_text())
     assert set(data["extended"]["C1"]["modes"]) == {"paper", "default"}
     assert data["meta"]["planner_overrides"]["population"] == 10
