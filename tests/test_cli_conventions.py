@@ -97,7 +97,7 @@ def test_vehicle_type_names_are_the_mav_type_names_everywhere():
                                         ("rover", "(did you mean ground_rover?)"), ("fixed-wing", "(use fixed_wing)")])
 def test_sitl_mocks_refuses_other_spellings_of_a_vehicle_type(given, hint, capsys):
     with pytest.raises(SystemExit) as exit_:
-        sitl_mocks.cli.main(["serve", "--vehicles", "1", "--mav-type", given])
+        sitl_mocks.cli.main(["serve", "--vehicles", "1", "--base-port", "0", "--duration", "0", "--mav-type", given])
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and err.count("\n") == 1
     assert f"unknown MAV_TYPE {given!r} {hint}" in err
@@ -130,7 +130,7 @@ def test_system_id_is_spelled_one_way(tmp_path, capsys):
     stored = json.loads((tmp_path / "vehicle-3.json").read_text())
     assert (stored["system_id"], stored["component_id"]) == (3, 1) and "sysid" not in stored
     with pytest.raises(SystemExit):
-        sitl_mocks.cli.main(["serve", "--vehicles", "1", "--sysid-base", "3"])
+        sitl_mocks.cli.main(["serve", "--vehicles", "1", "--base-port", "0", "--duration", "0", "--sysid-base", "3"])
     assert capsys.readouterr().err == "sitl-mocks: --sysid-base is spelled --system-id-base\n"
     from dispatch.report import PingResult, VehicleReport
 
