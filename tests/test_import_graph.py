@@ -120,7 +120,7 @@ def test_the_cycle_finder_finds_a_cycle():
 def test_the_graph_sees_lazy_imports():
     graph = import_graph()
     assert "missionplan.regions" in graph["missionplan.scenario"]  # a top-level import
-    assert "missionplan.plotting" in graph["missionplan.bench.figures"]  # inside a function
+    assert "missionplan.maps.png" in graph["missionplan.bench.figures"]  # inside a function
 
 
 def test_no_import_cycles():

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from ..errors import UserInputError
 from ..units import METERS_PER_NMI
 
 WGS84_A = 6378137.0
@@ -180,7 +181,7 @@ def parse_dm(label: str) -> float:
 
     m = re.fullmatch(r"(\d+)°(?:(\d+(?:\.\d+)?)′)?([NSEW]?)", label.strip())
     if m is None:
-        raise ValueError(f"not a degree-minute label: {label!r}")
+        raise UserInputError(f"not a degree-minute label: {label!r}", key="label")
     value = int(m[1]) + (float(m[2]) if m[2] else 0.0) / 60.0
     return -value if m[3] in ("S", "W") else value
 

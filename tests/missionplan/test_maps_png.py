@@ -149,7 +149,7 @@ def test_layout_png_colours_points_by_value_class_and_marks_the_start(planned):
     counts = result.layout.counts()
     assert {f"detection point ({vc}): {n}" for vc, n in counts.items()} <= set(texts)
     (start,) = to_lonlat(drawn.map_axes, drawn.start_markers.get_offsets())
-    lon, lat = scenario.frame.to_lonlat(*scenario.vehicles[0].start)
+    lat, lon = scenario.frame.to_latlon(*scenario.vehicles[0].start)
     assert tuple(start) == pytest.approx((lon, lat), abs=2e-6)
 
 
