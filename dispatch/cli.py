@@ -91,6 +91,16 @@ def cmd_ping(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
+    flights = [(kind, text) for kind in ("lose", "stall", "fail", "return") for text in getattr(args, f"fly_{kind}")]
+    if args.fly:
+        from .live.demo import run_flying_demo
+
+        return run_flying_demo(args.scenario, args.output, flights=flights, seed=args.seed, quiet=args.quiet,
+                               loss=args.loss, time_scale=args.time_scale, noise_m=args.noise_m)
+    if flights or args.time_scale or args.noise_m:
+        from missionplan.errors import UserInputError
+
+        raise UserInputError("--lose, --stall, --fail, --return, --time-scale and --noise-m need --fly", key="--fly")
     return run_demo(args.scenario, args.output, seed=args.seed, quiet=args.quiet, backend=args.backend,
                     loss=args.loss)
 
@@ -176,7 +186,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                    help="protocol implementation for the uploads (default pymavlink)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    fly = p.add_argument_group("flying (dispatch run against the mocks: arm, follow, re-plan)")
+    fly.add_argument("--fly", action="store_true", help="start the missions and follow them with `dispatch run`")
+    for kind, what in (("lose", "goes silent and stops"), ("stall", "stops moving"), ("fail", "reports an emergency"),
+                       ("return", "comes back after --lose")):
+        fly.add_argument(f"--{kind}", dest=f"fly_{kind}", action="append", default=[], metavar="NAME@WHEN",
+                         help=f"that vehicle {what} at WHEN: a share of its mission (50%%) or a time (40h)")
+    fly.add_argument("--time-scale", type=_positive, metavar="S",
+                     help="simulated seconds per second (default: the longest mission in about 20 s)")
+    fly.add_argument("--noise-m", type=_float_arg(lambda v: v >= 0, "must be 0 or more"), default=0.0, metavar="M",
+                     help="noise on the reported positions, in metres (default 0)")
     p.set_defaults(func=cmd_demo)
+
+    from .live.cli import add_run_parser
+
+    add_run_parser(sub)
     return parser
 
 

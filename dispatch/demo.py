@@ -58,21 +58,16 @@ def _held_matches_plan(mock, mission) -> bool:
     )
 
 
-def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None = None, quiet: bool = False,
-             backend: str = "pymavlink", loss: float = 0.0, timeout: float = 1.5, retries: int = 10,
-             adaptive: bool = True) -> int:
-    """Returns the exit status: 0 when every vehicle is verified.
-
-    The links are adaptive (timeouts from measured round trips) with 10 retries, as the README
-    advises for lossy links; ``dispatch upload`` keeps QGroundControl's fixed 1.5 s and 5 retries.
-    """
+@contextlib.contextmanager
+def demo_fleet(result, out: Path, *, loss: float = 0.0, record: str | None = None, **options):
+    """The demo's output folder, built beside ``out`` and swapped in at the end, with the plan
+    written to it, and one mock vehicle per planned vehicle (system ids 1, 2, ... in plan order;
+    flavour and MAV_TYPE from its class, home at its start; ``options`` go to each) on one loop,
+    recording what they fly in the folder's ``record`` subfolder if one is named.
+    Yields ``(folder, {name: MockVehicle}, Fleet)``."""
     from sitl_mocks import Faults, MockVehicle
     from sitl_mocks.loop import EventLoop
 
-    scenario = load_scenario(scenario_path)
-    out = Path(out_dir)
-    check_replaceable_dir(out, what="a demo output", allowed=_is_demo_output_file)
-    result = plan(scenario, seed=seed, quiet=quiet)
     faults = Faults(loss_up=loss, loss_down=loss) if loss else None
     loop = EventLoop(name="demo-fleet")
     loop.start()
@@ -85,10 +80,26 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
             cls = vp.vehicle.vehicle_class
             lat, lon = vp.mission.home[:2] if vp.mission.home else (0.0, 0.0)
             mock = MockVehicle(system_id=i + 1, port=0, flavour=FLAVOURS[cls.firmware], mav_type=cls.mav_type,
-                               faults=faults, seed=result.seed + i, home=(lat, lon, 0.0), loop=loop)
+                               faults=faults, seed=result.seed + i, home=(lat, lon, 0.0), loop=loop,
+                               record_dir=tmp / record if record else None, **options)
             stack.enter_context(mock)
             mocks[vp.name] = mock
-        fleet = Fleet(tuple(VehicleLink(name, m.connection, m.system_id) for name, m in mocks.items()))
+        yield tmp, mocks, Fleet(tuple(VehicleLink(name, m.connection, m.system_id) for name, m in mocks.items()))
+
+
+def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None = None, quiet: bool = False,
+             backend: str = "pymavlink", loss: float = 0.0, timeout: float = 1.5, retries: int = 10,
+             adaptive: bool = True) -> int:
+    """Returns the exit status: 0 when every vehicle is verified.
+
+    The links are adaptive (timeouts from measured round trips) with 10 retries, as the README
+    advises for lossy links; ``dispatch upload`` keeps QGroundControl's fixed 1.5 s and 5 retries.
+    """
+    scenario = load_scenario(scenario_path)
+    out = Path(out_dir)
+    check_replaceable_dir(out, what="a demo output", allowed=_is_demo_output_file)
+    result = plan(scenario, seed=seed, quiet=quiet)
+    with demo_fleet(result, out, loss=loss) as (tmp, mocks, fleet):
         (tmp / FLEET_FILE).write_text(fleet_toml(fleet))
         missions = {vp.name: vp.mission for vp in result.vehicles}
         report = upload_fleet(missions, fleet, backend=backend, timeout=timeout, retries=retries,

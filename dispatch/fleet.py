@@ -142,7 +142,7 @@ def parse_signing_key(value: object, *, file: object = None, key: str | None = N
     return raw
 
 
-_TOP_KEYS = {"gcs", "vehicles"}
+_TOP_KEYS = {"gcs", "vehicles", "operations"}  # [operations]: dispatch run's thresholds (dispatch.live.settings)
 _GCS_KEYS = {"system_id"}
 _VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key"}
 

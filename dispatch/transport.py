@@ -273,6 +273,9 @@ class Channel:
         self._last_poke = 0.0
         # Set by dispatch.jobs.run_jobs: messages go straight to the vehicle's job, not the queue.
         self.job = None
+        # Set by dispatch.live: called with every message from this vehicle, telemetry included,
+        # as ``observer(msg, mtype, now)`` (on the loop's thread, before the job sees it).
+        self.observer = None
         self._heartbeat_request = mavlink2.MAVLink_command_long_message(
             vehicle.system_id, vehicle.component_id, MAV_CMD_REQUEST_MESSAGE, 0, 0, 0, 0, 0, 0, 0, 0)
 
@@ -280,6 +283,8 @@ class Channel:
         buf = msg.get_msgbuf()
         self.bytes_received += len(buf)
         self.messages_received += 1
+        if self.observer is not None:
+            self.observer(msg, mtype, now)
         if self.raw_sink is not None:
             # MAVSDK cannot check signatures: it gets the frame as the vehicle would have sent it unsigned.
             raw = unsigned_frame(bytes(buf)) if getattr(msg, "_signed", False) else bytes(buf)

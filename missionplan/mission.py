@@ -148,6 +148,10 @@ class Mission:
     fence_polygons: tuple[FencePolygon, ...] = ()
     fence_circles: tuple[FenceCircle, ...] = ()
     rally_points: tuple[tuple[float, float, float], ...] = ()  # (lat, lon, alt rel. home)
+    # The item sent with current = 1 (an index of ``items``): where PX4 goes on from when the
+    # mission replaces one it is flying.  Plans start at item 0; a re-plan keeps the item the
+    # vehicle is heading for.
+    current_item: int = 0
 
     def __post_init__(self) -> None:
         # Lists from a caller become tuples: frozen through and through, and hashable by value.
@@ -235,7 +239,7 @@ def wire_items(mission: Mission, mission_type: int = MissionType.MISSION) -> lis
                 # param1 is the 1-based item number; on the wire it is the target's seq.
                 target_seq = int(item.param1) - 1 + offset
                 item = _replace_param1(item, float(target_seq))
-            out.append(_to_wire(i + offset, item, mission_type, current=1 if i == 0 else 0))
+            out.append(_to_wire(i + offset, item, mission_type, current=1 if i == mission.current_item else 0))
         return out
     if mission_type == MissionType.FENCE:
         return fence_wire_items(mission)

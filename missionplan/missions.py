@@ -53,7 +53,7 @@ from shapely.geometry import Polygon
 
 from .errors import InternalError
 from .mission import Autopilot, FenceCircle, FencePolygon, MavCmd, MavFrame, MavType, Mission, MissionItem
-from .scenario import Scenario, Vehicle
+from .scenario import Scenario, Vehicle, VehicleClass
 from .units import METERS_PER_NMI, knots_to_mps
 
 ROUTE_KINDS = ("start", "detection", "detour", "return")
@@ -92,35 +92,12 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
         raise InternalError(f"the route starts at {tuple(path[0])}, not at {vehicle.name}'s start {vehicle.start}")
 
     cls = vehicle.vehicle_class
-    frame = scenario.frame
-    lonlat = frame.xy_to_lonlat_array(path)
-    z = -float(cls.depth_m) if cls.depth_m else float(cls.altitude_m)
+    lonlat = scenario.frame.xy_to_lonlat_array(path)
     autopilot = FIRMWARE_AUTOPILOT[cls.firmware]
-    is_submarine = cls.mav_type == MavType.SUBMARINE
     speed = knots_to_mps(cls.speed_kn)
-
     items = [MissionItem(command=MavCmd.DO_CHANGE_SPEED, frame=MavFrame.MISSION,
                          param1=SPEED_TYPE_GROUND, param2=speed, param3=THROTTLE_NO_CHANGE)]
-    dwell = float(cls.dwell_s)
-    if autopilot == Autopilot.ARDUPILOT:
-        dwell = float(math.ceil(dwell))  # AP_Mission stores the hold as whole seconds (1.7 -> 1): round up
-    for (lon, lat), kind in zip(lonlat, kinds):
-        hold = dwell if kind == "detection" else 0.0
-        items.append(_waypoint(lat, lon, z, hold))
-
-    last_lon, last_lat = lonlat[-1]
-    end = scenario.end_action
-    if end == "return":
-        items.append(MissionItem(command=MavCmd.NAV_RETURN_TO_LAUNCH, frame=MavFrame.MISSION))
-    elif end == "surface" and is_submarine and z != 0.0:
-        if autopilot == Autopilot.ARDUPILOT:
-            items.append(MissionItem(command=MavCmd.NAV_LAND, frame=MavFrame.GLOBAL_RELATIVE_ALT,
-                                     x=float(last_lat), y=float(last_lon), z=0.0))
-        else:
-            items.append(_waypoint(last_lat, last_lon, 0.0, 0.0))
-    elif end == "hold" and not (is_submarine and autopilot == Autopilot.ARDUPILOT):
-        items.append(MissionItem(command=MavCmd.NAV_LOITER_UNLIM, frame=MavFrame.GLOBAL_RELATIVE_ALT,
-                                 param4=math.nan, x=float(last_lat), y=float(last_lon), z=z))
+    items += route_items(lonlat, kinds, cls, scenario.end_action)
 
     start_lon, start_lat = lonlat[0]
     polygons, circles = mission_fence(scenario)
@@ -135,6 +112,46 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
         fence_circles=circles,
         rally_points=((float(start_lat), float(start_lon), 0.0),),
     )
+
+
+def route_items(lonlat, kinds: Sequence[str], cls: VehicleClass, end_action: str) -> list[MissionItem]:
+    """The items that fly a route: a NAV_WAYPOINT per vertex (``lonlat``, tagged by ``kinds``),
+    detection points holding for the class's dwell, then what ``end_action`` asks for.
+
+    Shared by :func:`build_mission` and by re-planning (:mod:`missionplan.replan`), which
+    appends a new route to a mission a vehicle is already flying."""
+    z = _class_z(cls)
+    dwell = float(cls.dwell_s)
+    if FIRMWARE_AUTOPILOT[cls.firmware] == Autopilot.ARDUPILOT:
+        dwell = float(math.ceil(dwell))  # AP_Mission stores the hold as whole seconds (1.7 -> 1): round up
+    items = [_waypoint(lat, lon, z, dwell if kind == "detection" else 0.0) for (lon, lat), kind in zip(lonlat, kinds)]
+    if len(items):
+        items += end_items(lonlat[-1], cls, end_action)
+    return items
+
+
+def end_items(last_lonlat, cls: VehicleClass, end_action: str) -> list[MissionItem]:
+    """What ends a mission whose last waypoint is at ``last_lonlat`` (see the module notes)."""
+    z = _class_z(cls)
+    autopilot = FIRMWARE_AUTOPILOT[cls.firmware]
+    is_submarine = cls.mav_type == MavType.SUBMARINE
+    last_lon, last_lat = (float(c) for c in last_lonlat)
+    if end_action == "return":
+        return [MissionItem(command=MavCmd.NAV_RETURN_TO_LAUNCH, frame=MavFrame.MISSION)]
+    if end_action == "surface" and is_submarine and z != 0.0:
+        if autopilot == Autopilot.ARDUPILOT:
+            return [MissionItem(command=MavCmd.NAV_LAND, frame=MavFrame.GLOBAL_RELATIVE_ALT,
+                                x=last_lat, y=last_lon, z=0.0)]
+        return [_waypoint(last_lat, last_lon, 0.0, 0.0)]
+    if end_action == "hold" and not (is_submarine and autopilot == Autopilot.ARDUPILOT):
+        return [MissionItem(command=MavCmd.NAV_LOITER_UNLIM, frame=MavFrame.GLOBAL_RELATIVE_ALT,
+                            param4=math.nan, x=last_lat, y=last_lon, z=z)]
+    return []
+
+
+def _class_z(cls: VehicleClass) -> float:
+    """The z of the class's waypoints: ArduSub depth as a negative altitude, else the altitude."""
+    return -float(cls.depth_m) if cls.depth_m else float(cls.altitude_m)
 
 
 def _waypoint(lat: float, lon: float, z: float, hold_s: float) -> MissionItem:

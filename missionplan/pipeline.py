@@ -23,6 +23,7 @@ from .geometry import polygon_parts
 from .mission import Mission
 from .progress import Progress, note
 from .scenario import Scenario, Vehicle
+from .searchplan import ITEMS_FILE, SearchPlan
 
 if TYPE_CHECKING:  # imported for the annotations only: the router loads numba, and plan() imports it when run
     from .layout import Layout
@@ -140,6 +141,7 @@ class Plan:
                 files.write_plan(v.mission, safe_child(tmp, f"{v.name}.plan"))
                 files.write_wpl(v.mission, safe_child(tmp, f"{v.name}.waypoints"))
             (tmp / "plan.geojson").write_text(json.dumps(self.geojson(), indent=1))
+            (tmp / ITEMS_FILE).write_text(SearchPlan.from_plan(self).to_json())
             if plots:
                 from .maps import write_plan_maps
 
@@ -194,7 +196,7 @@ class Plan:
 
 
 # What a plan output folder holds; Plan.write replaces only a folder of these (see check_output_dir).
-OUTPUT_NAMES = ("summary.json", "plan.geojson", "plan.png", "plan.html", "convergence.png")
+OUTPUT_NAMES = ("summary.json", "plan.geojson", ITEMS_FILE, "plan.png", "plan.html", "convergence.png")
 OUTPUT_SUFFIXES = (".plan", ".waypoints")
 
 

@@ -20,7 +20,9 @@ The file (every key is checked; unknown keys are refused as typos)::
                                   #   seed, [[value_map.generator.hotspots]] center, sigma, weight
     [subregions]                  # optional: nx, ny (default 4 x 4)
     [[vehicle_classes]]           # name, count, detection_radius_nmi; optional speed_kn, depth_m, altitude_m,
-                                  # endurance_nmi, dwell_s, firmware, vehicle_type, serves, names = [...]
+                                  # endurance_nmi, dwell_s, firmware, vehicle_type, serves, names = [...],
+                                  # stands_in_for = [...] (classes whose water it may search once none of
+                                  # their vehicles is left; its radius must be at least theirs)
     [start]                       # one of: position = [x, y] | latlon = [lat, lon] | vehicles = { name = [x, y] }
                                   # optional: return = bool, end_action = "hold" | "return" | "surface"
     [planner]                     # optional: PlannerParams fields (defaults: the paper's Table 2)
@@ -429,6 +431,7 @@ class VehicleClass:
     vehicle_type: str = "submarine"
     serves: str = "all"
     names: tuple[str, ...] = ()
+    stands_in_for: tuple[str, ...] = ()  # classes whose water this one may search when none of theirs is left
 
     def __post_init__(self) -> None:
         check_name(self.name, "vehicle_classes.name")
@@ -469,6 +472,16 @@ class VehicleClass:
                 )
             for n in self.names:
                 check_name(n, f"{key}.names")
+        if isinstance(self.stands_in_for, str):
+            raise ScenarioError("stands_in_for must be a sequence of class names, not one string",
+                                key=f"{key}.stands_in_for")
+        try:
+            _set(self, "stands_in_for", tuple(self.stands_in_for))
+        except TypeError:
+            raise ScenarioError(f"stands_in_for must be a sequence of class names, got {self.stands_in_for!r}",
+                                key=f"{key}.stands_in_for") from None
+        for n in self.stands_in_for:
+            check_name(n, f"{key}.stands_in_for")
 
     def vehicle_names(self) -> tuple[str, ...]:
         return self.names or tuple(f"{self.name}{i + 1}" for i in range(self.count))
@@ -664,6 +677,17 @@ class Scenario:
                 "or give classes that serve 'high' and 'low'",
                 key="vehicle_classes",
             )
+        by_name = {c.name: c for c in self.vehicle_classes}
+        for c in self.vehicle_classes:
+            for other in c.stands_in_for:
+                key = f"vehicle_classes.{c.name}.stands_in_for"
+                if other == c.name or other not in by_name:
+                    raise ScenarioError(f"{other!r} is not another vehicle class of this scenario", key=key)
+                if c.detection_radius_nmi < by_name[other].detection_radius_nmi:
+                    raise ScenarioError(
+                        f"class {c.name} (radius {c.detection_radius_nmi:g} nmi) cannot stand in for {other} "
+                        f"(radius {by_name[other].detection_radius_nmi:g} nmi): its detection discs would leave "
+                        "gaps between that class's points", key=key)
         total = sum(c.count for c in self.vehicle_classes)
         if total > MAX_VEHICLES:
             raise ScenarioError(f"{total} vehicles in all, more than {MAX_VEHICLES}", key="vehicle_classes")
@@ -1099,12 +1123,13 @@ def _load_class(raw: Any, i: int, file: Path) -> VehicleClass:
     kw: dict[str, Any] = {}
     for k, (kind, default) in _CLASS_KEYS.items():
         kw[k] = r.take(k, kind, default)
-    names = r.take("names", list, None, what="an array of names")
-    if names is not None:
-        for j, n in enumerate(names):
-            if not isinstance(n, str):
-                raise r.err(f"names[{j}]", f"expected a string, got {_type_name(n)}")
-        kw["names"] = tuple(names)
+    for list_key in ("names", "stands_in_for"):
+        names = r.take(list_key, list, None, what="an array of names")
+        if names is not None:
+            for j, n in enumerate(names):
+                if not isinstance(n, str):
+                    raise r.err(f"{list_key}[{j}]", f"expected a string, got {_type_name(n)}")
+            kw[list_key] = tuple(names)
     r.done()
     try:
         return VehicleClass(name=name, **kw)

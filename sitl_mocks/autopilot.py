@@ -1,23 +1,33 @@
 """The vehicle apart from mission transfers: its modes (armed, AUTO), the mission it flies (a
-:class:`~sitl_mocks.motion.MissionRunner`), and what it says about them: HEARTBEAT, AUTOPILOT_VERSION,
-HOME_POSITION, GLOBAL_POSITION_INT, MISSION_CURRENT and MISSION_ITEM_REACHED, on request and at 1 Hz / 10 Hz.
+:class:`~sitl_mocks.motion.MissionRunner`), what happens to it on its flight schedule
+(:mod:`sitl_mocks.schedule`), and what it says: HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION, HOME_POSITION,
+GLOBAL_POSITION_INT, MISSION_CURRENT and MISSION_ITEM_REACHED, on request and at 1 Hz / 10 Hz.
 """
 
 from __future__ import annotations
 
+import math
 import struct
+
+import numpy as np
 
 from .flavours import FENCE, MISSION, RALLY
 from .mission_server import MissionServer
-from .motion import ACTIVE, COMPLETE
+from .motion import ACTIVE, COMPLETE, EARTH_M_PER_DEG
+from .recorder import Recorder
+from .schedule import FlightEvent
 
 CAP_MISSION_FLOAT, CAP_MISSION_INT, CAP_COMMAND_INT = 1, 4, 8
 CAP_MAVLINK2, CAP_MISSION_FENCE, CAP_MISSION_RALLY = 8192, 16384, 32768
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_EMERGENCY = 3, 4, 6
 
 
 class Autopilot:
     def __init__(self, missions: MissionServer, *, mav_type: int, uid: int, uid2: list[int],
-                 time_scale: float) -> None:
+                 time_scale: float, arming_required: bool = False, schedule: list[FlightEvent] = (),
+                 position_noise_m: float = 0.0, rng: np.random.Generator | None = None,
+                 recorder: Recorder | None = None, prearm_failure: str | None = None,
+                 battery_range_m: float | None = None) -> None:
         self.missions = missions
         self.link, self.runner = missions.link, missions.runner  # the flown mission is the one the server holds
         self.flavour, self.home = missions.flavour, missions.home
@@ -26,7 +36,18 @@ class Autopilot:
         self.armed = False
         self.auto = False
         self.reached: list[int] = []
+        self.arming_required = arming_required
+        self.prearm_failure = prearm_failure
+        self.battery_range_m = battery_range_m
+        self.position_noise_m = float(position_noise_m)
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self.recorder = recorder
+        self._schedule = list(schedule)
+        self.mission_clock: float | None = None  # simulated seconds since the mission first started
+        self.frozen = False  # lost, stalled or failed: it does not move
+        self.failed = False
         self._last_sim = 0.0
+        self._uploads_seen = 0
 
     def start(self) -> None:
         self._last_sim = self.link.boot
@@ -36,6 +57,15 @@ class Autopilot:
         self.armed = self.auto = False
         self.runner.reset()
 
+    @property
+    def may_move(self) -> bool:
+        return not self.frozen and (self.armed or not self.arming_required)
+
+    def note(self, what: str) -> None:
+        """An event for the record (armed, started, lost, ...)."""
+        if self.recorder is not None:
+            self.recorder.write("event", self.mission_clock or 0.0, what=what)
+
     # -- messages ------------------------------------------------------------------------------------
     def heartbeat(self):
         base_mode = 1  # MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -43,9 +73,16 @@ class Autopilot:
             base_mode |= 128
         if self.auto:
             base_mode |= 4
-        custom = self.flavour.custom_mode(armed=self.armed, auto=self.auto)
-        status = 4 if self.armed else 3  # MAV_STATE_ACTIVE / STANDBY
+        custom = self.flavour.failsafe_mode if self.failed else self.flavour.custom_mode(armed=self.armed, auto=self.auto)
+        status = MAV_STATE_EMERGENCY if self.failed else MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
         return self.link.mav.heartbeat_encode(self.mav_type, self.flavour.autopilot, base_mode, custom, status, 3)
+
+    def sys_status(self):
+        remaining = -1
+        if self.battery_range_m:
+            remaining = max(0, min(100, int(round(100.0 * (1.0 - self.runner.odometer_m / self.battery_range_m)))))
+        return self.link.mav.sys_status_encode(0, 0, 0, 0, 16000 if remaining >= 0 else 0, -1, remaining,
+                                               0, 0, 0, 0, 0, 0)
 
     def autopilot_version(self):
         caps = CAP_MISSION_FLOAT | CAP_MISSION_INT | CAP_COMMAND_INT
@@ -65,8 +102,13 @@ class Autopilot:
     def global_position(self):
         r = self.runner
         vn, ve, vd = r.vel_ned
+        lat, lon = r.lat, r.lon
+        if self.position_noise_m > 0:  # what its navigation reports, not where it is
+            dn, de = self._rng.normal(0.0, self.position_noise_m, 2)
+            lat += dn / EARTH_M_PER_DEG
+            lon += de / (EARTH_M_PER_DEG * (math.cos(math.radians(lat)) or 1e-9))
         return self.link.mav.global_position_int_encode(
-            self._time_boot_ms(), int(round(r.lat * 1e7)), int(round(r.lon * 1e7)),
+            self._time_boot_ms(), int(round(lat * 1e7)), int(round(lon * 1e7)),
             int(round((self.home[2] + r.rel_alt) * 1000)), int(round(r.rel_alt * 1000)),
             int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)), int(round(r.heading_deg * 100)) % 36000)
 
@@ -91,8 +133,9 @@ class Autopilot:
             return
         self.link.stats["heartbeats_sent"] += 1
         self.link.broadcast(self.heartbeat())
+        self.link.broadcast(self.sys_status())
         self.send_mission_current()
-        if self.runner.state != ACTIVE:
+        if self.runner.state != ACTIVE or not self.may_move:
             self.link.broadcast(self.global_position())
         self.missions.tick(now)
 
@@ -100,16 +143,77 @@ class Autopilot:
         now = self.link.now()
         dt = (now - self._last_sim) * self.time_scale
         self._last_sim = now
-        if self.runner.state != ACTIVE:
-            return
-        before = self.runner.current
-        events = self.runner.step(self.missions.plans[MISSION], dt)
-        for kind, seq in events:
-            if kind == "reached":
-                self.reached.append(seq)
-                self.link.broadcast(self.link.mav.mission_item_reached_encode(seq))
-        if self.runner.current != before or self.runner.state != ACTIVE:
+        self._record_new_missions()
+        if self.mission_clock is None:
+            if self.runner.state != ACTIVE or not self.may_move:
+                return
+            self.mission_clock = 0.0
+            self.note("started")
+        before = (self.runner.current, self.runner.state)
+        while True:  # fly up to each scheduled event, then let it happen
+            due = self._schedule[0] if self._schedule else None
+            piece = dt if due is None else min(dt, max(0.0, due.at_s - self.mission_clock))
+            self._fly(piece)
+            dt -= piece
+            if due is not None and self.mission_clock >= due.at_s - 1e-9:
+                self._schedule.pop(0)
+                self.happen(due.kind)
+                continue
+            if dt <= 1e-12:
+                break
+        if (self.runner.current, self.runner.state) != before:
             self.send_mission_current()
-        if self.runner.state == COMPLETE:
-            self.link.statustext(6, "Mission complete")
-        self.link.broadcast(self.global_position())
+            if self.runner.state == COMPLETE:
+                self.link.statustext(6, "Mission complete")
+        if self.runner.state == ACTIVE and self.may_move:
+            self.link.broadcast(self.global_position())
+        if self.recorder is not None:
+            r = self.runner
+            self.recorder.position("track", self.mission_clock, r.lat, r.lon, r.rel_alt)
+            self.recorder.flush()
+
+    def _fly(self, seconds: float) -> None:
+        t0 = self.mission_clock
+        self.mission_clock += seconds
+        if seconds <= 0 or self.runner.state != ACTIVE or not self.may_move:
+            return
+        for event in self.runner.step(self.missions.plans[MISSION], seconds):
+            if event[0] != "reached":
+                continue
+            _, seq, (lat, lon, rel_alt), into = event
+            self.reached.append(seq)
+            self.link.broadcast(self.link.mav.mission_item_reached_encode(seq))
+            if self.recorder is not None:
+                self.recorder.position("reached", t0 + into, lat, lon, rel_alt, seq=seq)
+
+    def happen(self, kind: str) -> None:
+        """A flight event (sitl_mocks.schedule) happens now."""
+        if kind == "lose":
+            self.note("lost")
+            self.link.off_air = True
+            self.frozen = True
+        elif kind == "stall":
+            self.note("stalled")
+            self.frozen = True
+        elif kind == "fail":
+            self.note("failed")
+            self.link.statustext(2, "Failsafe: vehicle stopped")
+            self.failed = self.frozen = True
+            self.auto = False
+            self.runner.pause()
+            self.link.broadcast(self.heartbeat())
+        elif kind == "return":
+            self.link.off_air = False
+            self.frozen = self.failed
+            self.note("back")
+
+    def _record_new_missions(self) -> None:
+        log = self.missions.upload_log
+        if self.recorder is None or len(log) == self._uploads_seen:
+            return
+        fresh = log[self._uploads_seen:]
+        self._uploads_seen = len(log)
+        if any(e["mission_type"] == MISSION and e["result"] == 0 for e in fresh):
+            items = self.missions.plans[MISSION]
+            self.recorder.write("mission", self.mission_clock or 0.0, count=len(items),
+                                items=[[it["seq"], it["command"], it["x"], it["y"]] for it in items])

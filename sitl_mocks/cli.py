@@ -10,9 +10,11 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from .faults import Faults
 from .fleet import MockFleet
+from .schedule import FlightEvent
 
 # MAV_TYPE names in lower case (MAV_TYPE_SURFACE_BOAT -> surface_boat), the spelling of a scenario's vehicle_type.
 MAV_TYPES = {"submarine": 12, "surface_boat": 11, "ground_rover": 10, "quadrotor": 2, "fixed_wing": 1, "generic": 0}
@@ -102,7 +104,40 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--mavlink1", action="store_true", help="speak MAVLink 1 only")
     serve.add_argument("--gcs-address", type=_host_port, metavar="HOST:PORT",
                        help="also send to this ground station from the start (as SITL --out does)")
+    flight = serve.add_argument_group("flight (mission time: simulated seconds since the mission started; "
+                                      "a suffix m or h gives minutes or hours)")
+    flight.add_argument("--home", type=_latlon, metavar="LAT,LON", help="every vehicle's home (default CMAC)")
+    flight.add_argument("--arming", action="store_true",
+                        help="vehicles move only when armed and refuse a start as their firmware does")
+    for kind, what in (("lose", "goes silent and stops"), ("stall", "stops moving, keeps talking"),
+                       ("fail", "stops and reports an emergency (failsafe)"), ("return", "comes back after --lose")):
+        flight.add_argument(f"--{kind}", action="append", default=[], metavar="SYSID@SECONDS",
+                            dest="returns" if kind == "return" else kind,
+                            type=_flight_event(kind), help=f"that vehicle {what} at that mission time (repeatable)")
+    flight.add_argument("--noise-m", type=_non_negative, default=0.0, metavar="M",
+                        help="noise on reported positions, standard deviation in metres (default 0)")
+    flight.add_argument("--record", metavar="DIR",
+                        help="write each vehicle's flown track and reached items to DIR/vehicle-SYSID.jsonl")
     return parser
+
+
+def _latlon(text: str) -> tuple[float, float, float]:
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--home must be LAT,LON in degrees, got {text!r}") from None
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"--home {text!r} is not a position on Earth")
+    return (lat, lon, 0.0)
+
+
+def _flight_event(kind: str):
+    def parse(text: str) -> FlightEvent:
+        try:
+            return FlightEvent.parse(kind, text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"--{kind}: {exc}") from None
+    return parse
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -121,11 +156,27 @@ def _serve(args: argparse.Namespace) -> int:
         print("sitl-mocks: --signing-key needs MAVLink 2, drop --mavlink1", file=sys.stderr)
         return 2
     faults = Faults(loss_up=args.loss, loss_down=args.loss)
+    schedule = args.lose + args.stall + args.fail + args.returns
+    sysids = range(args.sysid_base, args.sysid_base + args.vehicles)
+    stray = [e for e in schedule if e.sysid not in sysids]
+    if stray:
+        print(f"sitl-mocks: --{stray[0].kind} {stray[0].sysid}@...: no vehicle has system id {stray[0].sysid} "
+              f"(they have {sysids.start}..{sysids.stop - 1})", file=sys.stderr)
+        return 2
+    flight = {"home": args.home} if args.home else {}
+    if args.record:
+        try:
+            Path(args.record).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            print(f"sitl-mocks: cannot write to --record {args.record}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
     try:
         fleet = MockFleet(n=args.vehicles, base_port=args.base_port, system_id_base=args.system_id_base,
                           flavour=args.flavour, mav_type=args.mav_type, faults=faults, seed=args.seed,
                           store_dir=args.store, signing_key=args.signing_key, time_scale=args.time_scale,
-                          mavlink_version=1 if args.mavlink1 else 2, gcs_address=args.gcs_address)
+                          mavlink_version=1 if args.mavlink1 else 2, gcs_address=args.gcs_address,
+                          arming_required=args.arming, schedule=schedule, position_noise_m=args.noise_m,
+                          record_dir=args.record, **flight)
     except OSError as exc:
         if exc.errno == errno.EADDRINUSE:
             print(f"sitl-mocks: a port in {args.base_port}..{args.base_port + args.vehicles - 1} is already in use",

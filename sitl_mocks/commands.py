@@ -83,7 +83,13 @@ class CommandServer:
         elif command == 300:  # MISSION_START: p1 first item, p2 last item
             first = int(p[0]) if math.isfinite(p[0]) and p[0] > 0 else None
             last = int(p[1]) if math.isfinite(p[1]) and p[1] > 0 else None
-            if self.runner.start(self.missions.plans[MISSION], first, last):
+            if ap.failed:
+                self.link.statustext(3, "In failsafe: mission not started")
+                result = MAV_RESULT_FAILED
+            elif ap.arming_required and ap.flavour.start_needs_arming and not ap.armed:
+                self.link.statustext(3, "Arm the vehicle before starting the mission")  # the mock's wording
+                result = MAV_RESULT_FAILED
+            elif self.runner.start(self.missions.plans[MISSION], first, last):
                 ap.auto = True
                 result, after = MAV_RESULT_ACCEPTED, "mission_current"
             else:
@@ -92,7 +98,10 @@ class CommandServer:
         elif command == 176:  # DO_SET_MODE
             custom, sub = int(p[1]) if math.isfinite(p[1]) else 0, int(p[2]) if math.isfinite(p[2]) else 0
             if ap.flavour.wants_auto(custom, sub):
-                if self.runner.resume(self.missions.plans[MISSION]):
+                if ap.failed:
+                    self.link.statustext(3, "In failsafe: mode change refused")
+                    result = MAV_RESULT_FAILED
+                elif self.runner.resume(self.missions.plans[MISSION]):
                     ap.auto = True
                     result = MAV_RESULT_ACCEPTED
                 else:
@@ -108,8 +117,15 @@ class CommandServer:
                 self.runner.resume(self.missions.plans[MISSION])
             result = MAV_RESULT_ACCEPTED
         elif command == 400:  # COMPONENT_ARM_DISARM
-            ap.armed = int(p[0]) == 1
-            result = MAV_RESULT_ACCEPTED
+            arm = int(p[0]) == 1 if math.isfinite(p[0]) else False
+            if arm and ap.prearm_failure:
+                self.link.statustext(3, ap.flavour.prearm_prefix + ap.prearm_failure)
+                result = MAV_RESULT_FAILED
+            else:
+                if arm != ap.armed:
+                    ap.note("armed" if arm else "disarmed")
+                ap.armed = arm
+                result = MAV_RESULT_ACCEPTED
         elif command == 246:  # PREFLIGHT_REBOOT_SHUTDOWN
             if int(p[0]) == 1:
                 result, after = MAV_RESULT_ACCEPTED, "reboot"

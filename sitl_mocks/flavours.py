@@ -155,6 +155,11 @@ class Flavour:
     has_home: bool = False
     flight_sw_version: int = 0  # AUTOPILOT_VERSION
     checks_target_component: bool = False  # PX4's CHECK_SYSID_COMPID_MISSION; ArduPilot takes any (§7)
+    # Arming and modes (with MockVehicle(arming_required=True)): ArduSub takes MISSION_START only when
+    # armed, PX4 switches to its mission mode at once and sets off once armed.
+    start_needs_arming: bool = False
+    prearm_prefix: str = "PreArm: "  # how a refused arming is explained in STATUSTEXT
+    failsafe_mode: int = 0  # the heartbeat's custom_mode once the vehicle is in failsafe
 
     def custom_mode(self, *, armed: bool, auto: bool) -> int:
         """The heartbeat's custom_mode."""
@@ -400,11 +405,13 @@ def crc32part(data: bytes, crc: int) -> int:
 ARDUPILOT = ArduPilotFlavour(
     name="ardupilot", autopilot=3, capacity={MISSION: 655, FENCE: 126, RALLY: 10}, rerequest_s=1.0,
     upload_timeout_s=8.0, has_home=True, flight_sw_version=(4 << 24) | (5 << 16) | (7 << 8) | 255,
+    start_needs_arming=True, prearm_prefix="PreArm: ", failsafe_mode=9,  # ArduSub SURFACE
 )
 PX4 = PX4Flavour(
     name="px4", autopilot=12, capacity={MISSION: 2000, FENCE: 63, RALLY: 7}, rerequest_s=0.25,
     upload_timeout_s=5.0, has_home=False, flight_sw_version=(1 << 24) | (15 << 16) | 255,
-    checks_target_component=True,
+    checks_target_component=True, start_needs_arming=False, prearm_prefix="Preflight Fail: ",
+    failsafe_mode=(4 << 16) | (5 << 24),  # AUTO.RTL
 )
 FLAVOURS = {"ardupilot": ARDUPILOT, "px4": PX4}
 

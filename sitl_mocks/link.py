@@ -70,6 +70,7 @@ class Link:
         self.boot = time.monotonic()
         self.down_until = 0.0  # rebooting until then
         self.silenced = False  # Faults.silent_after_items struck
+        self.off_air = False  # lost on its flight schedule (sitl_mocks.schedule)
         self.closed = False
         self.peers: dict[Address, float] = {}  # ground station -> when it was last heard
         self._parsers: dict[Address, Any] = {}
@@ -89,7 +90,7 @@ class Link:
         return self.now() - self.boot
 
     def is_silent(self) -> bool:
-        return self.faults.silent or self.silenced or self.now() < self.down_until
+        return self.faults.silent or self.silenced or self.off_air or self.now() < self.down_until
 
     def set_faults(self, faults: Faults) -> None:
         self.faults = faults

@@ -36,6 +36,7 @@ class MissionRunner:
     vel_ned: tuple[float, float, float] = field(init=False, default=(0.0, 0.0, 0.0))
     heading_deg: float = field(init=False, default=0.0)
     last_seq: int | None = field(init=False, default=None)
+    odometer_m: float = field(init=False, default=0.0)  # distance travelled since boot
     _hold_left: float | None = field(init=False, default=None)
     _jumps_left: dict[int, int] = field(init=False, default_factory=dict)
 
@@ -97,9 +98,10 @@ class MissionRunner:
             rel = 0.0
         return lat, lon, rel
 
-    def step(self, items: list[dict], dt: float) -> list[tuple[str, int]]:
-        """Advance ``dt`` simulated seconds; returns events ("current", seq) and ("reached", seq)."""
-        events: list[tuple[str, int]] = []
+    def step(self, items: list[dict], dt: float) -> list[tuple]:
+        """Advance ``dt`` simulated seconds; returns events ("current", seq) and
+        ("reached", seq, (lat, lon, rel_alt), seconds into the step)."""
+        events: list[tuple] = []
         if self.state != ACTIVE:
             return events
         budget = dt
@@ -120,10 +122,11 @@ class MissionRunner:
                     budget = self._move_towards(target, budget)
                     if budget <= 1e-9:
                         break
-                    events.append(("reached", item["seq"]))
+                    events.append(("reached", item["seq"], (self.lat, self.lon, self.rel_alt), dt - budget))
                     hold = float(item["param1"]) if command in (16, 19, 82) else 0.0
-                    if command == 17:  # loiter forever
+                    if command == 17:  # loiter forever (reached once)
                         self.vel_ned = (0.0, 0.0, 0.0)
+                        self._hold_left = math.inf
                         break
                     self._hold_left = max(0.0, hold)
                 spend = min(self._hold_left, budget)
@@ -174,13 +177,16 @@ class MissionRunner:
         speed = max(self.speed, 1e-3)
         if dist <= _ACCEPT_RADIUS_M:
             self.lat, self.lon, self.rel_alt = target
+            self.odometer_m += dist
             return budget
         needed = dist / speed
         if needed <= budget:
             self.lat, self.lon, self.rel_alt = target
             self.vel_ned = (0.0, 0.0, 0.0)
+            self.odometer_m += dist
             return budget - needed
         frac = budget * speed / dist
+        self.odometer_m += budget * speed
         self.lat += dn * frac / EARTH_M_PER_DEG
         self.lon += de * frac / (EARTH_M_PER_DEG * coslat)
         self.rel_alt += du * frac

@@ -13,6 +13,7 @@ from . import flavours as fl
 from .flavours import ACCEPTED, ERROR, FENCE, MISSION, NO_SPACE, RALLY, UNSUPPORTED
 from .link import Address
 from .mission_server import MissionServer, Upload, mission_type_of, source
+from .motion import ACTIVE, PAUSED
 
 
 @dataclass
@@ -138,8 +139,13 @@ class PX4MissionServer(MissionServer):
             self.plans[mission_type] = upload.buffer  # atomic swap, only if the plan changed
             self.opaque[mission_type] = upload.crc
             if mission_type == MISSION:
-                self.runner.reset()
-                self.runner.current = max(0, upload.current_seq)
+                if self.runner.state in (ACTIVE, PAUSED):
+                    # a new mission while flying one: PX4's navigator stays in mission mode and goes
+                    # on from the item the upload flagged current (the first one if none)
+                    self.runner.set_current(max(0, upload.current_seq))
+                else:
+                    self.runner.reset()
+                    self.runner.current = max(0, upload.current_seq)
         self.transfer_crc = upload.crc
         return upload.crc
 

@@ -9,11 +9,12 @@ an :class:`~sitl_mocks.loop.EventLoop` (shared by a fleet); the public methods a
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -29,6 +30,8 @@ from .mission_server import MissionServer
 from .motion import MissionRunner
 from .persistence import snapshot, write_snapshot
 from .px4_server import PX4MissionServer
+from .recorder import Recorder
+from .schedule import KINDS, FlightEvent, schedule_for
 from .stats import Stats
 
 __all__ = ["DEFAULT_HOME", "MockVehicle", "Stats"]
@@ -81,8 +84,24 @@ class MockVehicle:
         uid: int | None = None,
         rng: np.random.Generator | None = None,
         loop: EventLoop | None = None,
+        arming_required: bool = False,
+        schedule: Iterable[FlightEvent] = (),
+        position_noise_m: float = 0.0,
+        record_dir: str | os.PathLike | None = None,
+        prearm_failure: str | None = None,
+        battery_range_m: float | None = None,
+        heartbeat_period_s: float = 1.0,
         **renamed: Any,
     ) -> None:
+        """Flight options (see :mod:`sitl_mocks.autopilot`): ``arming_required`` makes the vehicle move
+        only when armed and refuse a start as its firmware does (ArduSub: MISSION_START needs arming);
+        ``schedule``: :class:`~sitl_mocks.schedule.FlightEvent` s (this vehicle's system id only);
+        ``position_noise_m``: the standard deviation of the noise on GLOBAL_POSITION_INT, in metres
+        each way; ``record_dir``: write what it flies (:mod:`sitl_mocks.recorder`);
+        ``prearm_failure``: arming is refused with this reason; ``battery_range_m``: SYS_STATUS reports
+        the battery left as the share of this distance not yet travelled (else -1, unknown);
+        ``heartbeat_period_s``: HEARTBEAT, SYS_STATUS and MISSION_CURRENT go out this often (1 s, as
+        ArduPilot's and PX4's heartbeat)."""
         refuse_renamed("MockVehicle", renamed)
         if not 1 <= int(system_id) <= 255:
             raise ValueError(f"system_id must be 1..255, got {system_id!r}")
@@ -124,8 +143,17 @@ class MockVehicle:
             self._link, self.runner, self.flavour, home=self.home, capacity=capacity, rerequest_s=rerequest_s,
             upload_timeout_s=upload_timeout_s, supports_fence_rally=supports_fence_rally,
             on_item_received=self._on_item_received, persist=self._persist)
+        if not (math.isfinite(position_noise_m) and position_noise_m >= 0):
+            raise ValueError(f"position_noise_m must be >= 0, got {position_noise_m!r}")
+        if not (math.isfinite(heartbeat_period_s) and heartbeat_period_s > 0):
+            raise ValueError(f"heartbeat_period_s must be > 0, got {heartbeat_period_s!r}")
+        self._heartbeat_period_s = float(heartbeat_period_s)
+        self._recorder = Recorder(record_dir, self.system_id) if record_dir is not None else None
         self._autopilot = Autopilot(self._missions, mav_type=self.mav_type, uid=self.uid, uid2=self.uid2,
-                                    time_scale=time_scale)
+                                    time_scale=time_scale, arming_required=arming_required,
+                                    schedule=schedule_for(schedule, self.system_id), position_noise_m=position_noise_m,
+                                    rng=np.random.default_rng(rng.integers(2**63)), recorder=self._recorder,
+                                    prearm_failure=prearm_failure, battery_range_m=battery_range_m)
         self._commands = CommandServer(self._autopilot, self._missions, self._reboot)
         self._handlers = self._missions.handlers() | self._commands.handlers()
         self._rebooted = False
@@ -199,6 +227,17 @@ class MockVehicle:
             return self._missions.mission_state()
 
     @property
+    def armed(self) -> bool:
+        with self._lock:
+            return self._autopilot.armed
+
+    @property
+    def mission_clock(self) -> float | None:
+        """Simulated seconds since its mission first started (None before)."""
+        with self._lock:
+            return self._autopilot.mission_clock
+
+    @property
     def position(self) -> tuple[float, float, float]:
         """(lat, lon, altitude relative to home in metres; negative is depth)."""
         with self._lock:
@@ -247,6 +286,12 @@ class MockVehicle:
 
     close = stop
 
+    def flight_event(self, kind: str) -> None:
+        """Make a flight event happen now: "lose", "stall", "fail" or "return" (see :mod:`sitl_mocks.schedule`)."""
+        if kind not in KINDS:
+            raise ValueError(f"unknown flight event {kind!r} (known: {', '.join(KINDS)})")
+        self._loop.run_in_loop(self._locked, self._autopilot.happen, kind)  # type: ignore[union-attr]
+
     def reboot(self, downtime_s: float = 1.0) -> None:
         """Reboot now: transfers are forgotten, the vehicle is silent for ``downtime_s``."""
         self._loop.run_in_loop(self._locked, self._reboot, downtime_s)  # type: ignore[union-attr]
@@ -275,7 +320,7 @@ class MockVehicle:
         assert self._loop is not None
         self._link.attach(self._loop, on_message=self._handle, on_new_peer=self._greet)
         self._autopilot.start()
-        self._schedule_periodic(1.0, self._autopilot.heartbeat_tick, first=0.0)
+        self._schedule_periodic(self._heartbeat_period_s, self._autopilot.heartbeat_tick, first=0.0)
         self._schedule_periodic(0.1, self._autopilot.sim_tick, first=0.1)
 
     def _detach(self) -> None:
@@ -286,6 +331,8 @@ class MockVehicle:
                 timer.cancel()
             self._missions.cancel_timers()
             self._link.close()
+            if self._recorder is not None:
+                self._recorder.close()
             if self.store_path is not None:
                 self.write_json()
 

@@ -117,7 +117,8 @@ def test_read_exported_files_reads_every_vehicle_and_writes_geojson(runs):
         doc = json.loads((folder.with_name(folder.name + "-geojson") / f"{v['name']}.geojson").read_text())
         assert doc["type"] == "FeatureCollection" and doc["features"]
     written = {f for v in s["vehicles"] for f in v["files"].values()}
-    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "plan.png", "plan.html", "convergence.png"} | written
+    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "items.json", "plan.png", "plan.html",
+                                                  "convergence.png"} | written
 
 
 def test_mock_fleet_accepts_every_upload(runs):

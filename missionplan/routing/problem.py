@@ -24,6 +24,9 @@ class RouteVehicle:
     """One vehicle as the router sees it.
 
     ``allowed`` (point indices) restricts the vehicle to those points; None lets it visit any.
+    ``lead_nmi``: travel the vehicle must still make before its route begins (a vehicle already
+    under way, re-planned from the waypoint it is heading for); it counts into the route's
+    time and length, and needs open routes.
     """
 
     name: str
@@ -32,9 +35,12 @@ class RouteVehicle:
     dwell_s: float = 0.0
     endurance_nmi: float = math.inf
     allowed: np.ndarray | None = None
+    lead_nmi: float = 0.0
 
     def __post_init__(self) -> None:
         key = f"vehicles.{self.name}"
+        if not (math.isfinite(self.lead_nmi) and self.lead_nmi >= 0):
+            raise UserInputError(f"lead_nmi must be >= 0, got {self.lead_nmi!r}", key=f"{key}.lead_nmi")
         s = tuple(float(c) for c in self.start)
         if len(s) != 2 or not all(math.isfinite(c) for c in s):
             raise UserInputError(f"start must be two finite numbers, got {self.start!r}", key=f"{key}.start")
@@ -91,6 +97,9 @@ class RoutingProblem:
             raise UserInputError("must be >= 0", key="safety_margin_nmi")
         if not (math.isfinite(self.penalty_alpha) and self.penalty_alpha >= 1):
             raise UserInputError("must be >= 1", key="penalty_alpha")
+        if self.closed and any(v.lead_nmi for v in self.vehicles):
+            raise UserInputError("a lead (lead_nmi) needs open routes: a closed route returns to its start",
+                                 key="closed")
         n = len(pts)
         for v in self.vehicles:
             if v.allowed is not None and len(v.allowed) and (v.allowed[0] < 0 or v.allowed[-1] >= n):
@@ -108,7 +117,8 @@ class VehicleRoute:
     ``order``: point indices in visiting order.  ``path_xy``: every vertex the vehicle passes
     (start, detection points, detour vertices around obstacles, the start again if closed), with
     ``kinds`` naming each vertex.  ``length_nmi`` is the geometric length of ``path_xy``;
-    ``cost`` is what the optimiser saw (equal to the length except in the paper's penalty mode).
+    ``cost`` is what the optimiser saw (equal to the length except in the paper's penalty mode),
+    the vehicle's lead included; ``time_h`` includes the lead too.
     """
 
     name: str
@@ -120,6 +130,7 @@ class VehicleRoute:
     feasible: bool
     endurance_nmi: float = math.inf
     cost: float = 0.0
+    lead_nmi: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "order", tuple(int(i) for i in self.order))

@@ -251,7 +251,7 @@ def _sub_problems(problem: RoutingProblem) -> list[SubProblem]:
     return subs
 
 
-def _decompose(sub: SubProblem, cm: CostMatrix, start_node: np.ndarray, rng) -> list[SubProblem]:
+def _decompose(sub: SubProblem, cm: CostMatrix, start_node: np.ndarray, lead: np.ndarray, rng) -> list[SubProblem]:
     """Connectivity-constrained k-means: one cluster per vehicle, clusters matched to vehicles
     by the travel cost from each vehicle's start to the cluster's nearest point."""
     m = len(sub.vehicles)
@@ -262,7 +262,7 @@ def _decompose(sub: SubProblem, cm: CostMatrix, start_node: np.ndarray, rng) -> 
     cost = np.empty((m, m))
     for a, vid in enumerate(sub.vehicles):
         for c in range(m):
-            cost[a, c] = cm.cost[start_node[vid], pts[labels == c]].min()
+            cost[a, c] = cm.cost[start_node[vid], pts[labels == c]].min() + lead[vid]
     rows, cols = linear_sum_assignment(cost)
     return [SubProblem(pts[labels == cols[a]], (sub.vehicles[a],)) for a in rows]
 
@@ -282,7 +282,7 @@ def _assemble(problem: RoutingProblem, cm: CostMatrix, start_node, vid: int, ord
     nodes = [s] + [int(p) for p in order] + ([s] if problem.closed else [])
     xy = [cm.xy[s]]
     kinds = ["start"]
-    cost = 0.0
+    cost = float(v.lead_nmi)
     for a, b in zip(nodes[:-1], nodes[1:]):
         cost += float(cm.cost[a, b])
         for c in cm.leg(a, b):
@@ -292,11 +292,12 @@ def _assemble(problem: RoutingProblem, cm: CostMatrix, start_node, vid: int, ord
         kinds.append("return" if b == s else "detection")  # a start node is never a point
     path = np.array(xy, dtype=float)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
-    time_h = length / v.speed_kn + v.dwell_s * len(order) / 3600.0
+    travel = length + v.lead_nmi
+    time_h = travel / v.speed_kn + v.dwell_s * len(order) / 3600.0
     return VehicleRoute(
         name=v.name, order=tuple(int(p) for p in order), path_xy=path, kinds=tuple(kinds), length_nmi=length,
-        time_h=time_h, feasible=bool(length <= v.endurance_nmi * (1 + 1e-12)), endurance_nmi=v.endurance_nmi,
-        cost=cost,
+        time_h=time_h, feasible=bool(travel <= v.endurance_nmi * (1 + 1e-12)), endurance_nmi=v.endurance_nmi,
+        cost=cost, lead_nmi=float(v.lead_nmi),
     )
 
 
@@ -342,7 +343,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     if decomposition == "auto":
         decomposition = "kmeans" if params.routing == "paper" else "joint"
     if decomposition == "kmeans":
-        subs = [c for s in subs for c in _decompose(s, cm, start_node, rng)]
+        lead = np.array([v.lead_nmi for v in problem.vehicles])
+        subs = [c for s in subs for c in _decompose(s, cm, start_node, lead, rng)]
     total = sum(len(s.points) for s in subs)
     done_pts = 0
     orders: dict[int, np.ndarray] = {}
@@ -350,7 +352,9 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     for s in subs:
         pts = s.points
         D = np.ascontiguousarray(cm.cost[np.ix_(pts, pts)])
-        Ds = np.ascontiguousarray(cm.cost[np.ix_(start_node[list(s.vehicles)], pts)])
+        # a vehicle's lead is a constant on its first leg, whichever point that leg goes to
+        lead = np.array([problem.vehicles[v].lead_nmi for v in s.vehicles])
+        Ds = np.ascontiguousarray(cm.cost[np.ix_(start_node[list(s.vehicles)], pts)] + lead[:, None])
         inv, dwell, endur = _vehicle_arrays(problem, s.vehicles, problem.objective, style == STYLE_DEFAULT)
         sub_deadline = None
         if deadline is not None:
@@ -369,7 +373,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             orders[vid] = pts[seq[bounds[k]:bounds[k + 1]]]
         done_pts += len(pts)
     routes = tuple(_assemble(problem, cm, start_node, i, orders[i]) for i in range(len(problem.vehicles)))
-    notes = tuple(f"{r.name}: route of {r.length_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
+    notes = tuple(f"{r.name}: route of {r.length_nmi + r.lead_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
                   for r in routes if not r.feasible)
     if progress is not None:
         progress(total, total, "routing done")

@@ -60,3 +60,30 @@ def test_demo_bad_scenario_exits_2_and_writes_nothing(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.toml" in err[0] and "lat" in err[0]
     assert not out.exists()
+
+
+def test_demo_fly_runs_the_live_operation_and_a_bad_flight_is_refused_first(tmp_path, capsys):
+    """`dispatch demo --fly`: the mocks fly, dispatch run follows them to the end, and what they
+    flew (their own record) reaches every detection point."""
+    import numpy as np
+
+    from missionplan.searchplan import load_search_plan
+    from sitl_mocks.recorder import read_record
+
+    scenario = quick_scenario(tmp_path)
+    assert main(["demo", str(scenario), "-o", str(tmp_path / "bad"), "--fly", "--lose", "uuv9@50%"]) == 2
+    err = capsys.readouterr().err
+    assert "--lose: 'uuv9@50%': expected NAME@WHEN" in err and not (tmp_path / "bad").exists()
+    out = tmp_path / "out"
+    assert main(["demo", str(scenario), "-o", str(out), "--fly", "--time-scale", "40000", "--quiet"]) == 0
+    assert "detection points searched" in capsys.readouterr().out
+    assert {p.name for p in out.iterdir()} == {"plan", "fleet.toml", "run.jsonl", "report.json", "report.png",
+                                             "report.html", "record"}
+    assert "[operations]" in (out / "fleet.toml").read_text()
+    sp = load_search_plan(out / "plan")
+    reached = [(r["lon"], r["lat"]) for f in (out / "record").glob("*.jsonl") for r in read_record(f)
+               if r["kind"] == "reached"]
+    xy = sp.frame.lonlat_to_xy_array(np.array(reached))
+    nearest = np.min(np.hypot(xy[:, None, 0] - sp.points[None, :, 0], xy[:, None, 1] - sp.points[None, :, 1]), axis=0)
+    assert np.all(nearest < 1e-3)  # every detection point was flown to
+    assert json.loads((out / "report.json").read_text())["complete"]

@@ -83,7 +83,8 @@ def test_summary_json_describes_every_vehicle_and_the_plan(planned, case):
     assert s["path_std_nmi"] == pytest.approx(math.sqrt(sum((p - mean) ** 2 for p in paths) / len(paths)), abs=2e-3)
     assert s["coverage"]["fraction"] == 1.0 and s["coverage"]["verified"] is True
     assert set(STAGES) <= set(s["seconds"]) and all(s["seconds"][k] >= 0 for k in STAGES)
-    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "plan.png", "plan.html", "convergence.png"} | {
+    assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "items.json", "plan.png", "plan.html",
+                                                  "convergence.png"} | {
         f for v in s["vehicles"] for f in v["files"].values()}
     assert (folder / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -185,7 +186,7 @@ def test_a_new_plan_replaces_an_old_output_whole(planned, tmp_path):
     irregular.write(out, plots=False)
     mixed.write(out, plots=False)  # another fleet: uuv1..uuv4's files must not linger
     names = {p.name for p in out.iterdir()}
-    assert names == {"summary.json", "plan.geojson"} | {f"{v.name}{s}" for v in mixed.vehicles
+    assert names == {"summary.json", "plan.geojson", "items.json"} | {f"{v.name}{s}" for v in mixed.vehicles
                                                         for s in (".plan", ".waypoints")}
     assert leftovers(tmp_path, "out") == []
 

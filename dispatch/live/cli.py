@@ -1,0 +1,58 @@
+"""``dispatch run OUT --fleet FLEET.toml [--arm] [--log RUN.jsonl] [--resume RUN.jsonl] [--report REPORT.json]``.
+
+Exit status: 0 when every detection point was searched, 1 when the run ended without (vehicles
+lost, water no vehicle may search, a link or upload failure), 2 for a user's mistake, 130 when
+stopped with Ctrl-C (the vehicles go on with the missions they hold).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..cli import _count, _positive
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .engine import FleetOperation
+    from .view import LiveView
+
+    op = FleetOperation(args.plan_dir, args.fleet, arm=args.arm, log=args.log, resume=args.resume,
+                        timeout=args.timeout, retries=args.retries, adaptive=args.adaptive,
+                        heartbeat_timeout=args.heartbeat_timeout, max_seconds=args.max_time, seed=args.seed,
+                        view=None if args.quiet else LiveView(sys.stderr))
+    if not args.arm and not args.resume and not args.quiet:
+        print("dispatch: without --arm the vehicles are not started: start them by hand; this run follows them",
+              file=sys.stderr)
+    report = op.run()
+    if args.report:
+        op.write_report(args.report)
+    for line in report.lines():
+        print(line)
+    if op.ended is not None and op.ended.reason.startswith("stopped by the user"):
+        where = f" (carry on with --resume {args.log or args.resume})" if (args.log or args.resume) else ""
+        print(f"dispatch: stopped following the fleet; the vehicles go on with the missions they hold{where}",
+              file=sys.stderr)
+        return 130
+    return 0 if report.complete else 1
+
+
+def add_run_parser(sub) -> None:
+    p = sub.add_parser("run", help="upload, start and follow the fleet; re-plan the search when a vehicle is lost")
+    p.add_argument("plan_dir", metavar="OUT", help="plan folder written by `missionplan plan -o OUT`")
+    p.add_argument("--fleet", required=True, help="fleet TOML file; its [operations] table sets the loss thresholds")
+    p.add_argument("--arm", action="store_true",
+                   help="arm every vehicle and start its mission (without it, start them by hand)")
+    p.add_argument("--log", metavar="RUN.jsonl", help="append every event to this JSON-lines log")
+    p.add_argument("--resume", metavar="RUN.jsonl",
+                   help="carry on a run from its log after a ground-station restart (logging on to it)")
+    p.add_argument("--report", metavar="REPORT.json", help="write the final report here, and its maps as REPORT.png and REPORT.html")
+    p.add_argument("--max-time", type=_positive, metavar="S", help="stop following after this many seconds")
+    p.add_argument("--seed", type=int, default=0, help="seed of the re-plans (default 0)")
+    p.add_argument("--heartbeat-timeout", type=_positive, default=5.0, metavar="S",
+                   help="how long to wait for each vehicle's heartbeat before an upload (default 5)")
+    p.add_argument("--timeout", type=_positive, default=1.5, metavar="S", help="per-item timeout (default 1.5)")
+    p.add_argument("--retries", type=_count, default=5, metavar="N", help="retries per item (default 5)")
+    p.add_argument("--adaptive", action="store_true", help="derive the timeout from measured round trips")
+    p.add_argument("--quiet", action="store_true", help="no live view on stderr")
+    p.set_defaults(func=cmd_run)

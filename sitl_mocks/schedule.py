@@ -1,0 +1,54 @@
+"""What happens to a vehicle during its mission, on a schedule: it goes silent, stalls, fails or comes back.
+
+Times are *mission time*: simulated seconds since the vehicle's mission first started (so a test at
+time scale 10 000 can lose a vehicle 40 hours into its mission after 14.4 wall seconds).
+
+- ``lose``: the vehicle goes off the air and stops where it is (hears and says nothing);
+- ``stall``: it stops moving but keeps talking (its mission stays ACTIVE, its position fixed);
+- ``fail``: it stops, reports MAV_STATE_EMERGENCY in its heartbeat and leaves the mission mode,
+  as a vehicle in failsafe does;
+- ``return``: a lost or stalled vehicle comes back: on the air again, moving on with its mission.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+KINDS = ("lose", "stall", "fail", "return")
+_UNITS = {"s": 1.0, "m": 60.0, "h": 3600.0}
+
+
+@dataclass(frozen=True, slots=True)
+class FlightEvent:
+    kind: str
+    sysid: int
+    at_s: float  # mission time, simulated seconds
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown flight event {self.kind!r} (known: {', '.join(KINDS)})")
+        if isinstance(self.sysid, bool) or not isinstance(self.sysid, int) or not 1 <= self.sysid <= 255:
+            raise ValueError(f"a flight event needs a system id 1..255, got {self.sysid!r}")
+        if not (isinstance(self.at_s, (int, float)) and math.isfinite(self.at_s) and self.at_s >= 0):
+            raise ValueError(f"a flight event's time must be >= 0 seconds, got {self.at_s!r}")
+
+    @staticmethod
+    def parse(kind: str, text: str) -> "FlightEvent":
+        """``SYSID@TIME``: TIME in seconds of mission time, or with a unit: ``2@3600``, ``2@90m``, ``2@40h``."""
+        sysid, sep, when = text.partition("@")
+        if not sep or not sysid.strip().isdigit():
+            raise ValueError(f"expected SYSID@SECONDS (for instance 2@3600 or 2@40h), got {text!r}")
+        when = when.strip().lower()
+        scale = _UNITS.get(when[-1:], None)
+        number = when[:-1] if scale is not None else when
+        try:
+            at = float(number) * (scale or 1.0)
+        except ValueError:
+            raise ValueError(f"expected SYSID@SECONDS (for instance 2@3600 or 2@40h), got {text!r}") from None
+        return FlightEvent(kind, int(sysid), at)
+
+
+def schedule_for(events, sysid: int) -> list[FlightEvent]:
+    """This vehicle's events, in time order (a stable sort: two at one time keep their order)."""
+    return sorted((e for e in events if e.sysid == sysid), key=lambda e: e.at_s)

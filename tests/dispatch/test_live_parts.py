@@ -1,0 +1,83 @@
+"""The pieces of dispatch.live on their own: events and the log, the [operations] table, the view."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+
+import pytest
+
+from dispatch.fleet import load_fleet
+from dispatch.live.engine import FleetState, VehicleState
+from dispatch.live.events import (ItemReached, ReplanFinished, RunStarted, UploadStarted, event_from_dict,
+                                  item_from_row, item_row)
+from dispatch.live.log import RunLog, RunLogError, read_log
+from dispatch.live.settings import OperationSettings, load_operation_settings
+from dispatch.live.view import LiveView, render
+from missionplan.mission import MavCmd, MavFrame, MissionItem
+
+
+def test_events_survive_the_log(tmp_path):
+    item = MissionItem(MavCmd.NAV_WAYPOINT, MavFrame.GLOBAL_RELATIVE_ALT, param1=120.0, param4=math.nan,
+                       x=19.5123456789, y=114.5, z=-30.0)
+    events = [RunStarted(1.0, "out", "s", ("uuv1",), 3),
+              UploadStarted(2.0, "uuv1", 1, (item_row(item),), (None, 2), 0, 0, None),
+              ItemReached(3.0, "uuv1", 1, 2, 2, 19.5, 114.5),
+              ReplanFinished(4.0, 1, True, "", 0.5, (("uuv1", (0, 1)),), (("uuv1", 3.25),), (2,), 1.5, ("a",))]
+    log = RunLog(tmp_path / "run.jsonl")
+    for e in events:
+        log.write(e)
+    log.close()
+    with open(tmp_path / "run.jsonl", "a") as f:
+        f.write('{"event": "reached", "t": 5.0, "vehi')  # the write a crash cut short
+    back = read_log(tmp_path / "run.jsonl")
+    assert back[0] == events[0] and back[2] == events[2] and back[3] == events[3]
+    assert back[3].longest_h == 3.25
+    got = item_from_row(back[1].items[0])
+    assert math.isnan(got.param4) and (got.x, got.y, got.z, got.param1) == (item.x, item.y, item.z, item.param1)
+    for line in (tmp_path / "run.jsonl").read_text().splitlines()[:-1]:
+        json.loads(line)  # strict JSON: no NaN
+    with pytest.raises(ValueError):
+        event_from_dict({"event": "reached"})
+
+
+def test_a_log_that_is_not_a_run_log(tmp_path):
+    path = tmp_path / "x.jsonl"
+    path.write_text('{"event": "reached", "t": 1}\n')
+    with pytest.raises(RunLogError, match="does not start with a run_started event"):
+        read_log(path)
+
+
+def test_the_operations_table_and_its_defaults(tmp_path):
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text('[vehicles.uuv1]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n')
+    assert load_operation_settings(fleet) == OperationSettings()
+    assert (OperationSettings().silence_s, OperationSettings().stall_s) == (30.0, 600.0)
+    fleet.write_text(fleet.read_text() + '[operations]\nsilence_s = 5\nfailure_states = ["EMERGENCY"]\n'
+                                         'replan = false\n')
+    s = load_operation_settings(fleet)
+    assert (s.silence_s, s.failure_codes, s.replan) == (5.0, frozenset({6}), False)
+    assert load_fleet(fleet).names() == ["uuv1"]  # dispatch upload takes the same file
+
+
+def test_the_view_draws_one_line_a_vehicle_in_place_on_a_terminal():
+    v = VehicleState("uuv1", "running", "", 1, 3, 12, 2, 5, 21.5, 6.2, 75.0, 0.4, 19.5, 114.5, 30.0, 80)
+    lost = VehicleState("uuv2", "lost", "silent for 31.0 s (silence_s 30)", 1, 2, 12, 1, 0, 0, 0, None, 31.0,
+                        None, None, None, None)
+    state = FleetState(0.0, 65.0, 40, 3, (v, lost), 1, True)
+    lines = render(state)
+    assert lines[0] == "coverage 3/40 points (7.5%) · re-plans 1 (re-planning) · 0:01:05"
+    assert lines[1].startswith("uuv1  running  items 3/12  points 2 done, 5 ahead  left 21.5 nmi 6.2 h  eta 0:01:15")
+    assert "battery 80%" in lines[1] and lines[2] == "uuv2  lost     silent for 31.0 s (silence_s 30)"
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    out = Tty()
+    view = LiveView(out)
+    view.update(state, force=True)
+    view.update(state, force=True)
+    text = out.getvalue()
+    assert text.count("\x1b[3F") == 1 and text.count("coverage") == 2  # the second drawing over the first
