@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .live.cli import add_run_parser
 
-    add_run_parser(sub)
+    add_run_parser(sub, _positive, _count)
     return parser
 
 

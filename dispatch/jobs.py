@@ -16,6 +16,8 @@ from __future__ import annotations
 import time
 from typing import Any, Generator
 
+from missionplan.errors import InternalError
+
 from .transport import Channel, Hub
 
 Job = Generator[float, Any, Any]
@@ -77,7 +79,7 @@ class JobPool:
     def add(self, channel: Channel, gen: Job, on_done=None) -> _Running:
         """Starts ``gen`` on ``channel``; ``on_done(result)`` is called when it ends (JobFailed if it raised)."""
         if channel.job is not None:
-            raise RuntimeError(f"vehicle {channel.vehicle.name} already runs a job")
+            raise InternalError(f"vehicle {channel.vehicle.name} already runs a job")
         r = _Running(gen, channel, on_done)
         channel.job = r
         self._running.append(r)

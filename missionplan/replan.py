@@ -27,7 +27,7 @@ import numpy as np
 import shapely
 import shapely.ops
 
-from .errors import UserInputError
+from .errors import InternalError, UserInputError
 from .mission import MavCmd, Mission
 from .missions import end_items, route_items
 from .routing import RouteVehicle, RoutingProblem, build_cost_matrix, solve_routes
@@ -257,7 +257,7 @@ def continuation(plan: SearchPlan, vehicle: str, held: Mission, held_points, com
     new_points: list[int | None] = []
     if route.points:
         if start is None and route.path_xy is None:
-            raise ValueError(f"the route of {vehicle} has neither a path nor a start")
+            raise InternalError(f"the route of {vehicle} has neither a path nor a start")
         path, kinds = route_path(plan, route, start if start is not None else route.path_xy[0])
         new = route_items(plan.frame.xy_to_lonlat_array(path[1:]), kinds[1:], cls, plan.end_action)
         order = iter(route.points)

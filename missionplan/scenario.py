@@ -1113,7 +1113,7 @@ _CLASS_KEYS = {
 
 
 def _load_class(raw: Any, i: int, file: Path) -> VehicleClass:
-    r = _Reader(raw, f"vehicle_classes[{i}]", file, ("name", "names", *_CLASS_KEYS))
+    r = _Reader(raw, f"vehicle_classes[{i}]", file, ("name", "names", "stands_in_for", *_CLASS_KEYS))
     name = r.take("name", str)
     try:
         check_name(name, "")

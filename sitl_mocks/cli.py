@@ -157,11 +157,11 @@ def _serve(args: argparse.Namespace) -> int:
         return 2
     faults = Faults(loss_up=args.loss, loss_down=args.loss)
     schedule = args.lose + args.stall + args.fail + args.returns
-    sysids = range(args.sysid_base, args.sysid_base + args.vehicles)
-    stray = [e for e in schedule if e.sysid not in sysids]
+    system_ids = range(args.system_id_base, args.system_id_base + args.vehicles)
+    stray = [e for e in schedule if e.system_id not in system_ids]
     if stray:
-        print(f"sitl-mocks: --{stray[0].kind} {stray[0].sysid}@...: no vehicle has system id {stray[0].sysid} "
-              f"(they have {sysids.start}..{sysids.stop - 1})", file=sys.stderr)
+        print(f"sitl-mocks: --{stray[0].kind} {stray[0].system_id}@...: no vehicle has system id "
+              f"{stray[0].system_id} (they have {system_ids.start}..{system_ids.stop - 1})", file=sys.stderr)
         return 2
     flight = {"home": args.home} if args.home else {}
     if args.record:

@@ -20,10 +20,10 @@ from pathlib import Path
 
 
 class Recorder:
-    def __init__(self, folder: str | os.PathLike, sysid: int) -> None:
+    def __init__(self, folder: str | os.PathLike, system_id: int) -> None:
         path = Path(folder)
         path.mkdir(parents=True, exist_ok=True)
-        self.path = path / f"vehicle-{sysid}.jsonl"
+        self.path = path / f"vehicle-{system_id}.jsonl"
         self._file = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed by close()
         self._lines: list[str] = []
 

@@ -22,22 +22,23 @@ _UNITS = {"s": 1.0, "m": 60.0, "h": 3600.0}
 @dataclass(frozen=True, slots=True)
 class FlightEvent:
     kind: str
-    sysid: int
+    system_id: int
     at_s: float  # mission time, simulated seconds
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"unknown flight event {self.kind!r} (known: {', '.join(KINDS)})")
-        if isinstance(self.sysid, bool) or not isinstance(self.sysid, int) or not 1 <= self.sysid <= 255:
-            raise ValueError(f"a flight event needs a system id 1..255, got {self.sysid!r}")
+        sid = self.system_id
+        if isinstance(sid, bool) or not isinstance(sid, int) or not 1 <= sid <= 255:
+            raise ValueError(f"a flight event needs a system id 1..255, got {self.system_id!r}")
         if not (isinstance(self.at_s, (int, float)) and math.isfinite(self.at_s) and self.at_s >= 0):
             raise ValueError(f"a flight event's time must be >= 0 seconds, got {self.at_s!r}")
 
     @staticmethod
     def parse(kind: str, text: str) -> "FlightEvent":
         """``SYSID@TIME``: TIME in seconds of mission time, or with a unit: ``2@3600``, ``2@90m``, ``2@40h``."""
-        sysid, sep, when = text.partition("@")
-        if not sep or not sysid.strip().isdigit():
+        system_id, sep, when = text.partition("@")
+        if not sep or not system_id.strip().isdigit():
             raise ValueError(f"expected SYSID@SECONDS (for instance 2@3600 or 2@40h), got {text!r}")
         when = when.strip().lower()
         scale = _UNITS.get(when[-1:], None)
@@ -46,9 +47,9 @@ class FlightEvent:
             at = float(number) * (scale or 1.0)
         except ValueError:
             raise ValueError(f"expected SYSID@SECONDS (for instance 2@3600 or 2@40h), got {text!r}") from None
-        return FlightEvent(kind, int(sysid), at)
+        return FlightEvent(kind, int(system_id), at)
 
 
-def schedule_for(events, sysid: int) -> list[FlightEvent]:
+def schedule_for(events, system_id: int) -> list[FlightEvent]:
     """This vehicle's events, in time order (a stable sort: two at one time keep their order)."""
-    return sorted((e for e in events if e.sysid == sysid), key=lambda e: e.at_s)
+    return sorted((e for e in events if e.system_id == system_id), key=lambda e: e.at_s)

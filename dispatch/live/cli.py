@@ -10,8 +10,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..cli import _count, _positive
-
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .engine import FleetOperation
@@ -37,7 +35,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if report.complete else 1
 
 
-def add_run_parser(sub) -> None:
+def add_run_parser(sub, positive, count) -> None:
+    """The ``run`` subcommand; ``positive`` and ``count`` are dispatch's argparse types for seconds and counts."""
     p = sub.add_parser("run", help="upload, start and follow the fleet; re-plan the search when a vehicle is lost")
     p.add_argument("plan_dir", metavar="OUT", help="plan folder written by `missionplan plan -o OUT`")
     p.add_argument("--fleet", required=True, help="fleet TOML file; its [operations] table sets the loss thresholds")
@@ -47,12 +46,12 @@ def add_run_parser(sub) -> None:
     p.add_argument("--resume", metavar="RUN.jsonl",
                    help="carry on a run from its log after a ground-station restart (logging on to it)")
     p.add_argument("--report", metavar="REPORT.json", help="write the final report here, and its maps as REPORT.png and REPORT.html")
-    p.add_argument("--max-time", type=_positive, metavar="S", help="stop following after this many seconds")
+    p.add_argument("--max-time", type=positive, metavar="S", help="stop following after this many seconds")
     p.add_argument("--seed", type=int, default=0, help="seed of the re-plans (default 0)")
-    p.add_argument("--heartbeat-timeout", type=_positive, default=5.0, metavar="S",
+    p.add_argument("--heartbeat-timeout", type=positive, default=5.0, metavar="S",
                    help="how long to wait for each vehicle's heartbeat before an upload (default 5)")
-    p.add_argument("--timeout", type=_positive, default=1.5, metavar="S", help="per-item timeout (default 1.5)")
-    p.add_argument("--retries", type=_count, default=5, metavar="N", help="retries per item (default 5)")
+    p.add_argument("--timeout", type=positive, default=1.5, metavar="S", help="per-item timeout (default 1.5)")
+    p.add_argument("--retries", type=count, default=5, metavar="N", help="retries per item (default 5)")
     p.add_argument("--adaptive", action="store_true", help="derive the timeout from measured round trips")
-    p.add_argument("--quiet", action="store_true", help="no live view on stderr")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_run)

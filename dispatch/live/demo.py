@@ -74,9 +74,9 @@ def run_flying_demo(scenario_path: str | Path, out_dir: str | Path, *, flights=(
         parse_flight(kind, text, {v.name: 1.0 for v in scenario.vehicles})
     result = plan(scenario, seed=seed, quiet=quiet)
     mission_s = {vp.name: vp.mission_time_h * 3600.0 for vp in result.vehicles}
-    sysid = {vp.name: i + 1 for i, vp in enumerate(result.vehicles)}
+    system_id = {vp.name: i + 1 for i, vp in enumerate(result.vehicles)}
     events = [parse_flight(kind, text, mission_s) for kind, text in flights]
-    schedule = [FlightEvent(kind, sysid[name], at) for kind, name, at in events]
+    schedule = [FlightEvent(kind, system_id[name], at) for kind, name, at in events]
     scale = time_scale or max(1.0, max(mission_s.values()) / DEMO_SECONDS)
     with demo_fleet(result, out, loss=loss, time_scale=scale, arming_required=True, schedule=schedule,
                     position_noise_m=noise_m, record=RECORD_DIR) as (tmp, mocks, fleet):

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
+from missionplan.errors import UserInputError
 from missionplan.mission import MissionItem
 
 
@@ -165,16 +166,16 @@ EVENTS = {cls.kind: cls for cls in (RunStarted, UploadStarted, UploadFinished, S
 
 
 def event_from_dict(data: dict) -> FleetEvent:
-    """The event a log line holds (ValueError for anything else)."""
+    """The event a log line holds (UserInputError for anything else)."""
     if not isinstance(data, dict) or data.get("event") not in EVENTS:
-        raise ValueError(f"not an event: {str(data)[:80]}")
+        raise UserInputError(f"not an event: {str(data)[:80]}")
     cls = EVENTS[data["event"]]
     kw = {}
     for f in fields(cls):
         if f.name in data:
             kw[f.name] = _tuples(data[f.name])
     if "t" not in kw:
-        raise ValueError("an event needs its time t")
+        raise UserInputError("an event needs its time t")
     return cls(**kw)
 
 

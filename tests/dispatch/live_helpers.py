@@ -114,13 +114,13 @@ def flying_fleet(plan_dir: Path, record_dir: Path, *, schedule=(), flavour: str 
     mocks = []
     try:
         for i, v in enumerate(sp.vehicles):
-            lon, lat = sp.frame.to_lonlat(*v.start)
-            opts = dict(sysid=i + 1, port=0, flavour=flavour, home=(float(lat), float(lon), 0.0), time_scale=scale,
+            lat, lon = sp.frame.to_latlon(*v.start)
+            opts = dict(system_id=i + 1, port=0, flavour=flavour, home=(float(lat), float(lon), 0.0), time_scale=scale,
                         loop=loop, arming_required=True, schedule=schedule, record_dir=record_dir, seed=i,
                         heartbeat_period_s=HEARTBEAT_S)
             opts.update((per_vehicle or {}).get(i + 1, {}))
             mocks.append(MockVehicle(**opts).start())
-        yield mocks, Fleet(tuple(VehicleLink(f"uuv{m.sysid}", m.connection, m.sysid) for m in mocks))
+        yield mocks, Fleet(tuple(VehicleLink(f"uuv{m.system_id}", m.connection, m.system_id) for m in mocks))
     finally:
         for m in mocks:
             m.stop()
@@ -131,7 +131,7 @@ def flying_fleet(plan_dir: Path, record_dir: Path, *, schedule=(), flavour: str 
 class Flown:
     """What one vehicle's record says."""
 
-    sysid: int
+    system_id: int
     reached: list = field(default_factory=list)  # (t, seq, (x, y)) in local nmi
     missions: list = field(default_factory=list)  # (t, [(seq, command, lat_e7, lon_e7), ...])
     events: list = field(default_factory=list)  # (t, what)
@@ -140,8 +140,8 @@ class Flown:
 def read_flights(record_dir: Path, frame) -> dict[int, Flown]:
     out = {}
     for path in sorted(Path(record_dir).glob("vehicle-*.jsonl")):
-        sysid = int(path.stem.split("-")[1])
-        f = out[sysid] = Flown(sysid)
+        system_id = int(path.stem.split("-")[1])
+        f = out[system_id] = Flown(system_id)
         for r in read_record(path):
             if r["kind"] == "reached":
                 xy = frame.lonlat_to_xy_array(np.array([[r["lon"], r["lat"]]]))[0]
@@ -165,7 +165,7 @@ def visits(points: np.ndarray, flights: dict[int, Flown], tol_nmi: float = 1e-3)
             d = np.hypot(points[:, 0] - xy[0], points[:, 1] - xy[1])
             j = int(np.argmin(d))
             if d[j] <= tol_nmi:
-                out.setdefault(j, []).append((t, f.sysid))
+                out.setdefault(j, []).append((t, f.system_id))
     return {j: [s for _, s in sorted(v)] for j, v in out.items()}
 
 
@@ -179,7 +179,7 @@ def water_covered(scenario, flights: dict[int, Flown], radius=RADIUS, step: floa
     covered = np.zeros(len(grid), dtype=bool)
     for f in flights.values():
         for _, _, xy in f.reached:
-            covered |= np.hypot(grid[:, 0] - xy[0], grid[:, 1] - xy[1]) <= radius[f.sysid] + 1e-9
+            covered |= np.hypot(grid[:, 0] - xy[0], grid[:, 1] - xy[1]) <= radius[f.system_id] + 1e-9
     return float(covered.mean())
 
 

@@ -88,7 +88,7 @@ def test_resume_needs_a_run_log(plan_dir, tmp_path, capsys):
     assert "items.json: file not found" in capsys.readouterr().err
 
 
-def _start_by_hand(port: int, sysid: int) -> None:
+def _start_by_hand(port: int, system_id: int) -> None:
     """Another ground station arms the vehicle and starts its mission."""
     import socket
 
@@ -96,7 +96,7 @@ def _start_by_hand(port: int, sysid: int) -> None:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         for command, p in ((224, (1.0, 0.0)), (400, (1.0, 0.0)), (300, (0.0, 0.0))):
-            msg = mav.command_long_encode(sysid, 1, command, 0, *p, 0, 0, 0, 0, 0)
+            msg = mav.command_long_encode(system_id, 1, command, 0, *p, 0, 0, 0, 0, 0)
             sock.sendto(msg.pack(mav), ("127.0.0.1", port))
             time.sleep(0.05)
     finally:
@@ -112,7 +112,7 @@ def test_without_arm_it_waits_for_a_start_by_hand_async(plan_dir, tmp_path):
                 started = True
                 assert all(op.ledger.books[n].status == "waiting" for n in op.ledger.books)
                 for m in mocks:
-                    threading.Thread(target=_start_by_hand, args=(m.port, m.sysid)).start()
+                    threading.Thread(target=_start_by_hand, args=(m.port, m.system_id)).start()
         return seen
 
     with flying_fleet(plan_dir, tmp_path / "record") as (mocks, fleet):

@@ -50,7 +50,7 @@ def test_one_vehicle_lost_mid_mission_the_others_finish_its_search(planned, tmp_
     lose = [FlightEvent("lose", 2, 6 * 3600)]  # uuv2, six hours into its 15-hour mission
     with flying_fleet(plan_dir, rec, schedule=lose) as (mocks, fleet):
         op, events = operate(plan_dir, fleet, tmp_path)
-        held = {m.sysid: m.mission_items() for m in mocks}
+        held = {m.system_id: m.mission_items() for m in mocks}
     assert op.ended.complete, op.ended.reason
     lost = [e for e in events if isinstance(e, StatusChanged) and e.status == "lost"]
     assert [e.vehicle for e in lost] == ["uuv2"] and "silent" in lost[0].reason

@@ -35,7 +35,7 @@ def test_items_json_maps_each_item_to_the_point_at_its_position(planned):
                 if p is None:
                     assert not (item.command == MavCmd.NAV_WAYPOINT and item.param1 > 0)  # only points hold
                     continue
-                lon, lat = scenario.frame.to_lonlat(*points[p])
+                lat, lon = scenario.frame.to_latlon(*points[p])
                 assert item.command == MavCmd.NAV_WAYPOINT and item.param1 >= dwell
                 assert abs(item.x - float(lat)) < 1e-7 and abs(item.y - float(lon)) < 1e-7
 
@@ -122,7 +122,7 @@ def test_continuation_keeps_the_items_up_to_the_one_it_heads_for(planned):
     tail = [(it, p) for it, p in zip(new.items[7:], points[7:]) if p is not None]
     assert [p for _, p in tail] == list(route.points)
     for it, p in tail:
-        lon, lat = scenario.frame.to_lonlat(*result.layout.points[p])
+        lat, lon = scenario.frame.to_latlon(*result.layout.points[p])
         assert abs(it.x - float(lat)) < 1e-9 and abs(it.y - float(lon)) < 1e-9
     assert (new.fence_polygons, new.rally_points, new.home) == (held.fence_polygons, held.rally_points, held.home)
 

@@ -50,7 +50,7 @@ def started(vehicle: MockVehicle, gcs: Gcs, items, *, arm=True):
 
 
 def test_ardupilot_starts_only_when_armed(tmp_path):
-    with MockVehicle(sysid=SYS, home=HOME, arming_required=True, time_scale=100.0) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, time_scale=100.0) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         ack = started(v, g, mission(), arm=False)
         assert ack.result == 4  # MAV_RESULT_FAILED, as ArduSub without arming
@@ -64,7 +64,7 @@ def test_ardupilot_starts_only_when_armed(tmp_path):
 
 
 def test_px4_switches_to_mission_mode_disarmed_but_moves_only_armed():
-    with MockVehicle(sysid=SYS, flavour="px4", home=HOME, arming_required=True, time_scale=100.0) as v, \
+    with MockVehicle(system_id=SYS, flavour="px4", home=HOME, arming_required=True, time_scale=100.0) as v, \
             Gcs(v.port) as g:
         g.wait_heartbeat()
         assert started(v, g, mission(flavour="px4"), arm=False).result == 0
@@ -75,7 +75,7 @@ def test_px4_switches_to_mission_mode_disarmed_but_moves_only_armed():
 
 
 def test_a_refused_arming_says_why():
-    with MockVehicle(sysid=SYS, home=HOME, arming_required=True, prearm_failure="Leak detected") as v, \
+    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, prearm_failure="Leak detected") as v, \
             Gcs(v.port) as g:
         g.wait_heartbeat()
         assert g.command(SYS, 400, 1).result == 4
@@ -87,7 +87,7 @@ def test_a_refused_arming_says_why():
 def test_lose_stall_fail_and_return_on_schedule(tmp_path):
     events = [FlightEvent("lose", SYS, 2 * LEG_S), FlightEvent("return", SYS, 5 * LEG_S),
               FlightEvent("stall", SYS, 6.5 * LEG_S)]
-    with MockVehicle(sysid=SYS, home=HOME, arming_required=True, time_scale=250.0, schedule=events,
+    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, time_scale=250.0, schedule=events,
                      heartbeat_period_s=0.2, record_dir=tmp_path) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         assert started(v, g, mission()).result == 0
@@ -112,7 +112,7 @@ def test_lose_stall_fail_and_return_on_schedule(tmp_path):
 
 
 def test_fail_reports_an_emergency_and_leaves_auto():
-    with MockVehicle(sysid=SYS, home=HOME, arming_required=True, time_scale=100.0, heartbeat_period_s=0.2,
+    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, time_scale=100.0, heartbeat_period_s=0.2,
                      schedule=[FlightEvent("fail", SYS, LEG_S)]) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         assert started(v, g, mission()).result == 0
@@ -124,7 +124,7 @@ def test_fail_reports_an_emergency_and_leaves_auto():
 
 def test_the_record_holds_where_each_item_was_reached(tmp_path):
     items = mission(6)
-    with MockVehicle(sysid=SYS, home=HOME, arming_required=True, time_scale=500.0, record_dir=tmp_path) as v, \
+    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, time_scale=500.0, record_dir=tmp_path) as v, \
             Gcs(v.port) as g:
         g.wait_heartbeat()
         assert started(v, g, items).result == 0
@@ -145,7 +145,7 @@ def test_the_record_holds_where_each_item_was_reached(tmp_path):
 
 def test_position_noise_is_on_the_reports_only(tmp_path):
     sigma = 20.0
-    with MockVehicle(sysid=SYS, home=HOME, position_noise_m=sigma, seed=3) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, home=HOME, position_noise_m=sigma, seed=3) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         fixes = []
         for _ in range(40):
@@ -160,7 +160,7 @@ def test_position_noise_is_on_the_reports_only(tmp_path):
 
 
 def test_px4_goes_on_from_the_current_item_of_a_mission_sent_while_it_flies():
-    with MockVehicle(sysid=SYS, flavour="px4", home=HOME, arming_required=True, time_scale=300.0) as v, \
+    with MockVehicle(system_id=SYS, flavour="px4", home=HOME, arming_required=True, time_scale=300.0) as v, \
             Gcs(v.port) as g:
         g.wait_heartbeat()
         first = mission(12, "px4")
