@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from missionplan import load_scenario  # noqa: E402
+from missionplan.bench.paper import PAPER  # noqa: E402
 from missionplan.layout import make_layout  # noqa: E402
 from missionplan.layout.common import ClassDomain  # noqa: E402
 from missionplan.layout.coverage import covered_mask, grid_samples  # noqa: E402
@@ -114,7 +115,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="LKH runs per path")
     ap.add_argument("--json", help="also write the results here")
     args = ap.parse_args(argv)
-    ref = json.loads((Path(__file__).resolve().parents[2] / "shared" / "paper" / "reference.json").read_text())["results_single_vehicle"]
+    ref = PAPER["results_single_vehicle"]
     spacings = [float(s) for s in args.spacings.split(",")]
     out: dict = {"figure1": figure1(args.seeds), "areas": {}}
     f1 = out["figure1"]

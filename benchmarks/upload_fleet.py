@@ -16,7 +16,7 @@ uploads cost sixteen times the CPU of one: the "CPU floor" column is the least
 wall time that CPU allows on this machine's cores ((uploader + mocks CPU) /
 cores, or the busier side alone), whatever the uploader's concurrency.  1.5 ms
 each way: the pace of a real ArduSub SITL on loopback (300 items in about 1.0 s,
-../shared/reference/mavlink-missions.md section 7), where a vehicle, not the
+docs/firmware-notes.md §6), where a vehicle, not the
 CPU, sets the pace, as with every real vehicle and radio.
 """
 

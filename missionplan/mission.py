@@ -6,7 +6,7 @@ that go with it.  :func:`wire_items` turns it into the numbered
 MISSION_ITEM_INT payloads a vehicle of its firmware expects, one list per
 mission type.
 
-Conventions (../shared/reference/mavlink-missions.md §1.7, §3.4):
+Conventions (docs/firmware-notes.md §1, §4):
 - ArduPilot keeps home at seq 0, so a mission's first item goes out as seq 1
   and seq 0 is a NAV_WAYPOINT at the planned home.
 - PX4 numbers the first real item seq 0 and has no home item.

@@ -4,7 +4,7 @@
 scenario's local frame (nautical miles) whose vertices are tagged ``start``,
 ``detection``, ``detour`` or ``return``; every vertex becomes a NAV_WAYPOINT.
 
-Choices made here (see ../shared/reference/mavlink-missions.md §1, §4):
+Choices made here (see docs/firmware-notes.md §1, §5):
 
 - Item 1 is DO_CHANGE_SPEED (speed type 1 = ground speed, the only type a
   vehicle in water can hold; param2 = cruise speed in m/s; throttle -1 = no

@@ -1,4 +1,4 @@
-"""The mission protocol as ArduPilot answers it (AP_Mission, MissionItemProtocol_*; observed on ArduSub SITL, §7).
+"""The mission protocol as ArduPilot answers it (AP_Mission, MissionItemProtocol_*; observed on ArduSub SITL, docs/firmware-notes.md §6).
 
 Home is item 0 of the mission; uploads are not atomic (the plan is cut to the new count at once, the fence is
 kept apart until complete); items are asked for with the legacy MISSION_REQUEST; an item out of order gets
@@ -31,7 +31,7 @@ class ArduPilotMissionServer(MissionServer):
         return 0  # ArduPilot sends current = 0 on download
 
     def _asks_with_request_int(self) -> bool:
-        return False  # ArduPilot asks with the legacy MISSION_REQUEST (observed, §7)
+        return False  # ArduPilot asks with the legacy MISSION_REQUEST (observed, firmware-notes §6)
 
     def _type_supported(self, mission_type: int, addr: Address, src) -> bool:
         """No fence/rally over MAVLink 1, none at all on a build without them."""
@@ -69,7 +69,7 @@ class ArduPilotMissionServer(MissionServer):
             self._log_upload(None, mission_type, count, NO_SPACE, src)
             return
         # mission and rally points are not atomic: the stored plan is cut to the new count straight away
-        # (§7); the fence is collected apart and written when complete (MissionItemProtocol_Fence)
+        # (firmware-notes §6); the fence is collected apart and written when complete (MissionItemProtocol_Fence)
         if mission_type != FENCE:
             del self.plans[mission_type][count:]
         upload = self._new_upload(mission_type, src, addr, count)

@@ -4,7 +4,7 @@ Each flavour turns a received MISSION_ITEM_INT (as a dict) into what it keeps,
 in the form a MISSION_ITEM_INT download gives back, or refuses it with a
 MAV_MISSION_RESULT.  The rules follow the vehicles' own code (ArduPilot
 AP_Mission / MissionItemProtocol_*, PX4 mavlink_mission.cpp) and what a real
-ArduSub SITL did (../shared/reference/mavlink-missions.md §3.3, §7):
+ArduSub SITL did (docs/firmware-notes.md §3, §6):
 
 ArduPilot keeps a Mission_Command, so each command keeps only the params it has
 room for (NAV_WAYPOINT: param1 cut to a whole second, params 2-4 lost), the
@@ -154,7 +154,7 @@ class Flavour:
     upload_timeout_s: float = 8.0
     has_home: bool = False
     flight_sw_version: int = 0  # AUTOPILOT_VERSION
-    checks_target_component: bool = False  # PX4's CHECK_SYSID_COMPID_MISSION; ArduPilot takes any (§7)
+    checks_target_component: bool = False  # PX4's CHECK_SYSID_COMPID_MISSION; ArduPilot takes any (firmware-notes §6)
     # Arming and modes (with MockVehicle(arming_required=True)): ArduSub takes MISSION_START only when
     # armed, PX4 switches to its mission mode at once and sets off once armed.
     start_needs_arming: bool = False

@@ -1,110 +1,27 @@
 """The paper's published figures that the bench compares with.
 
-Copied from Ji, Shi, Feng, Ji, Xu, Sensors 2026, 26(16), 5195 (doi:10.3390/s26165195):
-Tables 3-5 (one vehicle, radius 5 nmi), the four-vehicle runs of Sections 4.1-4.3 and
-Table 6 (15 extended instances, mean and standard deviation over five runs).  Lengths are
-nautical miles.  ``time_saving_vs_single`` is the paper's "completion time reduced by" figure,
-1 - longest four-vehicle path / single-vehicle path.
+Ji, Shi, Feng, Ji, Xu, Sensors 2026, 26(16), 5195 (doi:10.3390/s26165195): Tables 3-5 (one
+vehicle, radius 5 nmi), the four-vehicle runs of Sections 4.1-4.3 and Table 6 (15 extended
+instances, mean and standard deviation over five runs), with the scenario geometry and the
+Table 2 settings.  Lengths are nautical miles.  ``time_saving_vs_single`` is the paper's
+"completion time reduced by" figure, 1 - longest four-vehicle path / single-vehicle path.
+
+The figures live in one data file shipped with the package (``missionplan/data/paper_reference.json``),
+so an installed copy has them; the tests check them against their own copy.
 """
 
-SOURCE = "Ji et al., Sensors 2026, 26(16), 5195, doi:10.3390/s26165195"
+from __future__ import annotations
 
-PAPER = {'results_single_vehicle': {'circular': {'baseline': {'points': 97, 'path': 456.0},
-                                         'proposed': {'points': 85, 'path': 429.5}},
-                            'rectangular': {'baseline': {'points': 180, 'path': 883.0},
-                                            'proposed': {'points': 157, 'path': 843.0}},
-                            'irregular': {'baseline': {'points': 376, 'path': 2196.0},
-                                          'proposed': {'points': 341, 'path': 2065.6}}},
- 'results_four_vehicles': {'circular': {'points': 87,
-                                        'paths': [111.9, 108.7, 96.1, 109.7],
-                                        'total': 426.4,
-                                        'std': 6.4,
-                                        'time_saving_vs_single': 0.739,
-                                        'converged_generation': 1250},
-                           'rectangular': {'points': 157,
-                                           'paths': [211.9, 189.6, 230.3, 206.1],
-                                           'total': 837.9,
-                                           'std': 15.2,
-                                           'time_saving_vs_single': 0.727,
-                                           'converged_generation': 1750},
-                           'irregular': {'points': 349,
-                                         'paths': [451.5, 595.1, 562.6, 448.5],
-                                         'total': 2057.7,
-                                         'std': 64.2,
-                                         'time_saving_vs_single': 0.712,
-                                         'converged_generation': 2500}},
- 'table6_mean_std': {'C1': {'R': 20,
-                            'points': [36.6, 3.6],
-                            'longest': [52.8, 3.2],
-                            'total': [188.3, 11.6],
-                            'path_std': [4.2, 1.9]},
-                     'C2': {'R': 25,
-                            'points': [61.4, 1.5],
-                            'longest': [94.1, 6.2],
-                            'total': [329.5, 6.5],
-                            'path_std': [8.8, 3.5]},
-                     'C3': {'R': 30,
-                            'points': [88.2, 1.1],
-                            'longest': [133.0, 3.5],
-                            'total': [481.4, 9.6],
-                            'path_std': [11.5, 3.2]},
-                     'C4': {'R': 35,
-                            'points': [114.2, 4.1],
-                            'longest': [172.2, 8.5],
-                            'total': [642.0, 17.2],
-                            'path_std': [9.2, 2.5]},
-                     'C5': {'R': 40,
-                            'points': [144.0, 3.7],
-                            'longest': [220.4, 9.3],
-                            'total': [822.5, 12.6],
-                            'path_std': [13.5, 5.3]},
-                     'R1': {'LW': [75, 72],
-                            'points': [153.2, 3.7],
-                            'longest': [237.5, 7.7],
-                            'total': [872.0, 30.3],
-                            'path_std': [16.0, 6.7]},
-                     'R2': {'LW': [80, 67.5],
-                            'points': [150.8, 2.9],
-                            'longest': [225.5, 7.4],
-                            'total': [863.4, 12.1],
-                            'path_std': [6.4, 3.9]},
-                     'R3': {'LW': [90, 60],
-                            'points': [154.0, 3.5],
-                            'longest': [234.2, 5.3],
-                            'total': [876.2, 16.7],
-                            'path_std': [12.8, 5.8]},
-                     'R4': {'LW': [100, 54],
-                            'points': [151.4, 3.5],
-                            'longest': [258.0, 13.8],
-                            'total': [871.9, 16.4],
-                            'path_std': [31.3, 11.5]},
-                     'R5': {'LW': [108, 50],
-                            'points': [156.0, 3.1],
-                            'longest': [277.8, 13.0],
-                            'total': [899.8, 17.9],
-                            'path_std': [46.9, 9.2]},
-                     'I1': {'obstacles': 1,
-                            'points': [304.8, 5.3],
-                            'longest': [480.7, 8.8],
-                            'total': [1785.5, 30.6],
-                            'path_std': [25.5, 2.6]},
-                     'I2': {'obstacles': 2,
-                            'points': [323.0, 5.3],
-                            'longest': [562.9, 26.4],
-                            'total': [1924.2, 37.0],
-                            'path_std': [54.3, 18.7]},
-                     'I3': {'obstacles': 3,
-                            'points': [351.6, 6.2],
-                            'longest': [640.0, 25.3],
-                            'total': [2252.4, 103.1],
-                            'path_std': [71.4, 9.0]},
-                     'I4': {'obstacles': 4,
-                            'points': [316.4, 4.9],
-                            'longest': [591.1, 49.5],
-                            'total': [2039.4, 112.0],
-                            'path_std': [57.1, 21.9]},
-                     'I5': {'obstacles': 5,
-                            'points': [309.6, 4.5],
-                            'longest': [536.7, 38.7],
-                            'total': [1925.3, 113.5],
-                            'path_std': [49.4, 20.3]}}}
+import json
+from importlib import resources
+
+SOURCE = "Ji et al., Sensors 2026, 26(16), 5195, doi:10.3390/s26165195"
+REFERENCE_FILE = "paper_reference.json"
+
+
+def load_paper_figures() -> dict:
+    """The parsed reference file (a fresh dict on every call)."""
+    return json.loads(resources.files("missionplan").joinpath("data", REFERENCE_FILE).read_text(encoding="utf-8"))
+
+
+PAPER = load_paper_figures()

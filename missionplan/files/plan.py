@@ -1,6 +1,6 @@
 """QGroundControl ``.plan`` files (JSON), written as QGC writes them and read as QGC reads them.
 
-Format and rules: ../shared/reference/mavlink-missions.md §1.
+Format and rules: docs/firmware-notes.md §1.
 
 Writing: keys sorted, 4-space indent, NaN as ``null``, integral numbers without
 a fraction (QJsonDocument's output), home not among the items, ``doJumpId`` =

@@ -1,6 +1,6 @@
 """QGC WPL 110 text missions (``.waypoints`` / ``.txt``).
 
-Format: ../shared/reference/mavlink-missions.md §2.  Header ``QGC WPL 110``,
+Format: docs/firmware-notes.md §2.  Header ``QGC WPL 110``,
 then one line per item with 12 tab-separated columns
 ``seq current frame command p1 p2 p3 p4 lat lon alt autocontinue``.
 

@@ -1,6 +1,6 @@
 """MAVSDK's mission importers as an independent oracle for .plan and WPL files (shared by the tests).
 
-MAVSDK 4.x imports a file only through a connected system (mavlink-missions.md §8), so
+MAVSDK 4.x imports a file only through a connected system (docs/firmware-notes.md §7), so
 :class:`HeartbeatVehicle` is a pymavlink heartbeat sender on a loopback port the OS picks.
 Its heartbeat's autopilot field decides whether MAVSDK prepends plannedHomePosition as item 0
 (ArduPilot) or not (PX4).  The session fixture ``mavsdk_importers`` (conftest.py) holds one

@@ -19,11 +19,12 @@ import shapely
 
 from missionplan.bench import BenchInstance, bench_instances, run_bench, summarise, write_results
 from missionplan.bench.cases import BenchCase
-from missionplan.bench.paper import PAPER
 from missionplan.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / "examples"
+# The tests' own copy of the paper's figures: the bench's (package data) must agree with it.
+REFERENCE = json.loads((REPO / "tests" / "data" / "paper" / "reference.json").read_text())
 TINY = {"population": 12, "generations": 15, "elite": 2}
 
 
@@ -109,7 +110,7 @@ def test_time_saving_recomputed_from_longest_and_single_path(tiny):
 def test_relative_differences_in_markdown_match_json_and_paper(tiny):
     _, _, data, md = tiny
     med = data["single"]["circular"]["modes"]["baseline"]["median"]
-    paper = PAPER["results_single_vehicle"]["circular"]["baseline"]
+    paper = REFERENCE["results_single_vehicle"]["circular"]["baseline"]
     row = next(line for line in md.splitlines() if line.startswith("| Baseline"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[1].startswith(f"{med['points']} (")
@@ -180,7 +181,7 @@ def test_any_executor_gives_the_same_results():
         assert [r.points for r in other.results] == [r.points for r in inline.results]
     assert [r.case.seed for r in inline.results] == [5, 6]
     ex = summarise(inline)["extended"]["C1"]
-    assert ex["paper"] == PAPER["table6_mean_std"]["C1"]
+    assert ex["paper"] == REFERENCE["table6_mean_std"]["C1"]
     pstd = [r["path_std_nmi"] for r in ex["modes"]["paper"]["runs"]]
     assert ex["modes"]["paper"]["path_std"][0] == pytest.approx(np.mean(pstd), abs=1e-3)
 
@@ -246,10 +247,10 @@ def test_extended_instances_follow_the_paper():
     """The 15 files have the paper's radii, rectangle sizes and obstacle counts (reference.json)."""
     from missionplan.scenario import load_scenario
 
-    ref_path = Path(__file__).resolve().parents[3] / "shared" / "paper" / "reference.json"  # ../shared
-    ref = json.loads(ref_path.read_text()) if ref_path.is_file() else None
-    radii = ref["extended_instances"]["circular_radii"] if ref else [20, 25, 30, 35, 40]
-    sizes = ref["extended_instances"]["rectangular_sizes"] if ref else [[75, 72], [80, 67.5], [90, 60], [100, 54], [108, 50]]
+    ref = REFERENCE
+    radii = ref["extended_instances"]["circular_radii"]
+    sizes = ref["extended_instances"]["rectangular_sizes"]
+    assert len(radii) == len(sizes) == 5
     for i, radius in enumerate(radii, 1):
         s = load_scenario(EXAMPLES / "extended" / f"C{i}.toml")
         assert s.area.circle is not None and s.area.circle.radius == radius
@@ -258,14 +259,14 @@ def test_extended_instances_follow_the_paper():
         s = load_scenario(EXAMPLES / "extended" / f"R{i}.toml")
         x0, y0, x1, y1 = s.area.polygon.bounds
         assert (x1 - x0, y1 - y0) == (length, width) and s.water.area == pytest.approx(5400, rel=0.01)
-    paper_obstacles = [shapely.Polygon(p) for p in ref["scenarios"]["irregular"]["obstacles"]] if ref else None
+    paper_obstacles = [shapely.Polygon(p) for p in ref["scenarios"]["irregular"]["obstacles"]]
+    assert len(paper_obstacles) == 3
     for k in range(1, 6):
         s = load_scenario(EXAMPLES / "extended" / f"I{k}.toml")
         assert len(s.obstacles) == k
         assert s.area.polygon.equals(shapely.box(0, 0, 120, 120))
-        if paper_obstacles:
-            for obs, paper in zip(s.obstacles[:3], paper_obstacles):
-                assert obs.polygon.equals(paper)
+        for obs, paper in zip(s.obstacles[:3], paper_obstacles):
+            assert obs.polygon.equals(paper)
         for v in s.vehicles:
             assert not any(o.polygon.covers(shapely.Point(v.start)) for o in s.obstacles)
     for area in ("circular", "rectangular", "irregular"):
@@ -275,6 +276,20 @@ def test_extended_instances_follow_the_paper():
         assert base.water.equals(mid.water)
         assert np.array_equal(base.value_map.values, mid.value_map.values)
     assert re.search(r"I4 adds", (EXAMPLES / "extended" / "README.md").read_text())
+
+
+def test_every_instance_carries_the_papers_figures():
+    """What the bench compares with (the package's data file) is the paper's, as in the tests' own copy."""
+    instances = bench_instances("all", EXAMPLES)
+    section = {"single": "results_single_vehicle", "four": "results_four_vehicles", "extended": "table6_mean_std"}
+    assert sorted({i.group for i in instances}) == sorted(section)
+    for inst in instances:
+        assert inst.paper == REFERENCE[section[inst.group]][inst.name], inst.key
+    assert len([i for i in instances if i.group == "extended"]) == len(REFERENCE["table6_mean_std"]) == 15
+    # the whole shipped file, scenario geometry and Table 2 included
+    from missionplan.bench.paper import load_paper_figures
+
+    assert load_paper_figures() == REFERENCE
 
 
 def test_cases_are_seeded_and_picklable():

@@ -12,7 +12,7 @@ from missionplan.cli import main
 from missionplan.errors import MissionFileError, UserInputError
 from missionplan.files import read_mission, write_mission
 
-FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures"  # ../shared beside the project
+FIXTURES = Path(__file__).resolve().parents[1] / "data" / "fixtures"  # real files, see their ORIGIN.md
 GOOD_PLAN = FIXTURES / "plans" / "QGC__test_SITL_MAVLink_resources_simple_square.plan"
 GOOD_WPL = FIXTURES / "waypoints" / "QGC__src_MissionManager_UnitTest_MissionPlanner.waypoints"
 

@@ -1,6 +1,6 @@
 """MAVSDK's own importers (mavsdk 4.x native, mission_raw) as an independent oracle for .plan and WPL files.
 
-The importers need a connected vehicle (mavlink-missions.md §8); the vehicle here is a pymavlink
+The importers need a connected vehicle (docs/firmware-notes.md §7); the vehicle here is a pymavlink
 heartbeat sender on a loopback port chosen by the OS.  Its heartbeat's autopilot field decides whether
 MAVSDK prepends plannedHomePosition as item 0 (ArduPilot) or not (PX4), so both flavours are checked.
 """
@@ -21,7 +21,7 @@ from missionplan import load_scenario  # noqa: E402
 from missionplan.files import read_mission, read_plan, write_mission  # noqa: E402
 from missionplan.missions import build_mission  # noqa: E402
 
-FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures"  # ../shared beside the project
+FIXTURES = Path(__file__).resolve().parents[1] / "data" / "fixtures"  # real files, see their ORIGIN.md
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 # The helpers live in mavsdk_oracle.py (shared with test_exported_files.py).
 from mavsdk_oracle import (  # noqa: E402
@@ -59,7 +59,7 @@ def test_plan_fixtures_agree_with_mavsdk(importers, tmp_path, path):
     v1 = raw["geoFence"].get("version") != 2 or raw["rallyPoints"].get("version") != 2
     target = path
     if v1:
-        with pytest.raises(MissionRawError):  # stricter than QGC, as mavlink-missions.md §1.8 says
+        with pytest.raises(MissionRawError):  # stricter than QGC, as docs/firmware-notes.md §1 says
             importers["px4"].import_qgroundcontrol_mission(str(path))
         target = _mavsdk_readable_copy(path, tmp_path)
     imported = importers["px4"].import_qgroundcontrol_mission(str(target))

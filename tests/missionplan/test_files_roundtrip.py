@@ -18,7 +18,7 @@ from missionplan.files import plan_text, read_mission, read_plan, read_wpl, writ
 from missionplan.mission import FenceCircle, FencePolygon, MavCmd, Mission, MissionItem
 from missionplan.missions import build_mission
 
-FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures"  # ../shared beside the project
+FIXTURES = Path(__file__).resolve().parents[1] / "data" / "fixtures"  # real files, see their ORIGIN.md
 PLAN_FIXTURES = sorted((FIXTURES / "plans").glob("*.plan"))
 WPL_FIXTURES = sorted(p for p in (FIXTURES / "waypoints").iterdir() if p.suffix in (".txt", ".waypoints"))
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

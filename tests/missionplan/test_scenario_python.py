@@ -25,8 +25,8 @@ from missionplan import (
 )
 
 ROOT = Path(__file__).resolve().parents[2]
-REFERENCE = json.loads((ROOT.parent / "shared" / "paper" / "reference.json").read_text()) if (
-    ROOT.parent / "shared" / "paper" / "reference.json").exists() else None
+# The paper's figures, the tests' own copy (missionplan ships another, checked against this one in test_bench)
+REFERENCE = json.loads((ROOT / "tests" / "data" / "paper" / "reference.json").read_text())
 IRREGULAR = ROOT / "examples" / "irregular.toml"
 
 
@@ -84,8 +84,6 @@ def test_dict_build_equals_the_file():
 
 
 def test_planner_defaults_are_table_2():
-    if REFERENCE is None:
-        pytest.skip("../shared/paper/reference.json is not beside the project")
     t2 = REFERENCE["table2_parameters"]
     p = PlannerParams()
     assert p.poisson_grid_factor == t2["poisson_grid_factor"]
@@ -100,8 +98,6 @@ def test_planner_defaults_are_table_2():
 
 @pytest.mark.parametrize("area", ["circular", "rectangular", "irregular"])
 def test_examples_follow_table_2(area):
-    if REFERENCE is None:
-        pytest.skip("../shared/paper/reference.json is not beside the project")
     t2 = REFERENCE["table2_parameters"]
     s = load_scenario(ROOT / "examples" / f"{area}.toml")
     assert (s.planner.population, s.planner.generations, s.planner.elite, s.planner.penalty_alpha) == (

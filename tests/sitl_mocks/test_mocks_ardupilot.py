@@ -1,4 +1,4 @@
-"""ArduPilot flavour: the behaviour §3.3 and §7 of mavlink-missions.md describe, checked on the wire."""
+"""ArduPilot flavour: the behaviour docs/firmware-notes.md §3 and §6 describe, checked on the wire."""
 
 from __future__ import annotations
 

@@ -14,8 +14,8 @@ from mock_gcs import waypoints
 
 from sitl_mocks import MockFleet, MockVehicle
 
-# ../shared beside the repository
-FIXTURE_WPL = (Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "waypoints"
+# a real ArduSub autotest mission (tests/data/fixtures/waypoints/ORIGIN.md)
+FIXTURE_WPL = (Path(__file__).resolve().parents[1] / "data" / "fixtures" / "waypoints"
                / "ArduPilot__Tools_autotest_ArduSub_Tests_DiveMission_sub_mission.txt")
 
 mavsdk = pytest.importorskip("mavsdk")
@@ -24,7 +24,7 @@ from mavsdk.plugins.mission_raw.mission_raw import MissionItem, MissionRaw, Miss
 
 ITEM_FIELDS = ("seq", "frame", "command", "current", "autocontinue", "param1", "param2", "param3", "param4", "x", "y",
                "z", "mission_type")
-# what each autopilot gives back for the frame it was sent (mavlink-missions.md §7; PX4 format_mavlink_mission_item)
+# what each autopilot gives back for the frame it was sent (docs/firmware-notes.md §6; PX4 format_mavlink_mission_item)
 STORED_FRAME = {"ardupilot": {0: 0, 3: 3, 5: 0, 6: 3, 10: 10, 11: 10}, "px4": {0: 5, 3: 6, 5: 5, 6: 6}}
 
 
@@ -161,8 +161,6 @@ def test_pymavlink_mavutil_and_wploader_upload_a_wpl_file():
     mavutil = pytest.importorskip("pymavlink.mavutil")
     from pymavlink import mavwp
 
-    if not FIXTURE_WPL.exists():
-        pytest.skip(f"fixture {FIXTURE_WPL} not found")
     with MockVehicle(system_id=11, flavour="ardupilot") as v:
         conn = mavutil.mavlink_connection(v.connection, source_system=250, source_component=190, dialect="ardupilotmega")
         try:
@@ -202,8 +200,6 @@ MAVPROXY = shutil.which("mavproxy.py")
 
 @pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py not installed (pip install '.[mavproxy]' to run this test)")
 def test_mavproxy_wp_load(tmp_path):
-    if not FIXTURE_WPL.exists():
-        pytest.skip(f"fixture {FIXTURE_WPL} not found")
     with MockVehicle(system_id=12, flavour="ardupilot") as v:
         cmd = [sys.executable, MAVPROXY, f"--master={v.connection}", "--no-state", "--non-interactive",
                "--target-system=12", "--target-component=1", f"--cmd=wp load {FIXTURE_WPL}"]
@@ -212,7 +208,7 @@ def test_mavproxy_wp_load(tmp_path):
         reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
         reader.start()
         try:
-            # MAVProxy's exit status is always 1: judge by its ACK line and by what the vehicle holds (§8)
+            # MAVProxy's exit status is always 1: judge by its ACK line and by what the vehicle holds (firmware-notes §7)
             deadline = time.monotonic() + 40
             while time.monotonic() < deadline and not any("MISSION_ACK" in ln and "ACCEPTED" in ln for ln in lines):
                 time.sleep(0.05)
