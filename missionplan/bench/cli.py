@@ -23,7 +23,8 @@ def add_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=1, help="seed of the first run (default 1)")
     p.add_argument("--only", default=None, metavar="NAMES",
                    help="comma-separated instance names to run, e.g. circular,C1")
-    p.add_argument("--examples", default=None, metavar="DIR", help="the examples folder (default: the repository's)")
+    p.add_argument("--examples", default=None, metavar="DIR",
+                   help="a folder laid out like the repository's examples/ (default: the copies shipped with the package)")
     p.add_argument("--population", type=int, default=None, help="override the GA population (quick looks only)")
     p.add_argument("--generations", type=int, default=None, help="override the GA generations (quick looks only)")
     p.add_argument("--no-figures", action="store_true", help="skip the maps and convergence curves")

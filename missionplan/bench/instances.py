@@ -42,8 +42,11 @@ class BenchInstance:
 
 
 def default_examples_dir() -> Path:
-    """The repository's examples/ folder (the package lives in <repo>/missionplan)."""
-    return Path(__file__).resolve().parents[2] / "examples"
+    """The scenario files shipped with the package: ``missionplan/bench/scenarios``.
+
+    In the repository that folder is a symbolic link to ``examples/`` (one copy of each file);
+    a wheel, and so ``pip install .``, holds real copies of the files the bench reads."""
+    return (Path(__file__).resolve().parent / "scenarios").resolve()
 
 
 def bench_instances(selection: str = "all", examples_dir: str | Path | None = None,
@@ -74,5 +77,7 @@ def bench_instances(selection: str = "all", examples_dir: str | Path | None = No
         out = [i for i in out if i.name in wanted]
     for inst in out:
         if not Path(inst.scenario_path).is_file():
-            raise BenchInputError(f"{inst.scenario_path}: scenario file not found (give --examples DIR)")
+            where = "the --examples folder" if examples_dir is not None else "this installation of missionplan"
+            raise BenchInputError(f"{inst.scenario_path}: scenario file not found in {where} "
+                                  f"(give --examples DIR: a folder laid out like the repository's examples/)")
     return tuple(out)
