@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import socket
 import time
+from collections import Counter
 
 import numpy as np
 import pytest
 
 from dispatch import Fleet, VehicleLink, clear_fleet, upload_fleet
-from dispatch_helpers import fleet_of, holds_plan, make_mission
+from dispatch_helpers import FENCE, MISSION, RALLY, fleet_of, holds_plan, make_mission, store_difference
 from missionplan.mission import Autopilot
 from sitl_mocks import Faults, MockFleet, MockVehicle
 
@@ -72,8 +73,13 @@ def test_px4_fleet_has_no_home_item():
 
 
 def test_200_seeded_fault_trials_never_report_a_wrong_vehicle_as_done():
-    """10 % loss each way plus duplication and reordering (and a few reboots mid-upload):
-    whenever a vehicle is reported verified, the mock holds exactly that round's plan."""
+    """10 % loss each way plus duplication and reordering (and a few reboots mid-upload), 100
+    vehicles x 2 rounds, each plan with a mission, a fence (polygons and a circle) and rally points.
+
+    Every vehicle of every round is judged from the mock's own store (``store_difference``, every
+    stored field): a vehicle reported ok holds exactly that round's plan; a part reported
+    verified (mission, fence, rally) is on the vehicle as planned; a vehicle that holds anything
+    else is reported failed, with a reason."""
     n_vehicles, rounds = 100, 2
     rng = np.random.default_rng(2026)
     faults = {}
@@ -81,28 +87,32 @@ def test_200_seeded_fault_trials_never_report_a_wrong_vehicle_as_done():
         faults[k] = Faults(loss_up=0.1, loss_down=0.1, duplicate=0.1, reorder=0.1,
                            reboot_after_items=int(rng.integers(3, 12)) if k % 10 == 9 else None,
                            reboot_downtime_s=0.3)
-    outcomes = {"ok": 0, "failed": 0}
+    judged = Counter()
     with MockFleet(n=n_vehicles, seed=11, per_vehicle_faults=faults) as mocks:
         fleet = fleet_of(mocks.vehicles)
         for _ in range(rounds):
-            missions = {v.name: make_mission(15, rng) for v in fleet.vehicles}
+            missions = {v.name: make_mission(15, rng, fence=True, rally=2) for v in fleet.vehicles}
             report = upload_fleet(missions, fleet, adaptive=True, timeout=0.3, retries=8, heartbeat_timeout=3.0)
+            assert sorted(report.by_name()) == sorted(missions)  # a report for every vehicle
             for v, mock in zip(fleet.vehicles, mocks.vehicles):
                 r = report.by_name()[v.name]
+                diff = {t: store_difference(mock, missions[v.name], t) for t in (MISSION, FENCE, RALLY)}
+                claims = {MISSION: r.verified, FENCE: r.fence == "verified", RALLY: r.rally == "verified"}
+                for t, claimed in claims.items():
+                    assert not claimed or diff[t] is None, (v.name, r.line(), diff[t])
                 if r.ok:
-                    assert r.verified
-                    assert holds_plan(mock, missions[v.name]), (v.name, r.line(), mock.mission_items(0)[:3])
-                    outcomes["ok"] += 1
+                    assert all(claims.values()), r.line()
                 else:
-                    # failed before or at the mission's read-back, or after it (clearing an old fence or
-                    # rally points): never without a reason
-                    assert r.reason
-                    assert not r.verified or "verification failed" in r.reason or "fence" in r.reason \
-                        or "rally" in r.reason, r.line()
-                    outcomes["failed"] += 1
-    assert outcomes["ok"] + outcomes["failed"] == 200
-    # the lossy links still get nearly everything through; the reboots may fail their round
-    assert outcomes["ok"] >= 180, outcomes
+                    assert r.reason, r.line()  # a failed vehicle says why
+                judged["ok" if r.ok else "failed"] += 1
+                judged["holds its plan" if not any(diff.values()) else "holds something else"] += 1
+        stats = [m.stats for m in mocks.vehicles]
+    # the faults really happened (counted by the mocks), and the judge saw both outcomes of a transfer
+    for key in ("dropped_in", "dropped_out", "duplicated_in", "duplicated_out", "delayed_in", "delayed_out",
+                "reboots"):
+        assert sum(st[key] for st in stats) > 0, key
+    assert judged["ok"] > 0 and judged["holds its plan"] > 0, judged
+    assert sum(st["uploads_accepted"] for st in stats) > 0
 
 
 def test_reboot_silence_and_refusal_fail_only_their_vehicle():

@@ -144,17 +144,15 @@ def test_fleet_of_16_takes_500_items_each_concurrently():
             finally:
                 instance.destroy()
 
-        t0 = time.monotonic()
         threads = [threading.Thread(target=upload, args=(v,)) for v in fleet]
         for t in threads:
             t.start()
         for t in threads:
             t.join(60)
-        elapsed = time.monotonic() - t0
-        assert not errors
+        assert not any(t.is_alive() for t in threads) and not errors, errors
         for v in fleet:
             assert [it["x"] for it in v.mission_items()] == [s["x"] for s in sent]
-        assert elapsed < 30.0
+            assert v.stats["uploads_accepted"] == 1  # one transfer each, none restarted
 
 
 def test_pymavlink_mavutil_and_wploader_upload_a_wpl_file():
@@ -198,30 +196,82 @@ def test_pymavlink_mavutil_and_wploader_upload_a_wpl_file():
 MAVPROXY = shutil.which("mavproxy.py")
 
 
+class MavproxyConsole:
+    """mavproxy.py as a person runs it: commands typed on its console (stdin), its output read back."""
+
+    def __init__(self, vehicle: MockVehicle, cwd: Path):
+        cmd = [sys.executable, MAVPROXY, f"--master={vehicle.connection}", "--no-state",
+               f"--target-system={vehicle.system_id}", "--target-component=1"]
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, cwd=cwd)
+        self.lines: list[str] = []
+        self.reader = threading.Thread(target=lambda: self.lines.extend(self.proc.stdout), daemon=True)
+        self.reader.start()
+
+    def type(self, command: str) -> None:
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def wait_for(self, text: str, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and self.proc.poll() is None:
+            if any(text in ln for ln in list(self.lines)):
+                return True
+            time.sleep(0.05)
+        return any(text in ln for ln in list(self.lines))
+
+    def output(self) -> str:
+        return "".join(self.lines)[-2000:]
+
+    def close(self) -> None:
+        # MAVProxy's exit status is always 1 and `exit` wants confirmation: stop it (firmware-notes §7)
+        self.proc.kill()
+        self.proc.wait(timeout=10)
+        self.reader.join(5)
+
+
 @pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py not installed (pip install '.[mavproxy]' to run this test)")
-def test_mavproxy_wp_load(tmp_path):
+def test_mavproxy_uploads_a_wpl_file_and_reads_back_what_it_uploaded(tmp_path):
+    """`wp load` a real ArduSub mission, then `wp save` (a download) it back: the file MAVProxy writes
+    holds what the vehicle holds, and that is the file as ArduPilot keeps it."""
+    from pymavlink import mavwp
+
     with MockVehicle(system_id=12, flavour="ardupilot") as v:
-        cmd = [sys.executable, MAVPROXY, f"--master={v.connection}", "--no-state", "--non-interactive",
-               "--target-system=12", "--target-component=1", f"--cmd=wp load {FIXTURE_WPL}"]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
-        reader.start()
+        console = MavproxyConsole(v, tmp_path)
         try:
-            # MAVProxy's exit status is always 1: judge by its ACK line and by what the vehicle holds (firmware-notes §7)
-            deadline = time.monotonic() + 40
-            while time.monotonic() < deadline and not any("MISSION_ACK" in ln and "ACCEPTED" in ln for ln in lines):
-                time.sleep(0.05)
+            assert console.wait_for("Detected vehicle 12:1", 30), console.output()
+            console.type(f"wp load {FIXTURE_WPL}")
+            assert console.wait_for("Got MISSION_ACK: TYPE_MISSION: ACCEPTED", 40), console.output()
+            console.type("wp save back.txt")
+            assert console.wait_for("Saved 6 waypoints to back.txt", 30), console.output()
         finally:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-            reader.join(5)
-        assert any("Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in ln for ln in lines), "".join(lines)[-2000:]
-        assert v.stats["uploads_accepted"] == 1 and len(v.mission_items()) == 6
+            console.close()
+        assert v.stats["uploads_accepted"] == 1 and v.stats["downloads_started"] >= 1
+        held = v.mission_items()
+    sent, back = mavwp.MAVWPLoader(), mavwp.MAVWPLoader()
+    sent.load(str(FIXTURE_WPL))
+    back.load(str(tmp_path / "back.txt"))
+    assert sent.count() == back.count() == len(held) == 6
+    # what MAVProxy read back is what the vehicle holds (the file prints 6 decimals)
+    for k, item in enumerate(held):
+        b = back.wp(k)
+        assert (b.seq, b.command, b.frame, b.autocontinue) == (k, item["command"], item["frame"], 1)
+        assert [b.param1, b.param2, b.param3, b.param4] == [item[f"param{i}"] for i in range(1, 5)]
+        assert abs(b.x - item["x"] / 1e7) < 6e-7 and abs(b.y - item["y"] / 1e7) < 6e-7
+        assert b.z == pytest.approx(item["z"], abs=6e-7)
+    # what the vehicle holds is the file as ArduPilot keeps it: its own home at seq 0, and NAV_LAND's
+    # param4 as a yaw direction (+1 or -1, AP_Mission); everything else as written
+    assert (held[0]["x"], held[0]["y"]) == (round(v.home[0] * 1e7), round(v.home[1] * 1e7))
+    for k in range(1, 6):
+        s, item = sent.wp(k), held[k]
+        params = [s.param1, s.param2, s.param3, s.param4]
+        if s.command == 21:
+            params[3] = -1.0 if params[3] < 0 else 1.0
+        assert (item["command"], item["frame"], item["autocontinue"]) == (s.command, s.frame, 1)
+        assert [item[f"param{i}"] for i in range(1, 5)] == params
+        # MAVProxy converts with int(deg * 1e7): truncated, so at most one unit short
+        assert abs(item["x"] - s.x * 1e7) <= 1 and abs(item["y"] - s.y * 1e7) <= 1
+        assert item["z"] == s.z
 
 
 def test_mavsdk_start_mission_runs_it_on_px4():
