@@ -7,7 +7,6 @@ not only against dispatch's read-back.
 from __future__ import annotations
 
 import socket
-import time
 from collections import Counter
 
 import numpy as np
@@ -406,24 +405,80 @@ def test_adaptive_timeout_learns_a_slow_link():
             fixed.vehicles[0].retries, adaptive.vehicles[0].retries)
 
 
+class RequestCountingRelay:
+    """A UDP relay between the ground station and one mock that keeps count of the item requests
+    in flight: requested on their way up, not yet answered on their way down.  Counted from the
+    order in which the datagrams reach the relay's one socket, so a loaded machine changes nothing."""
+
+    def __init__(self, vehicle_port: int):
+        import threading
+
+        from pymavlink.dialects.v20 import common as mavlink2
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.vehicle = ("127.0.0.1", vehicle_port)
+        self.gcs = None
+        self.up, self.down = mavlink2.MAVLink(None), mavlink2.MAVLink(None)
+        self.outstanding: set[int] = set()
+        self.most_in_flight = 0
+        self.requests = 0
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except socket.timeout:
+                continue
+            up = addr != self.vehicle
+            for msg in (self.up if up else self.down).parse_buffer(data) or []:
+                kind = msg.get_type()
+                if up and kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+                    self.requests += 1
+                    self.outstanding.add(msg.seq)
+                    self.most_in_flight = max(self.most_in_flight, len(self.outstanding))
+                elif not up and kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+                    self.outstanding.discard(msg.seq)
+            if up:
+                self.gcs = addr
+                self.sock.sendto(data, self.vehicle)
+            elif self.gcs is not None:
+                self.sock.sendto(data, self.gcs)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(3)
+        self.sock.close()
+
+
 def test_read_back_keeps_requests_in_flight_on_ardupilot_only():
-    """On a 50 ms round trip, 80 items one at a time take 4 s; five in flight take under a second.
-    PX4 aborts a download on an out-of-order request, so it gets one at a time (and must not complain)."""
+    """ArduPilot answers item requests in any order, so the read-back keeps five in flight (on a
+    50 ms round trip, 20 items take about 0.2 s instead of 1 s); PX4 aborts a download on an
+    out-of-order request, so it gets one at a time (and must not complain).  Counted between the two."""
     from dispatch import download_fleet
 
     rng = np.random.default_rng(21)
-    seconds = {}
+    in_flight = {}
     for flavour in ("ardupilot", "px4"):
         autopilot = Autopilot.PX4 if flavour == "px4" else Autopilot.ARDUPILOT
         with MockFleet(n=1, flavour=flavour, seed=6) as mocks:
-            m = make_mission(80, rng, autopilot=autopilot)
+            mock = mocks.vehicles[0]
+            m = make_mission(20, rng, autopilot=autopilot)
             assert upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles), **FAST).ok
-            mocks.vehicles[0].set_faults(Faults(delay_s=0.025))
-            t0 = time.perf_counter()
-            got, failures = download_fleet(fleet_of(mocks.vehicles), adaptive=True, heartbeat_timeout=3.0)
-            seconds[flavour] = time.perf_counter() - t0
+            mock.set_faults(Faults(delay_s=0.025))
+            relay = RequestCountingRelay(mock.port)
+            try:
+                through = Fleet((VehicleLink("uuv1", f"udpout:127.0.0.1:{relay.port}", mock.sysid),))
+                got, failures = download_fleet(through, adaptive=True, heartbeat_timeout=3.0)
+            finally:
+                relay.close()
             assert not failures and [i.x for i in got["uuv1"].items] == pytest.approx([i.x for i in m.items])
-            assert mocks.vehicles[0].stats["acks_sent_ERROR"] == 0
-    one_at_a_time = 80 * 0.05  # the least 80 items take at one request per 50 ms round trip
-    assert seconds["px4"] > one_at_a_time, seconds
-    assert seconds["ardupilot"] < 0.5 * one_at_a_time, seconds  # measured: about a quarter
+            assert relay.requests >= len(mock.mission_items())  # every item was asked for through the relay
+            assert mock.stats["acks_sent_ERROR"] == 0
+            in_flight[flavour] = relay.most_in_flight
+    assert in_flight == {"ardupilot": 5, "px4": 1}

@@ -2,20 +2,46 @@
 
 A transfer is a generator: it yields how long it will wait and is sent the vehicle's next
 message (or None when that wait ran out).  Here the test is the vehicle, so what the engine
-sends and how long it is prepared to wait can be checked at every step.
+sends and how long it is prepared to wait can be checked at every step.  The engine's clock is
+the test's too (``clock``): time passes only when the test says so, so a loaded machine changes
+nothing.
 """
 
 from __future__ import annotations
 
-import time
-
+import pytest
 from pymavlink.dialects.v20 import common as mavlink2
+
+from dispatch import protocol
 
 from dispatch.fleet import VehicleLink
 from dispatch.protocol import MissionClient
 from missionplan.mission import WireItem
 
 SYSID, COMPID = 4, 1
+
+
+class FakeClock:
+    """Stands in for the ``time`` module inside dispatch.protocol."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def monotonic_ns(self) -> int:
+        return int(self.now * 1e9)
+
+    def advance(self, seconds: float) -> None:
+        self.now += max(0.0, seconds)
+
+
+@pytest.fixture(autouse=True)
+def clock(monkeypatch) -> FakeClock:
+    fake = FakeClock()
+    monkeypatch.setattr(protocol, "time", fake)
+    return fake
 
 
 class FakeChannel:
@@ -44,7 +70,7 @@ def items(n: int) -> list[WireItem]:
                      param4=0.0, x=200_000_000 + k, y=1_150_000_000, z=-5.0, mission_type=0) for k in range(n)]
 
 
-def test_adaptive_upload_takes_its_first_round_trip_from_timesync():
+def test_adaptive_upload_takes_its_first_round_trip_from_timesync(clock):
     """With a 5 s timeout and nothing measured, a lost first MISSION_COUNT would cost 5 s; the
     TIMESYNC answer that comes back first sets the wait to the link's real round trip."""
     ch = FakeChannel()
@@ -54,9 +80,10 @@ def test_adaptive_upload_takes_its_first_round_trip_from_timesync():
     assert ch.types() == ["TIMESYNC"] * 3 + ["MISSION_COUNT"] and wait > 4.0
     probes = [m for m in ch.sent if m.get_type() == "TIMESYNC"]
     assert all(p.tc1 == 0 for p in probes) and len({p.ts1 for p in probes}) == 3
-    time.sleep(0.02)  # the link's round trip
+    clock.advance(0.02)  # the link's round trip
     wait = job.send(from_vehicle(mavlink2.MAVLink_timesync_message(987654321, probes[1].ts1)))
-    assert 0.0 < wait < 1.0  # about four round trips (80 ms), not the 5 s default
+    assert 0.0 < wait <= 4 * 0.02  # about four round trips (80 ms) after the probe, not the 5 s default
+    clock.advance(wait)
     wait = job.send(None)  # the MISSION_COUNT (or its answer) was lost: sent again at once
     assert ch.types()[-1] == "MISSION_COUNT" and wait < 1.0
     for seq in range(2):
@@ -114,7 +141,7 @@ def test_windowed_download_keeps_five_requests_in_flight_and_re_requests_the_los
     assert ch.sent[-1].get_type() == "MISSION_ACK"
 
 
-def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one():
+def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one(clock):
     """On loopback the adaptive wait is milliseconds; a vehicle (or a loaded ground station)
     that stalls for a moment must not fail an upload the fixed 0.2 s x 3 tries would finish."""
     from dispatch.protocol import TransferError
@@ -124,20 +151,21 @@ def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one
         client = MissionClient(ch, timeout=0.2, retries=2, adaptive=adaptive)
         job = client.upload(items(100), 0)
         next(job)
-        for seq in range(5):  # five quick round trips teach the adaptive timer the link
+        for seq in range(5):  # five quick round trips (2 ms) teach the adaptive timer the link
+            clock.advance(0.002)
             wait = job.send(from_vehicle(mavlink2.MAVLink_mission_request_int_message(255, 190, seq, 0)))
         return job, wait
 
     job, wait = learnt_upload(adaptive=True)
     assert wait < 0.05  # it learnt a fast link
-    started = time.monotonic()
     waits = []
-    for _ in range(12):  # twelve timeouts in a row, but in much less than 0.2 s x 3 of stall
+    for _ in range(12):  # twelve timeouts in a row, with no time passing: far less than 0.2 s x 3 of stall
         waits.append(job.send(None))
-    assert time.monotonic() - started < 0.3
     assert all(b > a - 1e-3 for a, b in zip(waits, waits[1:]))  # backing off ...
-    assert waits[0] < 0.05 and 0.15 < waits[-1] <= 0.2  # ... up to the configured timeout
-    time.sleep(0.6 - (time.monotonic() - started))
+    assert waits[0] < 0.05 and 0.15 < waits[-1] <= 0.2 + 1e-9  # ... up to the configured timeout
+    clock.advance(0.59)
+    job.send(None)  # a stall of 0.59 s: still patient
+    clock.advance(0.02)  # 0.61 s: as long as the fixed timer's three tries, so now it gives up
     try:
         job.send(None)
     except TransferError as e:
@@ -156,7 +184,7 @@ def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one
         raise AssertionError("the fixed timer did not give up after its retries")
 
 
-def test_a_lost_final_ack_is_left_to_the_read_back_at_once():
+def test_a_lost_final_ack_is_left_to_the_read_back_at_once(clock):
     """Every item went out and a read-back follows (ack_retries < retries): the adaptive timer's
     patience would only delay the read-back that settles it, so the upload gives up after its
     ack retries however quick they were."""
@@ -167,14 +195,17 @@ def test_a_lost_final_ack_is_left_to_the_read_back_at_once():
     job = client.upload(items(4), 0)
     next(job)
     for seq in range(4):
-        job.send(from_vehicle(mavlink2.MAVLink_mission_request_int_message(255, 190, seq, 0)))
-    started = time.monotonic()
-    job.send(None)
-    job.send(None)
+        clock.advance(0.002)
+        wait = job.send(from_vehicle(mavlink2.MAVLink_mission_request_int_message(255, 190, seq, 0)))
+    started = clock.now
+    for _ in range(2):
+        clock.advance(wait)
+        wait = job.send(None)
+    clock.advance(wait)
     try:
         job.send(None)
     except TransferError as e:
         assert e.kind == "timeout" and e.at_item == 4 and "MISSION_ACK" in e.reason
     else:
         raise AssertionError("still waiting for the final ACK after its retries")
-    assert time.monotonic() - started < 0.5
+    assert clock.now - started < 1.0  # three quick waits, not the 1 s timeout (let alone 1 s x 6)

@@ -232,11 +232,30 @@ def test_closed_routes_detour_on_the_way_back_too():
             assert line.intersection(wall).length <= 1e-9 and line.distance(wall) >= 0.2 - 1e-6
 
 
-def test_time_limit_stops_early_with_complete_routes():
+class TickingClock:
+    """Stands in for ``time`` in missionplan.routing.solve: every look at it moves it on 10 ms."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+        self.looks = 0
+
+    def perf_counter(self) -> float:
+        self.looks += 1
+        self.now += 0.01
+        return self.now
+
+
+def test_time_limit_stops_early_with_complete_routes(monkeypatch):
+    """The solver looks at the clock between chunks of generations and stops at the limit, with
+    complete routes; the clock is the test's, so the stop does not depend on how busy the machine is."""
+    from missionplan.routing import solve as solve_module
+
+    clock = TickingClock()
+    monkeypatch.setattr(solve_module, "time", clock)
     rng = np.random.default_rng(9)
     pts = rng.uniform(0, 100, (150, 2))
     problem = RoutingProblem(pts, tuple(RouteVehicle(f"v{i}", (0.0, 0.0)) for i in range(4)), objective="distance")
     res = solve_routes(problem, PlannerParams(decomposition="joint", generations=100000, time_limit_s=0.5), seed=0)
-    assert res.seconds < 5.0
     check_routes(problem, res)
-    assert 0 < len(res.history.best) < 100000
+    assert 0 < len(res.history.best) < 100000  # stopped early ...
+    assert 0.5 <= res.seconds <= 0.6 and clock.looks <= 60  # ... within a few looks of the limit

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -129,13 +128,30 @@ def test_points_within_the_margin_still_route_clear():
                 assert clear_of(a, b, [square])
 
 
-def test_build_is_fast_on_the_irregular_example(irregular):
+def test_build_is_vectorised_on_the_irregular_example(irregular, monkeypatch):
+    """What makes the build fast (benchmarks/cost_matrix_scaling.py times it): the segment tests are
+    three array calls, all node pairs, node-corner pairs and corner pairs at once, however many nodes."""
+    from missionplan.routing import costs
+
+    calls = []
+    real = costs.segments_blocked
+
+    def counting(obs, p, q, inside_p, inside_q):
+        calls.append(len(p))
+        return real(obs, p, q, inside_p, inside_q)
+
+    monkeypatch.setattr(costs, "segments_blocked", counting)
     pts = water_points(irregular.water, 400, np.random.default_rng(1))
     polys = [o.polygon for o in irregular.obstacles]
-    build_cost_matrix(pts[:20], polys)  # imports and first calls out of the timing
-    t = time.perf_counter()
-    build_cost_matrix(pts, polys, margin_nmi=0.25)
-    assert time.perf_counter() - t < 1.0
+    seen = {}
+    for n in (20, 400):
+        calls.clear()
+        cm = build_cost_matrix(pts[:n], polys, margin_nmi=0.25)
+        seen[n] = list(calls)
+        assert len(calls) == 3 and calls[0] == n * (n - 1) // 2  # every node pair in one call
+        corners = len(cm.corners)
+        assert calls[1:] == [corners * (corners - 1) // 2, n * corners]  # corner pairs, node-corner pairs
+    assert seen[20][1] == seen[400][1] > 0  # the corner graph does not grow with the nodes
 
 
 def test_detours_stay_inside_the_sea_area():

@@ -6,6 +6,7 @@ import time
 
 import pytest
 from mock_gcs import Gcs, waypoints
+from stepped_loop import SteppedLoop, waiting
 
 from sitl_mocks import Faults, MockFleet, MockVehicle
 
@@ -31,14 +32,16 @@ def test_heartbeat_is_mavlink2_from_component_1_with_type_and_autopilot(vehicle,
     assert (hb.type, hb.autopilot) == (12, 3)  # MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_ARDUPILOTMEGA
 
 
-def test_heartbeats_come_at_about_one_hertz(vehicle, gcs):
-    t0 = time.monotonic()
-    seen = 0
-    while time.monotonic() - t0 < 2.1:
-        gcs.heartbeat()
-        if gcs.recv("HEARTBEAT", timeout=0.2) is not None:
-            seen += 1
-    assert 2 <= seen <= 3
+def test_heartbeats_come_at_one_hertz_of_the_vehicles_clock():
+    loop = SteppedLoop()
+    with MockVehicle(sysid=SYS, flavour="ardupilot", loop=loop) as v, Gcs(v.port) as g:
+        g.heartbeat()
+        loop.advance(0.5)
+        assert len(waiting(g, "HEARTBEAT")) >= 1  # greeted when first heard, and the heartbeat of t = 0
+        loop.advance(0.45)
+        assert len(waiting(g, "HEARTBEAT")) == 0  # none between the ticks
+        loop.advance(2.1)  # t = 0.95 .. 3.05: the ticks of t = 1, 2 and 3
+        assert len(waiting(g, "HEARTBEAT")) == 3
 
 
 def test_autopilot_version_on_request_has_capabilities_and_uid(vehicle, gcs):
@@ -52,16 +55,18 @@ def test_autopilot_version_on_request_has_capabilities_and_uid(vehicle, gcs):
 
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_timesync_request_is_answered_at_once_echoing_ts1(flavour):
-    with MockVehicle(system_id=SYS, flavour=flavour) as v, Gcs(v.port) as g:
+    loop = SteppedLoop()
+    with MockVehicle(system_id=SYS, flavour=flavour, loop=loop) as v, Gcs(v.port) as g:
         g.heartbeat()
-        g.recv("HEARTBEAT", timeout=2.0)
+        loop.advance(1.5)
+        assert waiting(g, "HEARTBEAT")
         g.send(g.mav.timesync_encode(0, 123456789))
-        t0 = time.monotonic()
-        answer = g.recv("TIMESYNC", timeout=1.0)
-        assert answer is not None and time.monotonic() - t0 < 0.5
+        loop.run_due()  # no time passes on the vehicle's clock
+        (answer,) = waiting(g, "TIMESYNC")  # answered at once
         assert answer.ts1 == 123456789 and answer.tc1 > 0  # our stamp back, the vehicle's clock in tc1
         g.send(g.mav.timesync_encode(5, 42))  # an answer (tc1 != 0) is not answered again
-        assert g.recv("TIMESYNC", timeout=0.3) is None
+        loop.advance(1.0)
+        assert waiting(g, "TIMESYNC") == []
 
 
 def test_uids_differ_across_a_fleet_and_repeat_with_the_seed():
@@ -215,20 +220,29 @@ def test_clear_all_leaves_count_zero(vehicle, gcs):
     assert items == []
 
 
-def test_vehicle_re_requests_on_timeout_then_cancels(vehicle, gcs):
-    gcs.send(gcs.mav.mission_count_encode(SYS, 1, 3, 0))
-    seqs = []
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < 2.0:
-        msg = gcs.recv({"MISSION_REQUEST", "MISSION_ACK"}, timeout=0.3)
-        if msg is None:
-            continue
-        if msg.get_type() == "MISSION_ACK":
-            break
-        seqs.append(msg.seq)
-    assert len(seqs) >= 3 and set(seqs) == {0}  # re-requested every 0.2 s, never moved on
-    assert msg.get_type() == "MISSION_ACK" and msg.type == 15  # OPERATION_CANCELLED after 1 s
-    assert vehicle.upload_log[-1]["result_name"] == "OPERATION_CANCELLED"
+def test_vehicle_re_requests_on_timeout_then_cancels():
+    """Every 0.2 s of silence the request is repeated; after 1 s without an item the upload is cancelled."""
+    loop = SteppedLoop()
+    with MockVehicle(sysid=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0, loop=loop) as v, \
+            Gcs(v.port) as g:
+        g.heartbeat()
+        loop.advance(0.5)
+        g.send(g.mav.mission_count_encode(SYS, 1, 3, 0))
+        loop.run_due()
+        sent_at = loop.now
+        seen = []  # (ms after the count, what came, its seq or result), polled every 10 ms of the vehicle's clock
+        for _ in range(150):
+            for msg in waiting(g, {"MISSION_REQUEST", "MISSION_ACK"}):
+                kind = msg.get_type()
+                seen.append((round(1000 * (loop.now - sent_at)), kind, msg.type if kind == "MISSION_ACK" else msg.seq))
+            loop.advance(0.01)
+        requests = [entry for entry in seen if entry[1] == "MISSION_REQUEST"]
+        acks = [entry for entry in seen if entry[1] == "MISSION_ACK"]
+        assert {seq for _, _, seq in requests} == {0}  # asked again for item 0, never moved on
+        assert [ms for ms, _, _ in requests][:5] == [0, 200, 400, 600, 800]  # every 0.2 s
+        assert [(ms, code) for ms, _, code in acks] == [(1000, 15)]  # OPERATION_CANCELLED after 1 s of silence
+        assert seen[-1][1] == "MISSION_ACK" and len(requests) <= 6  # nothing after the cancel
+        assert v.upload_log[-1]["result_name"] == "OPERATION_CANCELLED"
 
 
 def test_legacy_float_items_are_accepted(vehicle, gcs):

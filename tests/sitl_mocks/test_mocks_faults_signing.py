@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 from mock_gcs import Gcs, waypoints
+from stepped_loop import SteppedLoop, waiting
 
 from sitl_mocks import Faults, MockFleet, MockVehicle
 from sitl_mocks.faults import DOWN, UP, FaultInjector
@@ -81,15 +82,23 @@ def test_loss_on_the_network_is_reproducible_from_the_seed():
 
 
 def test_duplicate_and_delay():
-    with MockVehicle(system_id=4, faults=Faults(duplicate=1.0, delay_s=0.15)) as v, Gcs(v.port) as g:
+    """0.15 s each way, every packet twice: on the vehicle's clock, an answer comes 0.3 s after the question."""
+    loop = SteppedLoop()
+    with MockVehicle(system_id=4, faults=Faults(duplicate=1.0, delay_s=0.15), loop=loop) as v, Gcs(v.port) as g:
+        loop.advance(1.5)  # past the heartbeat of t = 1 s, which had nobody to go to
         g.heartbeat()
-        t0 = time.monotonic()
-        first = g.recv("HEARTBEAT", timeout=2.0)
-        assert first is not None and time.monotonic() - t0 >= 0.25  # delayed on the way in and out
+        loop.advance(0.29)
+        assert waiting(g, "HEARTBEAT") == []  # still on its way in or out
+        loop.advance(0.02)
+        assert len(waiting(g, "HEARTBEAT")) >= 2  # the greeting, twice
         g.send(g.mav.command_long_encode(4, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0))
-        acks = [g.recv("COMMAND_ACK", timeout=0.8) for _ in range(2)]
-        assert all(a is not None and a.command == 31999 for a in acks)
-        assert v.stats["duplicated_out"] >= 2
+        loop.advance(0.29)
+        assert waiting(g, "COMMAND_ACK") == []
+        loop.advance(0.02)
+        acks = waiting(g, "COMMAND_ACK")
+        # the command arrived twice and each answer went out twice
+        assert len(acks) == 4 and all(a.command == 31999 for a in acks)
+        assert v.stats["duplicated_in"] >= 2 and v.stats["duplicated_out"] >= 4
 
 
 def test_reorder_lets_later_packets_overtake():

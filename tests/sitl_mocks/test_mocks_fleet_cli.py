@@ -88,16 +88,15 @@ def test_fleet_with_pymavlink_ground_stations_in_parallel():
                 g.wait_heartbeat()
                 results[v.system_id] = g.upload(sent, v.system_id, timeout=30)[0]
 
-        t0 = time.monotonic()
         threads = [threading.Thread(target=run, args=(v,)) for v in fleet]
         for t in threads:
             t.start()
         for t in threads:
             t.join(60)
-        elapsed = time.monotonic() - t0
+        assert not any(t.is_alive() for t in threads)
         assert all(results[v.system_id] is not None and results[v.system_id].type == 0 for v in fleet)
         assert all(len(v.mission_items()) == 500 for v in fleet)
-        assert elapsed < 30
+        assert all(v.stats["uploads_accepted"] == 1 and v.stats["items_received"] >= 500 for v in fleet)
 
 
 def run_cli(*args: str, timeout: float = 20.0) -> subprocess.CompletedProcess:
