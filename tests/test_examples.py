@@ -14,6 +14,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -62,12 +63,23 @@ def runs(tmp_path_factory):
     return out
 
 
+# what each example's test below checks it does (a new example needs a test here before it passes)
+CHECKED = {
+    "plan_and_inspect.py": "test_plan_and_inspect_prints_what_it_wrote",
+    "replan_after_dropout.py": "test_replan_after_dropout_plans_without_the_lost_vehicle",
+    "fleet_in_python.py": "test_fleet_in_python_writes_ardusub_and_px4_missions",
+    "read_exported_files.py": "test_read_exported_files_reads_every_vehicle_and_writes_geojson",
+    "mock_fleet.py": "test_mock_fleet_uploads_and_every_mock_holds_every_item",
+}
+
+
 @pytest.mark.parametrize("script", SCRIPTS)
-def test_example_runs_and_has_a_docstring(runs, script):
+def test_example_runs_has_a_docstring_and_a_test_of_what_it_shows(runs, script):
     text = (EXAMPLES / script).read_text()
     assert re.match(r'^"""\S', text), f"{script} starts without a docstring saying what it shows"
-    stdout, _ = runs[script]
-    assert stdout.strip()
+    assert script in runs  # it ran and exited 0 (see finish)
+    assert script in CHECKED and callable(globals().get(CHECKED[script])), \
+        f"{script} has no test in this file of what its docstring says it does"
 
 
 def test_plan_and_inspect_prints_what_it_wrote(runs):
@@ -106,21 +118,48 @@ def test_fleet_in_python_writes_ardusub_and_px4_missions(runs):
 
 
 def test_read_exported_files_reads_every_vehicle_and_writes_geojson(runs):
+    """The printed length is the geodesic length of the .waypoints (recomputed here with pymavlink and
+    pyproj), close to summary.json's; the GeoJSON copy holds that track, the fence and the rally point."""
+    from pymavlink import mavwp
+    from pyproj import Geod
+
+    geod = Geod(ellps="WGS84")
     stdout, folder = runs["read_exported_files.py"]
     s = summary(folder)
     for v in s["vehicles"]:
         (line,) = [ln for ln in stdout.splitlines() if ln.startswith(v["name"] + ":")]
         length = float(re.search(r"([\d.]+) nmi of waypoints", line)[1])
-        assert length == pytest.approx(v["path_nmi"], rel=5e-3)
+        loader = mavwp.MAVWPLoader()
+        loader.load(str(folder / v["files"]["waypoints"]))
+        wps = [loader.wp(i) for i in range(loader.count())]
+        track = [(wps[0].y, wps[0].x)] + [(w.y, w.x) for w in wps[1:] if w.frame != 2 and (w.x or w.y)]
+        lon, lat = zip(*track)
+        geodesic = geod.line_length(lon, lat) / 1852.0
+        assert abs(length - geodesic) <= 0.05 + 1e-9  # printed to 0.1 nmi
+        # the gulf lies within 55 nmi of its origin, where the local frame stretches by < (55/3420)^2/6
+        assert geodesic - 5e-4 <= v["path_nmi"] <= geodesic * (1 + 5e-5) + 5e-4
         seq0 = "NAV_WAYPOINT" if v["firmware"] == "ardupilot" else "DO_CHANGE_SPEED"
         assert line.endswith(f"seq 0 is {seq0}")
         doc = json.loads((folder.with_name(folder.name + "-geojson") / f"{v['name']}.geojson").read_text())
-        assert doc["type"] == "FeatureCollection" and doc["features"]
+        kinds = [f["properties"]["kind"] for f in doc["features"]]
+        (route,) = [f for f in doc["features"] if f["properties"]["kind"] == "route"]
+        assert np.allclose(route["geometry"]["coordinates"], track, rtol=0, atol=1e-7)
+        plan = json.loads((folder / v["files"]["plan"]).read_text())
+        fence = plan["geoFence"]
+        assert kinds.count("fence") == len(fence["polygons"]) + len(fence["circles"]) > 0
+        rally = [f["geometry"]["coordinates"] for f in doc["features"] if f["properties"]["kind"] == "rally"]
+        assert len(rally) == len(plan["rallyPoints"]["points"]) > 0
+        assert np.allclose(rally, [[p[1], p[0]] for p in plan["rallyPoints"]["points"]], rtol=0, atol=1e-9)
     written = {f for v in s["vehicles"] for f in v["files"].values()}
     assert {p.name for p in folder.iterdir()} == {"summary.json", "plan.geojson", "items.json", "plan.png", "plan.html",
                                                   "convergence.png"} | written
 
 
-def test_mock_fleet_accepts_every_upload(runs):
+def test_mock_fleet_uploads_and_every_mock_holds_every_item(runs):
+    """3 vehicles x 40 items: what the mocks themselves counted and hold, as the script prints it."""
     stdout, _ = runs["mock_fleet.py"]
-    assert "3/3 accepted" in stdout
+    received = int(re.search(r"items received (\d+)", stdout)[1])
+    m = re.search(r"3 vehicles x 40 items \((\w+), loss 0\.0\): (\d+)/3 accepted .* fewest items held (\d+)", stdout)
+    assert m, stdout
+    assert int(m[2]) == 3 and int(m[3]) == 40  # every vehicle acknowledged and holds all 40
+    assert received >= 3 * 40

@@ -22,6 +22,7 @@ from pymavlink import mavwp
 from pyproj import Geod, Transformer
 from scipy.spatial import cKDTree
 
+from geodesy import local_stretch_bound
 from missionplan.files import read_plan
 
 GEOD = Geod(ellps="WGS84")
@@ -189,21 +190,31 @@ def test_px4_files_go_on_the_wire_without_a_home_item_and_ardupilot_with_one(exp
 
 @pytest.mark.parametrize("case", CASES)
 def test_path_lengths_agree_with_the_geodesic_length_of_the_exported_waypoints(exported, case):
+    """summary.json's lengths are the local frame's: never shorter than the geodesic length of the
+    exported waypoints, and longer by no more than the frame's stretch allows (see local_stretch_bound;
+    about (d / R)^2 / 6 at d from the origin: 0.04 % at the irregular example's far corner)."""
     ex = exported[case]
     s = ex.summary
-    lengths = {}
+    lengths, bounds = {}, {}
     for v in s["vehicles"]:
-        geo = geodesic_nmi(ex.track(v["name"]))
-        lengths[v["name"]] = geo
-        assert v["path_nmi"] == pytest.approx(geo, rel=5e-3)
+        track = ex.track(v["name"])
+        geo = geodesic_nmi(track)
+        bound = local_stretch_bound(track, ex.scenario.origin)
+        lengths[v["name"]], bounds[v["name"]] = geo, bound
+        assert geo - 5e-4 <= v["path_nmi"] <= geo * (1 + bound) + 5e-4, (v["name"], v["path_nmi"], geo, bound)
         cls = ex.vehicle_class(v["name"])
-        expected_h = geo / cls.speed_kn + v["detection_points"] * cls.dwell_s / 3600.0
-        assert v["mission_time_h"] == pytest.approx(expected_h, rel=5e-3)
-        assert v["feasible"] == (geo <= cls.endurance_nmi)
-    values = np.array(list(lengths.values()))
-    assert s["longest_path_nmi"] == pytest.approx(values.max(), rel=5e-3)
-    assert s["total_path_nmi"] == pytest.approx(values.sum(), rel=5e-3)
-    assert s["path_std_nmi"] == pytest.approx(values.std(), rel=5e-2, abs=0.05 * values.mean() * 5e-3)
+        dwell_h = v["detection_points"] * cls.dwell_s / 3600.0
+        rounding_h = 5e-4 / cls.speed_kn + 5e-5  # summary.json: paths to 3 decimals, times to 4
+        assert v["mission_time_h"] == pytest.approx(v["path_nmi"] / cls.speed_kn + dwell_h, abs=rounding_h)
+        assert geo / cls.speed_kn + dwell_h - rounding_h <= v["mission_time_h"]
+        assert v["feasible"] == (v["path_nmi"] <= cls.endurance_nmi)
+        assert geo <= cls.endurance_nmi or not v["feasible"]
+    paths = np.array([v["path_nmi"] for v in s["vehicles"]])
+    assert s["longest_path_nmi"] == pytest.approx(paths.max(), abs=5e-4)
+    assert s["total_path_nmi"] == pytest.approx(paths.sum(), abs=5e-4 * len(paths))
+    assert s["path_std_nmi"] == pytest.approx(paths.std(), abs=1e-3)
+    worst = max(bounds.values())
+    assert worst < (4e-4 if case == "irregular" else 2e-5)  # 170 nmi from the origin at most; the mixed circle 30
 
 
 # --------------------------------------------------------------------------------- coverage

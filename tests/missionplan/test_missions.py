@@ -11,6 +11,7 @@ import pytest
 import shapely
 from pyproj import Geod
 
+from geodesy import local_stretch_bound
 from missionplan import load_scenario
 from missionplan.files import read_plan, write_plan
 from missionplan.mission import MavCmd, MavFrame, MissionType, wire_items
@@ -96,7 +97,10 @@ def test_exported_geodesic_length_matches_the_local_path(irregular, tmp_path):
     geodesic_nmi = GEOD.line_length(lon, lat) / NMI
     local_nmi = local_length(path)
     assert local_nmi > 1000
-    assert abs(geodesic_nmi - local_nmi) / local_nmi < 0.005
+    # never shorter, and longer by no more than the local frame stretches (0.04 % at 170 nmi out)
+    bound = local_stretch_bound(np.column_stack([lon, lat]), irregular.origin)
+    assert 0 < bound < 4e-4
+    assert geodesic_nmi * (1 - 1e-9) <= local_nmi <= geodesic_nmi * (1 + bound)
 
 
 def test_fence_includes_every_waypoint_and_excludes_obstacles(irregular):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import random
 import subprocess
 import sys
@@ -90,9 +91,18 @@ def test_summary_json_describes_every_vehicle_and_the_plan(planned, case):
 
 
 def test_public_api_names_are_exported():
-    for name in ("plan", "Plan", "VehiclePlan", "make_layout", "route_scenario", "build_mission", "read_mission",
-                 "write_mission", "load_scenario", "Scenario", "VehicleClass"):
-        assert name in missionplan.__all__ and getattr(missionplan, name) is not None
+    """Each name of missionplan.__all__ is the object its own module defines, lazily loaded or not."""
+    import importlib
+
+    home = {"plan": "pipeline", "Plan": "pipeline", "VehiclePlan": "pipeline", "make_layout": "layout",
+            "route_scenario": "routing", "build_mission": "missions", "read_mission": "files",
+            "write_mission": "files", "load_scenario": "scenario", "Scenario": "scenario", "VehicleClass": "scenario"}
+    for name, module in home.items():
+        assert name in missionplan.__all__
+        assert getattr(missionplan, name) is getattr(importlib.import_module(f"missionplan.{module}"), name)
+    for name in missionplan.__all__:
+        value = getattr(missionplan, name)
+        assert value.__module__.startswith("missionplan.") and value.__name__ == name, name
     from missionplan.pipeline import Plan, plan
 
     assert (missionplan.plan, missionplan.Plan) == (plan, Plan)
@@ -125,6 +135,32 @@ def test_cli_plan_is_quiet_with_quiet_and_gives_the_same_files_for_the_same_seed
     assert captured.out.splitlines()[-1].startswith(f"longest path {summary['longest_path_nmi']:.1f} nmi")
     assert digests(out) == digests(api_folder) and len(digests(out)) == 8
     assert not (out / "plan.png").exists() and not (out / "plan.html").exists()
+
+
+def test_two_processes_with_one_seed_write_byte_identical_mission_files(tmp_path):
+    """The README's promise, across processes: `missionplan plan` run twice at once, in two
+    interpreters with different hash seeds, writes the same .plan, .waypoints and GeoJSON bytes."""
+    text = (EXAMPLES / "circular.toml").read_text()
+    for old, new in (("population = 80", "population = 30"), ("generations = 2500", "generations = 40")):
+        assert old in text
+        text = text.replace(old, new)
+    scenario = tmp_path / "circular.toml"
+    scenario.write_text(text)
+    procs = []
+    for k in (1, 2):
+        env = {**os.environ, "PYTHONHASHSEED": str(k)}
+        procs.append(subprocess.Popen([sys.executable, "-m", "missionplan", "plan", str(scenario), "-o",
+                                       str(tmp_path / f"out{k}"), "--seed", "5", "--quiet", "--no-plots"],
+                                      env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+    for proc in procs:
+        out, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err[-2000:]
+    first, second = (digests(tmp_path / f"out{k}", (".plan", ".waypoints", ".geojson")) for k in (1, 2))
+    assert first == second and len(first) == 9  # 4 vehicles x 2 files + plan.geojson
+    summaries = [json.loads((tmp_path / f"out{k}" / "summary.json").read_text()) for k in (1, 2)]
+    for s in summaries:
+        s.pop("seconds")  # how long each stage took is the one thing that may differ
+    assert summaries[0] == summaries[1] and summaries[0]["seed"] == 5
 
 
 def test_cli_plan_shows_progress_on_stderr_and_a_table_on_stdout(tmp_path, capsys):

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -125,15 +126,37 @@ def fail_unless_clean(exc: ScenarioError, path: Path) -> None:
     assert str(path) in message, message
 
 
+def check_accepted(scenario: Scenario) -> None:
+    """What the loader promises of every scenario it accepts, and the stages after it rely on."""
+    assert isinstance(scenario, Scenario)
+    water = scenario.water
+    assert water.is_valid and water.area > 0
+    # everything within 600 nmi of the origin
+    for poly in (scenario.area.polygon, *(o.polygon for o in scenario.obstacles)):
+        xy = np.asarray(poly.exterior.coords)
+        assert np.isfinite(xy).all() and np.hypot(xy[:, 0], xy[:, 1]).max() <= 600.0 * (1 + 1e-9) + 1e-6
+    values = scenario.value_map.values
+    assert values.size and np.isfinite(values).all() and values.min() >= 0.0 and values.max() <= 1.0
+    classes = scenario.vehicle_classes
+    assert {c.serves for c in classes} == {"high", "low"} or [c.serves for c in classes] == ["all"]
+    names = [v.name for v in scenario.vehicles]
+    assert len(names) == len(set(names)) == sum(c.count for c in classes)
+    for v in scenario.vehicles:
+        start = shapely.Point(v.start)
+        assert scenario.area.polygon.covers(start) and not any(o.polygon.contains(start) for o in scenario.obstacles)
+    # ``validate`` prints the summary: it names the scenario and every vehicle
+    text = scenario.summary()
+    assert text.startswith(f"scenario {scenario.name}: origin ") and all(n in text for n in names)
+
+
 def check_file(path: Path) -> None:
-    """The property: a Scenario that summarises, or a one-line ScenarioError naming the file."""
+    """The property: an accepted Scenario (check_accepted), or a one-line ScenarioError naming the file."""
     try:
         scenario = load_scenario(path)
     except ScenarioError as exc:
         fail_unless_clean(exc, path)
         return
-    assert isinstance(scenario, Scenario)
-    assert scenario.summary()
+    check_accepted(scenario)
 
 
 @pytest.fixture(scope="module")
@@ -233,11 +256,18 @@ def test_mutated_examples(example, mutations, fuzz_dir):
     path = fuzz_dir / example
     path.write_text(dump_toml(doc), encoding="utf-8")
     check_file(path)
-    # The same document from Python must behave the same way.
-    try:
-        scenario_from_dict(doc, path)
-    except ScenarioError as exc:
-        fail_unless_clean(exc, path)
+    # The same document from Python behaves the same way: the same scenario, or the same error.
+    outcomes = []
+    for build in (lambda: load_scenario(path), lambda: scenario_from_dict(doc, path)):
+        try:
+            outcomes.append(build())
+        except ScenarioError as exc:
+            outcomes.append(exc)
+    from_file, from_dict = outcomes
+    if isinstance(from_file, ScenarioError):
+        assert isinstance(from_dict, ScenarioError) and str(from_dict) == str(from_file)
+    else:
+        assert from_dict == from_file
 
 
 value_files = st.one_of(
@@ -344,9 +374,18 @@ def test_python_vehicle_class(args, kwargs):
     from missionplan.scenario import VehicleClass
 
     try:
-        VehicleClass(*args, **kwargs)
+        vc = VehicleClass(*args, **kwargs)
     except ScenarioError as exc:
         assert "\n" not in str(exc)
+        return
+    # accepted: every field is what the rest of the planner may rely on
+    assert isinstance(vc.count, int) and 1 <= vc.count <= 254
+    for value in (vc.detection_radius_nmi, vc.speed_kn):
+        assert isinstance(value, float) and math.isfinite(value) and value > 0
+    assert 0 <= vc.depth_m <= 11_000 and abs(vc.altitude_m) <= 10_000 and not (vc.depth_m and vc.altitude_m)
+    assert vc.endurance_nmi > 0 and 0 <= vc.dwell_s <= 86_400
+    assert vc.firmware in ("ardupilot", "px4") and vc.serves in ("high", "low", "all")
+    assert len(vc.vehicle_names()) == vc.count == len(set(vc.vehicle_names()))
 
 
 @FUZZ
@@ -358,19 +397,33 @@ def test_python_building_blocks(kind, a, b, c):
 
     try:
         if kind == "planner":
-            PlannerParams(**{"population": a, "elite": b, "layout_spacing": c})
+            built = PlannerParams(**{"population": a, "elite": b, "layout_spacing": c})
         elif kind == "value_map":
-            ValueMap(a, b, c, 0.0)
+            built = ValueMap(a, b, c, 0.0)
         elif kind == "polygon":
-            SeaArea.from_vertices(a)
+            built = SeaArea.from_vertices(a)
         elif kind == "circle":
-            Circle(a, b)
+            built = Circle(a, b)
         elif kind == "origin":
-            GeoPoint(a, b)
+            built = GeoPoint(a, b)
         else:
-            ValueMap.gaussian_hotspots((0.0, 0.0, 10.0, 10.0), 1.0, [(a, b, c)])
+            built = ValueMap.gaussian_hotspots((0.0, 0.0, 10.0, 10.0), 1.0, [(a, b, c)])
     except ScenarioError as exc:
         assert "\n" not in str(exc)
+        return
+    # accepted: what the stages after it rely on
+    if kind == "planner":
+        assert isinstance(built.population, int) and isinstance(built.elite, int) and 0 <= built.elite < built.population
+        assert math.isfinite(built.layout_spacing) and built.layout_spacing > 0
+    elif kind in ("value_map", "hotspots"):
+        assert built.values.ndim == 2 and built.values.size and np.isfinite(built.values).all()
+        assert built.values.min() >= 0.0 and built.values.max() <= 1.0 and built.cell_size > 0
+    elif kind == "polygon":
+        assert built.polygon.is_valid and built.polygon.area > 0
+    elif kind == "circle":
+        assert all(math.isfinite(v) for v in (*built.center, built.radius)) and built.radius > 0
+    else:
+        assert -90.0 <= built.lat <= 90.0 and -180.0 <= built.lon <= 180.0
 
 
 @FUZZ
