@@ -23,7 +23,11 @@ TIMEOUT_S = 180
 
 
 def start(script: str, args: list[str], cwd: Path) -> subprocess.Popen:
-    env = {**os.environ, "MISSIONPLAN_QUICK": "1", "MPLBACKEND": "Agg"}
+    # PYTHONPATH: the checkout under test, as for the rest of the suite (a script's own folder comes
+    # first on its path, not the checkout); so the scripts also share the numba kernels the suite has
+    # compiled instead of compiling them four times at once for an installed copy.
+    path = os.pathsep.join(p for p in (str(EXAMPLES.parent), os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "MISSIONPLAN_QUICK": "1", "MPLBACKEND": "Agg", "PYTHONPATH": path}
     return subprocess.Popen([sys.executable, str(EXAMPLES / script), *args], cwd=cwd, env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
@@ -56,10 +60,17 @@ def runs(tmp_path_factory):
     }
     later = {"read_exported_files.py": [str(work / "gulf")]}
     procs = {s: start(s, args.get(s, []), work) for s in SCRIPTS if s not in later}
-    out = {s: (finish(p, s), Path(args[s][-1]) if s in args else None) for s, p in procs.items()}
-    for s, a in later.items():
-        if s in SCRIPTS:
-            out[s] = (finish(start(s, a, work), s), Path(a[-1]))
+    try:
+        out = {s: (finish(p, s), Path(args[s][-1]) if s in args else None) for s, p in procs.items()}
+        for s, a in later.items():
+            if s in SCRIPTS:
+                procs[s] = start(s, a, work)
+                out[s] = (finish(procs[s], s), Path(a[-1]))
+    finally:  # one script failing must not leave the others running
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
     return out
 
 
