@@ -473,7 +473,7 @@ def test_read_back_keeps_requests_in_flight_on_ardupilot_only():
             mock.set_faults(Faults(delay_s=0.025))
             relay = RequestCountingRelay(mock.port)
             try:
-                through = Fleet((VehicleLink("uuv1", f"udpout:127.0.0.1:{relay.port}", mock.sysid),))
+                through = Fleet((VehicleLink("uuv1", f"udpout:127.0.0.1:{relay.port}", mock.system_id),))
                 got, failures = download_fleet(through, adaptive=True, heartbeat_timeout=3.0)
             finally:
                 relay.close()

@@ -34,7 +34,7 @@ def test_heartbeat_is_mavlink2_from_component_1_with_type_and_autopilot(vehicle,
 
 def test_heartbeats_come_at_one_hertz_of_the_vehicles_clock():
     loop = SteppedLoop()
-    with MockVehicle(sysid=SYS, flavour="ardupilot", loop=loop) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, flavour="ardupilot", loop=loop) as v, Gcs(v.port) as g:
         g.heartbeat()
         loop.advance(0.5)
         assert len(waiting(g, "HEARTBEAT")) >= 1  # greeted when first heard, and the heartbeat of t = 0
@@ -223,7 +223,7 @@ def test_clear_all_leaves_count_zero(vehicle, gcs):
 def test_vehicle_re_requests_on_timeout_then_cancels():
     """Every 0.2 s of silence the request is repeated; after 1 s without an item the upload is cancelled."""
     loop = SteppedLoop()
-    with MockVehicle(sysid=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0, loop=loop) as v, \
+    with MockVehicle(system_id=SYS, flavour="ardupilot", rerequest_s=0.2, upload_timeout_s=1.0, loop=loop) as v, \
             Gcs(v.port) as g:
         g.heartbeat()
         loop.advance(0.5)

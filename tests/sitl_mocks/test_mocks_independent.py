@@ -54,12 +54,12 @@ with MockFleet(n=2, seed=1) as fleet:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.settimeout(2.0)
     mav = mavlink2.MAVLink(None, 255, 190)
-    sock.sendto(mav.mission_count_encode(v.sysid, 1, 2, 0).pack(mav), ("127.0.0.1", v.port))
+    sock.sendto(mav.mission_count_encode(v.system_id, 1, 2, 0).pack(mav), ("127.0.0.1", v.port))
     acked = False
     for _ in range(50):
         for msg in mav.parse_buffer(sock.recvfrom(65535)[0]) or []:
             if msg.get_type() in ("MISSION_REQUEST", "MISSION_REQUEST_INT"):
-                item = mav.mission_item_int_encode(v.sysid, 1, msg.seq, 3, 16, 0, 1, 0, 0, 0, 0,
+                item = mav.mission_item_int_encode(v.system_id, 1, msg.seq, 3, 16, 0, 1, 0, 0, 0, 0,
                                                    -353632621, 1491652374, -5.0, 0)
                 sock.sendto(item.pack(mav), ("127.0.0.1", v.port))
             elif msg.get_type() == "MISSION_ACK":
