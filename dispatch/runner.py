@@ -382,6 +382,12 @@ def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = No
     answered (the folder is replaced atomically).
     """
     fleet = _as_fleet(fleet).only(only)
+
+    def is_download_file(rel: str) -> bool:
+        return "/" not in rel and rel.endswith((".plan", ".waypoints"))
+
+    if output_dir is not None:  # before any vehicle is asked: a bad folder is the user's to fix first
+        check_replaceable_dir(output_dir, what="a download", allowed=is_download_file)
     with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
         results = _run_each(session, fleet, lambda v, l: _download_one(v, l, heartbeat_timeout, progress))
     missions, failures = {}, {}
@@ -395,8 +401,7 @@ def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = No
     if output_dir is not None and missions:
         from missionplan.files import write_plan, write_wpl
 
-        check_replaceable_dir(output_dir, what="a download",
-                              allowed=lambda rel: "/" not in rel and rel.endswith((".plan", ".waypoints")))
+        check_replaceable_dir(output_dir, what="a download", allowed=is_download_file)  # again: it may have changed
 
         with atomic_output_dir(output_dir) as tmp:
             for name, mission in missions.items():

@@ -8,6 +8,7 @@ file in it is complete; an existing folder of that name is replaced whole.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
@@ -72,6 +73,46 @@ def atomic_output_dir(path: str | Path) -> Iterator[Path]:
         shutil.rmtree(old, ignore_errors=True)
 
 
+def check_writable_parents(path: str | Path, *, error: type[Exception] | None = None) -> None:
+    """Refuses, before any work, a ``path`` whose folders cannot be there or be made.
+
+    From the root down, every folder of ``path`` that exists must be a folder (not a file, not a
+    symbolic-link loop or a link to nowhere); the last one that exists must be writable (the
+    rest are created).
+    """
+    from .errors import UserInputError
+
+    error = error or UserInputError
+    path = Path(path)  # its folders as the user wrote them (relative ones start at the current folder)
+    last = Path(path.anchor or ".")
+    for folder in reversed(path.parents):
+        try:
+            os.stat(folder)
+        except FileNotFoundError:
+            if os.path.islink(folder):
+                raise error(f"cannot write here: {str(folder)!r} is a symbolic link to nothing", file=path) from None
+            break  # the rest does not exist yet and will be created
+        except OSError as exc:
+            what = "a symbolic-link loop" if exc.errno == errno.ELOOP else f"unusable ({exc.strerror})"
+            raise error(f"cannot write here: {str(folder)!r} is {what}", file=path) from None
+        if not os.path.isdir(folder):
+            raise error(f"cannot write here: {str(folder)!r} is a file, not a folder", file=path)
+        last = folder
+    if not os.access(last, os.W_OK | os.X_OK):
+        raise error(f"cannot write here: folder {str(last)!r} is not writable", file=path)
+
+
+def check_output_file(path: str | Path, *, error: type[Exception] | None = None) -> None:
+    """Refuses, before any work, an output file that could not be written: an existing folder of
+    that name, or a path under a file or a symbolic-link loop."""
+    from .errors import UserInputError
+
+    error = error or UserInputError
+    check_writable_parents(path, error=error)
+    if os.path.isdir(path):
+        raise error("is a folder; give the name of a file to write", file=path)
+
+
 def safe_child(folder: Path, name: str) -> Path:
     """``folder/name``, refusing any name that would leave ``folder``."""
     child = (folder / name).resolve()
@@ -92,6 +133,7 @@ def check_replaceable_dir(path: str | Path, *, what: str, allowed, marker: str |
 
     error = error or UserInputError
     path = Path(path)
+    check_writable_parents(path, error=error)
     if not path.exists() and not path.is_symlink():
         return
     if path.is_symlink() or not path.is_dir():

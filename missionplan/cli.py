@@ -17,10 +17,13 @@ from .errors import MissionPlanError, UserInputError
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from .preflight import preflight
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    print(scenario.summary())
+    pre = preflight(scenario)  # every refusal plan would meet before routing, met here
+    print(pre.scenario.summary())
+    print("\n".join(pre.lines()))
     return 0
 
 
@@ -43,9 +46,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    from .atomic import check_output_file
     from .files import convert_mission, read_mission, write_mission
     from .mission import Autopilot
 
+    check_output_file(args.output)
     mission = read_mission(args.input)
     firmware = None if args.firmware is None else Autopilot[args.firmware.upper()]
     mission, notes = convert_mission(mission, args.input, args.output, firmware=firmware,
@@ -84,12 +89,17 @@ def cmd_layout(args: argparse.Namespace) -> int:
     from .atomic import atomic_output_dir, check_replaceable_dir
     from .layout import make_layout
     from .layout.export import write_layout_files
+    from .preflight import preflight
     from .progress import note
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     check_replaceable_dir(args.output, what="a layout output", marker="layout.geojson",
                           allowed=lambda rel: rel in ("layout.geojson", "layout.png", "layout.html"))
+    pre = preflight(scenario, routing=False)
+    scenario = pre.scenario
+    for text in pre.notes:
+        note(f"note: {text}", quiet=False)
     note(f"laying out detection points for {scenario.name} ...", quiet=args.quiet)
     layout = make_layout(scenario, args.method, seed=args.seed, spacing=args.spacing)
     with atomic_output_dir(args.output) as tmp:

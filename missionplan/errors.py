@@ -123,13 +123,35 @@ def _subsequence(short: str, long: str) -> bool:
     return all(ch in rest for ch in short)
 
 
-def read_user_text(path, error: type[UserInputError] = UserInputError, what: str = "file") -> str:
-    """The UTF-8 text of a user's file (a BOM is dropped); any failure is one ``error`` naming the file."""
+def read_user_text(path, error: type[UserInputError] = UserInputError, what: str = "file", *,
+                   max_bytes: int | None = None, why: str = "") -> str:
+    """The UTF-8 text of a user's file (a BOM is dropped); any failure is one ``error`` naming the file.
+
+    A file larger than ``max_bytes`` is refused before it is read (``why`` says where the limit
+    comes from), and so is anything but a regular file: a FIFO or a device could block or never end.
+    """
+    import os
+    import stat
     from pathlib import Path
 
     path = Path(path)
     try:
-        return path.read_bytes().decode("utf-8-sig")
+        # O_NONBLOCK: opening a FIFO that no one writes to returns at once instead of waiting forever
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        with os.fdopen(fd, "rb") as f:
+            st = os.fstat(f.fileno())
+            if stat.S_ISDIR(st.st_mode):
+                raise error(f"is a directory, not a {what}", file=path)
+            if not stat.S_ISREG(st.st_mode):
+                raise error(f"is not a regular file (a device, pipe or socket), not a {what}", file=path)
+            if max_bytes is not None and st.st_size > max_bytes:
+                raise error(_too_big(st.st_size, max_bytes, what, why), file=path)
+            data = f.read() if max_bytes is None else f.read(max_bytes + 1)
+        if max_bytes is not None and len(data) > max_bytes:  # it grew while we read it
+            raise error(_too_big(len(data), max_bytes, what, why), file=path)
+        return data.decode("utf-8-sig")
+    except UserInputError:
+        raise
     except FileNotFoundError:
         raise error("file not found", file=path) from None
     except IsADirectoryError:
@@ -140,3 +162,11 @@ def read_user_text(path, error: type[UserInputError] = UserInputError, what: str
         raise error(f"cannot read: {exc.strerror}", file=path) from None
     except ValueError as exc:  # a NUL in the path
         raise error(f"cannot read: {exc}", file=path) from None
+
+
+def _too_big(size: int, limit: int, what: str, why: str) -> str:
+    return f"{_mib(size)} is too large for a {what}: at most {_mib(limit)}" + (f" ({why})" if why else "")
+
+
+def _mib(n: int) -> str:
+    return f"{n / 2**20:.1f} MiB" if n < 2**30 else f"{n / 2**30:.1f} GiB"

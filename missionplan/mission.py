@@ -86,6 +86,15 @@ class MissionType(IntEnum):
 # Frames whose x/y are not coordinates: sent unscaled (MAVLink and QGC convention).
 NON_GLOBAL_FRAMES = frozenset({MavFrame.MISSION})
 
+# Commands whose x, y, z say where the vehicle goes (common.xml): NAV_WAYPOINT, the loiters, LAND,
+# TAKEOFF, LOITER_TO_ALT, SPLINE_WAYPOINT, VTOL_TAKEOFF/LAND, PAYLOAD_PLACE.  MISSION_ITEM_INT has
+# no NaN for x/y (a NaN would go out as 0, a real place), so the readers refuse one there.
+POSITION_COMMANDS = frozenset({16, 17, 18, 19, 21, 22, 31, 82, 84, 85, 94})
+
+# MISSION_COUNT.count and every seq are uint16: a vehicle can be sent at most this many items of
+# each mission type (seq 0 .. 65534).  On ArduPilot the home item takes one of them.
+MAX_WIRE_ITEMS = 65535
+
 
 @dataclass(frozen=True, slots=True)
 class MissionItem:
@@ -109,6 +118,15 @@ class MissionItem:
     @property
     def has_position(self) -> bool:
         return int(self.frame) not in NON_GLOBAL_FRAMES and int(self.command) < 100
+
+    def unset_position(self) -> str | None:
+        """What is not a number in a positional command's position ("latitude nan"), or None."""
+        if int(self.command) not in POSITION_COMMANDS or int(self.frame) in NON_GLOBAL_FRAMES:
+            return None
+        for name, value in (("latitude", self.x), ("longitude", self.y), ("altitude", self.z)):
+            if not math.isfinite(value):
+                return f"{name} {value!r}"
+        return None
 
 
 def _points(points) -> tuple[tuple[float, ...], ...]:
@@ -166,6 +184,32 @@ class Mission:
     def has_home_item(self) -> bool:
         """ArduPilot vehicles keep home at seq 0; PX4 and generic ones do not."""
         return int(self.autopilot) == Autopilot.ARDUPILOT
+
+    def too_many_for_mavlink(self) -> str | None:
+        """Why this mission cannot be sent over MAVLink (more than 65535 items of a type), or None."""
+        home = 1 if self.has_home_item else 0
+        counts = (("mission items", len(self.items), max_mission_items(self.autopilot)),
+                  ("fence items", sum(len(p.vertices) for p in self.fence_polygons) + len(self.fence_circles),
+                   MAX_WIRE_ITEMS),
+                  ("rally points", len(self.rally_points), MAX_WIRE_ITEMS))
+        for what, n, most in counts:
+            if n > most:
+                after = " (ArduPilot's home takes seq 0)" if home and what == "mission items" else ""
+                return f"{n} {what}; MAVLink numbers them with 16 bits, so at most {most}{after}"
+        return None
+
+
+def command_name(command: int) -> str:
+    """NAV_WAYPOINT for 16; "command N" for one not named here."""
+    try:
+        return MavCmd(int(command)).name
+    except ValueError:
+        return f"command {int(command)}"
+
+
+def max_mission_items(autopilot: int) -> int:
+    """The most mission items (home not counted) MAVLink can send a vehicle of this autopilot."""
+    return MAX_WIRE_ITEMS - (1 if int(autopilot) == Autopilot.ARDUPILOT else 0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -68,12 +68,14 @@ FENCE_TOLERANCE_M = 10.0
 FIRMWARE_AUTOPILOT = {"ardupilot": Autopilot.ARDUPILOT, "px4": Autopilot.PX4}
 
 
-def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence[str]) -> Mission:
+def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence[str], *, fence=None) -> Mission:
     """The mission for ``vehicle`` flying ``path_xy`` (an (n, 2) array of local nmi vertices).
 
     ``kinds[i]`` tags vertex i: ``start`` (only the first), ``detection``,
-    ``detour`` or ``return``.  Raises :class:`~missionplan.errors.InternalError` if the
-    route does not fit the vehicle (the router's mistake, not the user's).
+    ``detour`` or ``return``.  ``fence`` is (polygons, circles) when the geofence was fitted to
+    the vehicle (:func:`missionplan.fence.fit_fence`); by default, the scenario's.  Raises
+    :class:`~missionplan.errors.InternalError` if the route does not fit the vehicle (the
+    router's mistake, not the user's).
     """
     path = np.asarray(path_xy, dtype=float)
     if path.ndim != 2 or path.shape[1] != 2 or len(path) < 1:
@@ -100,7 +102,7 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
     items += route_items(lonlat, kinds, cls, scenario.end_action)
 
     start_lon, start_lat = lonlat[0]
-    polygons, circles = mission_fence(scenario)
+    polygons, circles = mission_fence(scenario) if fence is None else fence
     return Mission(
         items=tuple(items),
         home=(float(start_lat), float(start_lon), 0.0),
@@ -169,18 +171,18 @@ def mission_fence(scenario: Scenario) -> tuple[tuple[FencePolygon, ...], tuple[F
         lat, lon = frame.to_latlon(circle.center[0], circle.center[1])
         circles.append(FenceCircle(True, (float(lat), float(lon)), float(circle.radius) * METERS_PER_NMI))
     else:
-        polygons.append(FencePolygon(True, _clockwise_latlon(scenario.area.polygon, frame)))
+        polygons.append(FencePolygon(True, clockwise_latlon(scenario.area.polygon, frame)))
     for obstacle in scenario.obstacles:
-        polygons.append(FencePolygon(False, _clockwise_latlon(obstacle.polygon, frame)))
+        polygons.append(FencePolygon(False, clockwise_latlon(obstacle.polygon, frame)))
     return tuple(polygons), tuple(circles)
 
 
-def _clockwise_latlon(polygon: Polygon, frame) -> tuple[tuple[float, float], ...]:
+def clockwise_latlon(polygon: Polygon, frame, tolerance_m: float = FENCE_TOLERANCE_M) -> tuple[tuple[float, float], ...]:
     ring = shapely.LinearRing(polygon.exterior.coords)
     coords = np.asarray(ring.coords)[:-1]  # fence polygons are not closed
     if ring.is_ccw:
         coords = coords[::-1]
-    lonlat = densified_lonlat(coords, frame)
+    lonlat = densified_lonlat(coords, frame, tolerance_m)
     return tuple((float(lat), float(lon)) for lon, lat in lonlat)
 
 

@@ -70,10 +70,12 @@ class Plan:
     vehicles: tuple[VehiclePlan, ...]
     seed: int
     seconds: Mapping[str, float] = field(default_factory=FrozenMap)  # per stage
+    notes: tuple[str, ...] = ()  # what the planner changed to make the plan fit (simplified polygons, fences)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "vehicles", tuple(self.vehicles))
         object.__setattr__(self, "seconds", FrozenMap(self.seconds))
+        object.__setattr__(self, "notes", tuple(self.notes))
 
     def vehicle(self, name: str) -> VehiclePlan:
         for v in self.vehicles:
@@ -127,6 +129,7 @@ class Plan:
             "coverage": {"fraction": cov.fraction, "verified": bool(cov.verified), "samples": int(cov.samples)},
             "seed": self.seed,
             "seconds": {k: round(v, 3) for k, v in self.seconds.items()},
+            "notes": list(self.notes),
         }
 
     def write(self, out_dir: str | Path, *, plots: bool = True) -> Path:
@@ -221,13 +224,26 @@ def plan(
     quiet: bool = True,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> Plan:
-    """Runs layout -> routing -> missions.  ``seed`` overrides the scenario's seed."""
+    """Runs layout -> routing -> missions.  ``seed`` overrides the scenario's seed.
+
+    First the preflight (:mod:`missionplan.preflight`) sizes the plan and refuses one the planner or
+    the vehicles cannot take; a simplified polygon or geofence is reported on stderr and in ``notes``.
+    """
+    from .capacity import check_mission_fits
+    from .fence import check_routes_inside
     from .layout import make_layout
     from .missions import build_mission
+    from .preflight import fit_fences, preflight
     from .routing import route_scenario
 
     seed = scenario.seed if seed is None else int(seed)
     seconds: dict[str, float] = {}
+    t = time.perf_counter()
+    pre = preflight(scenario)
+    scenario = pre.scenario
+    for text in pre.notes:
+        note(f"note: {text}", quiet=False)
+    seconds["preflight"] = time.perf_counter() - t
     t = time.perf_counter()
     layout = make_layout(scenario, seed=seed)
     seconds["layout"] = time.perf_counter() - t
@@ -247,12 +263,20 @@ def plan(
 
     t = time.perf_counter()
     by_name = {r.name: r for r in routing.routes}
+    fences, fence_notes = fit_fences(scenario, {name: r.path_xy for name, r in by_name.items()})
+    fence_of = {name: f for names, f in fences for name in names}
     vehicles = []
     for v in scenario.vehicles:
         route = by_name[v.name]
-        vehicles.append(VehiclePlan(v, route, build_mission(scenario, v, route.path_xy, route.kinds)))
+        fence = fence_of[v.name]
+        check_routes_inside(fence, [(v.name, route.path_xy)])
+        mission = build_mission(scenario, v, route.path_xy, route.kinds, fence=(fence.polygons, fence.circles))
+        check_mission_fits(scenario, v, mission)
+        vehicles.append(VehiclePlan(v, route, mission))
+    for text in fence_notes:
+        note(f"note: {text}", quiet=False)
     seconds["missions"] = time.perf_counter() - t
-    result = Plan(scenario, layout, routing, tuple(vehicles), seed, seconds)
+    result = Plan(scenario, layout, routing, tuple(vehicles), seed, seconds, pre.notes + tuple(fence_notes))
     note(f"routing: longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi, "
          f"longest mission {result.longest_mission_time_h:.2f} h ({seconds['routing']:.1f}s)", quiet=quiet)
     for v in vehicles:

@@ -22,13 +22,16 @@ The file (every key is checked; unknown keys are refused as typos)::
     [[vehicle_classes]]           # name, count, detection_radius_nmi; optional speed_kn, depth_m, altitude_m,
                                   # endurance_nmi, dwell_s, firmware, vehicle_type, serves, names = [...],
                                   # stands_in_for = [...] (classes whose water it may search once none of
-                                  # their vehicles is left; its radius must be at least theirs)
+                                  # their vehicles is left; its radius must be at least theirs),
+                                  # max_mission_items, max_fence_vertices (what the vehicles hold, when
+                                  # not the firmware's usual: missionplan/capacity.py; 0 fence: none)
     [start]                       # one of: position = [x, y] | latlon = [lat, lon] | vehicles = { name = [x, y] }
                                   # optional: return = bool, end_action = "hold" | "return" | "surface"
     [planner]                     # optional: PlannerParams fields (defaults: the paper's Table 2)
 
 Limits: everything within 600 nmi of the origin, at most 4 000 000 value-map cells and 254
-vehicles; one class serving "all", or classes serving "high" and "low".
+vehicles; one class serving "all", or classes serving "high" and "low"; speeds and radii as in
+missionplan/limits.py, whose other limits (points, vertices, memory) missionplan.preflight checks.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ from .errors import InternalError, ScenarioError, missing_key, near_miss, read_u
 from .frame import GeoPoint, LocalFrame
 from .frozen import FrozenMap
 from .regions import classify_regions
+from .limits import MAX_DETECTION_RADIUS_NMI, MAX_SPEED_KN, MIN_SPEED_KN
 
 # Names become file names: a letter or digit first (so a name never reads as a command-line
 # option), then letters, digits, '-' and '_'.  fullmatch: '$' alone would accept a trailing newline.
@@ -65,6 +69,10 @@ CIRCLE_SEGMENTS = 256
 MAX_FRAME_RADIUS_NMI = 600.0
 # A value map larger than this is a mistake (a cell size in metres, say), not a plan.
 MAX_VALUE_CELLS = 4_000_000
+# Files larger than these are refused before they are read: 4,000,000 values at 32 characters
+# each, and a scenario with such a map inline (or polygons of the limits' vertices) at 16.
+MAX_VALUE_FILE_BYTES = 32 * MAX_VALUE_CELLS
+MAX_SCENARIO_FILE_BYTES = 16 * MAX_VALUE_CELLS
 # Every vehicle needs its own MAVLink system id (1..254; 255 is the ground station's by convention).
 MAX_VEHICLES = 254
 MAX_DEPTH_M = 11_000.0  # deeper than any ocean
@@ -432,6 +440,10 @@ class VehicleClass:
     serves: str = "all"
     names: tuple[str, ...] = ()
     stands_in_for: tuple[str, ...] = ()  # classes whose water this one may search when none of theirs is left
+    # What the vehicles hold, when not the firmware's usual (missionplan.capacity): the largest
+    # MISSION_COUNT they take (ArduPilot: home included) and fence items (0: plan no geofence).
+    max_mission_items: int | None = None
+    max_fence_vertices: int | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name, "vehicle_classes.name")
@@ -442,7 +454,15 @@ class VehicleClass:
             )
         _set(self, "count", int(self.count))
         _set(self, "detection_radius_nmi", _positive(self.detection_radius_nmi, f"{key}.detection_radius_nmi"))
+        if self.detection_radius_nmi > MAX_DETECTION_RADIUS_NMI:
+            raise ScenarioError(
+                f"{self.detection_radius_nmi:g} nmi is wider than anything the plan can hold (everything lies within "
+                f"{MAX_FRAME_RADIUS_NMI:g} nmi of the origin); at most {MAX_DETECTION_RADIUS_NMI:g} (a unit mistake?)",
+                key=f"{key}.detection_radius_nmi")
         _set(self, "speed_kn", _positive(self.speed_kn, f"{key}.speed_kn"))
+        if not MIN_SPEED_KN <= self.speed_kn <= MAX_SPEED_KN:
+            raise ScenarioError(f"{self.speed_kn:g} kn is outside [{MIN_SPEED_KN:g}, {MAX_SPEED_KN:g}] kn, the speeds "
+                                "the planner's times hold for", key=f"{key}.speed_kn")
         _set(self, "depth_m", _in_range(self.depth_m, f"{key}.depth_m", 0.0, MAX_DEPTH_M))
         _set(self, "altitude_m", _in_range(self.altitude_m, f"{key}.altitude_m", -MAX_ALTITUDE_M, MAX_ALTITUDE_M))
         if self.depth_m and self.altitude_m:
@@ -482,6 +502,11 @@ class VehicleClass:
                                 key=f"{key}.stands_in_for") from None
         for n in self.stands_in_for:
             check_name(n, f"{key}.stands_in_for")
+        for name, low in (("max_mission_items", 1), ("max_fence_vertices", 0)):
+            v = getattr(self, name)
+            if v is not None and (not _is_int(v) or not low <= v <= 65535):
+                raise ScenarioError(f"must be an integer in [{low}, 65535] (MAVLink counts items with 16 bits), "
+                                    f"got {v!r}", key=f"{key}.{name}")
 
     def vehicle_names(self) -> tuple[str, ...]:
         return self.names or tuple(f"{self.name}{i + 1}" for i in range(self.count))
@@ -1072,7 +1097,12 @@ def _read_value_file(r: _Reader, base: Path) -> np.ndarray:
         if not path.is_file():
             raise r.err("file", f"value-map file {shown} does not exist")
         if suffix == ".npy":
-            arr = np.load(path, allow_pickle=False)
+            arr = np.load(path, allow_pickle=False, mmap_mode="r")  # the header first: refuse a huge grid unread
+            if isinstance(arr, np.ndarray) and arr.size > MAX_VALUE_CELLS:
+                raise r.err("file", f"{shown} holds {arr.size:,} values, more than {MAX_VALUE_CELLS:,}")
+        elif path.stat().st_size > MAX_VALUE_FILE_BYTES:
+            raise r.err("file", f"{shown} is {path.stat().st_size / 2**20:.0f} MiB; a CSV of {MAX_VALUE_CELLS:,} "
+                                f"values takes at most {MAX_VALUE_FILE_BYTES // 2**20} MiB")
         elif not path.read_text(encoding="utf-8").strip():
             raise r.err("file", f"{shown} is empty")
         else:
@@ -1109,6 +1139,8 @@ _CLASS_KEYS = {
     "firmware": (str, "ardupilot"),
     "vehicle_type": (str, "submarine"),
     "serves": (str, "all"),
+    "max_mission_items": (int, None),
+    "max_fence_vertices": (int, None),
 }
 
 
@@ -1164,7 +1196,8 @@ def _load_planner(r: _Reader | None, file: Path) -> PlannerParams:
 def load_scenario(path: str | Path) -> Scenario:
     """Reads and validates a scenario TOML file.  Raises :class:`ScenarioError` on any mistake."""
     path = Path(path)
-    text = read_user_text(path, ScenarioError, "scenario file")
+    text = read_user_text(path, ScenarioError, "scenario file", max_bytes=MAX_SCENARIO_FILE_BYTES,
+                          why=f"room for a value map of {MAX_VALUE_CELLS:,} cells written inline")
     try:
         data = tomllib.loads(text)
     except ValueError as exc:  # TOMLDecodeError, or an integer too long for int()

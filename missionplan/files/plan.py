@@ -24,7 +24,8 @@ from typing import Any
 
 from ..atomic import write_text_atomic
 from ..errors import MissionFileError, read_user_text
-from ..mission import FenceCircle, FencePolygon, MavCmd, MavFrame, MavType, Mission, MissionItem
+from ..mission import (FenceCircle, FencePolygon, MavCmd, MavFrame, MavType, Mission, MissionItem,
+                       command_name, max_mission_items)
 
 PLAN_FILE_VERSION = 1
 MISSION_VERSION = 2
@@ -35,6 +36,10 @@ RALLY_VERSION = 2
 # QGC's defaults when a mission says nothing about speeds (MissionController).
 QGC_DEFAULT_CRUISE_SPEED = 15.0
 QGC_DEFAULT_HOVER_SPEED = 5.0
+# The largest .plan read.  A vehicle takes at most 65535 items of each type (MAVLink's uint16
+# count); written as QGC writes them, a mission item takes about 560 bytes, a fence vertex 130 and
+# a rally point 120, so 65535 of each fill 52 MiB.  Anything larger is refused before it is read.
+MAX_PLAN_FILE_BYTES = 64 * 2**20
 
 
 class AltitudeMode:
@@ -151,7 +156,15 @@ def plan_text(mission: Mission) -> str:
 
 def write_plan(mission: Mission, path: str | Path) -> None:
     """Writes ``mission`` as a QGroundControl .plan file (atomically)."""
+    check_sendable(mission, path)
     write_text_atomic(path, plan_text(mission))
+
+
+def check_sendable(mission: Mission, path: str | Path) -> None:
+    """Refuses to write a mission no vehicle could be sent (more items than MAVLink numbers)."""
+    too_many = mission.too_many_for_mavlink()
+    if too_many:
+        raise MissionFileError(f"cannot write {too_many}", file=path)
 
 
 # --------------------------------------------------------------------------------------------- reading
@@ -215,14 +228,16 @@ class _Doc:
     def latlon(self, value: Any, key: str, size: int = 2) -> tuple[float, ...]:
         if not isinstance(value, list) or len(value) != size:
             what = "[lat, lon]" if size == 2 else "[lat, lon, alt]"
-            raise self.err(key, f"expected {what}, got {_json_type(value)} {json.dumps(value)[:60]}")
+            raise self.err(key, f"expected {what}, got {_json_type(value)} {_preview(value)}")
         out = tuple(self.number(v, f"{key}[{i}]") for i, v in enumerate(value))
         check_latlon(out[0], out[1], self, key)
         return out
 
 
-def check_latlon(lat: float, lon: float, doc, key: str) -> None:
-    """NaN passes (QGC and MAVSDK carry it); a finite value must be a real coordinate."""
+def check_latlon(lat: float, lon: float, doc, key: str, *, allow_nan: bool = False) -> None:
+    """A real coordinate; ``allow_nan`` lets NaN pass (an unused x/y of a command without a position)."""
+    if not allow_nan and (math.isnan(lat) or math.isnan(lon)):
+        raise doc.err(key, f"{'latitude' if math.isnan(lat) else 'longitude'} is null or NaN: a position needs numbers")
     if math.isfinite(lat) and not -90.0 <= lat <= 90.0:
         raise doc.err(key, f"latitude {lat!r} is outside [-90, 90]")
     if math.isfinite(lon) and not -180.0 <= lon <= 180.0:
@@ -238,10 +253,18 @@ def _json_type(value: Any) -> str:
             dict: "an object"}.get(type(value), type(value).__name__)
 
 
+def _preview(value: Any, size: int = 60) -> str:
+    """The start of ``value`` as JSON, for an error message (never fails on a deep value)."""
+    try:
+        return json.dumps(value)[:size]
+    except (RecursionError, ValueError, TypeError):
+        return _json_type(value)
+
+
 def read_plan(path: str | Path) -> Mission:
     """Reads a QGroundControl .plan file.  Raises MissionFileError naming the file and key."""
     path = Path(path)
-    text = read_text(path)
+    text = read_text(path, MAX_PLAN_FILE_BYTES, "65535 items of each kind, the most MAVLink can send, take 52 MiB")
 
     def reject_constant(token: str):  # Python's json reads NaN and Infinity, which JSON does not have
         raise MissionFileError(f"not valid JSON: {token} is not valid JSON", file=path)
@@ -253,13 +276,15 @@ def read_plan(path: str | Path) -> Mission:
                                key=f"line {exc.lineno}") from None
     except MissionFileError:
         raise
+    except RecursionError:
+        raise MissionFileError("not a plan: arrays or objects nested too deeply", file=path) from None
     except ValueError as exc:  # an integer too long for int()
         raise MissionFileError(f"not valid JSON: {exc}", file=path) from None
     doc = _Doc(path)
     if not isinstance(data, dict):
         raise doc.err(None, f"a .plan file holds a JSON object, got {_json_type(data)}")
     if data.get("fileType") != "Plan":
-        raise doc.err("fileType", f"expected \"Plan\", got {json.dumps(data.get('fileType'))[:40]}"
+        raise doc.err("fileType", f"expected \"Plan\", got {_preview(data.get('fileType'), 40)}"
                       if "fileType" in data else "missing key (not a QGroundControl plan)")
     if not isinstance(data.get("groundStation"), str):
         raise doc.err("groundStation", "missing key" if "groundStation" not in data else "expected a string")
@@ -281,13 +306,13 @@ def read_plan(path: str | Path) -> Mission:
     if not all(math.isfinite(v) for v in home):
         raise doc.err("mission.plannedHomePosition", "must hold three numbers (null is not allowed here)")
 
-    items, jump_ids = _read_items(doc, doc.array(m, "items", "mission.items"))
+    items, jump_ids = _read_items(doc, doc.array(m, "items", "mission.items"), autopilot)
     items = _resolve_jumps(doc, items, jump_ids)
 
     fence = doc.obj(data, "geoFence", "geoFence")
     polygons, circles = _read_fence(doc, fence)
     rally = _read_rally(doc, doc.obj(data, "rallyPoints", "rallyPoints"))
-    return Mission(
+    mission = Mission(
         items=tuple(items),
         home=(home[0], home[1], home[2]),
         autopilot=autopilot,
@@ -298,17 +323,25 @@ def read_plan(path: str | Path) -> Mission:
         fence_circles=circles,
         rally_points=rally,
     )
+    too_many = mission.too_many_for_mavlink()
+    if too_many:
+        raise doc.err(None, too_many)
+    return mission
 
 
-def read_text(path: Path) -> str:
-    return read_user_text(path, MissionFileError, "mission file")
+def read_text(path: Path, max_bytes: int, why: str) -> str:
+    return read_user_text(path, MissionFileError, "mission file", max_bytes=max_bytes, why=why)
 
 
-def _read_items(doc: _Doc, raw: list) -> tuple[list[MissionItem], list[int | None]]:
+def _read_items(doc: _Doc, raw: list, autopilot: int) -> tuple[list[MissionItem], list[int | None]]:
     items: list[MissionItem] = []
     jump_ids: list[int | None] = []
+    most = max_mission_items(autopilot)
     for i, entry in enumerate(raw):
         key = f"mission.items[{i}]"
+        if max(len(items), len(raw) - i) > most:  # before the items are parsed; a survey may expand into more
+            raise doc.err("mission.items", f"more than {most} mission items, the most MAVLink can send a vehicle"
+                          + (" (ArduPilot's home takes seq 0)" if most < 65535 else ""))
         if not isinstance(entry, dict):
             raise doc.err(key, f"expected an object, got {_json_type(entry)}")
         kind = entry.get("type")
@@ -320,7 +353,7 @@ def _read_items(doc: _Doc, raw: list) -> tuple[list[MissionItem], list[int | Non
             complex_type = entry.get("complexItemType")
             tsci = entry.get("TransectStyleComplexItem")
             if not isinstance(tsci, dict) or not isinstance(tsci.get("Items"), list):
-                raise doc.err(key, f"complex item {json.dumps(complex_type)} has no pre-generated "
+                raise doc.err(key, f"complex item {_preview(complex_type)} has no pre-generated "
                                    "TransectStyleComplexItem.Items (only survey and corridor scans embed them)")
             for j, sub in enumerate(tsci["Items"]):
                 sub_key = f"{key}.TransectStyleComplexItem.Items[{j}]"
@@ -332,7 +365,7 @@ def _read_items(doc: _Doc, raw: list) -> tuple[list[MissionItem], list[int | Non
         elif "type" not in entry:
             raise doc.err(f"{key}.type", "missing key")
         else:
-            raise doc.err(f"{key}.type", f"unknown item type {json.dumps(kind)[:40]}")
+            raise doc.err(f"{key}.type", f"unknown item type {_preview(kind, 40)}")
     return items, jump_ids
 
 
@@ -362,8 +395,12 @@ def _read_simple(doc: _Doc, entry: dict, key: str) -> tuple[MissionItem, int | N
     item = MissionItem(command=command, frame=frame, param1=params[0], param2=params[1], param3=params[2],
                        param4=params[3], x=params[4], y=params[5], z=params[6],
                        autocontinue=entry["autoContinue"])
+    unset = item.unset_position()
+    if unset:
+        raise doc.err(f"{key}.params", f"{unset} in a positional command ({command_name(command)}): "
+                                       "it needs a number (a NaN would go out as 0, a real place)")
     if item.has_position:
-        check_latlon(item.x, item.y, doc, f"{key}.params")
+        check_latlon(item.x, item.y, doc, f"{key}.params", allow_nan=True)
     jump_id = doc.key_integer(entry, "doJumpId", f"{key}.doJumpId", None)
     return item, jump_id
 

@@ -28,12 +28,17 @@ import numpy as np
 
 from ..atomic import write_text_atomic
 from ..errors import MissionFileError
-from ..mission import Autopilot, MavCmd, MavFrame, MavType, Mission, MissionItem
-from .plan import fallback_home, read_text
+from ..mission import Autopilot, MavCmd, MavFrame, MavType, Mission, MissionItem, command_name, max_mission_items
+from .plan import check_sendable, fallback_home, read_text
 
 HEADER = "QGC WPL 110"
 COLUMNS = ("seq", "current", "frame", "command", "param1", "param2", "param3", "param4",
            "latitude", "longitude", "altitude", "autocontinue")
+# A WPL file is an ArduPilot mission: home on line 0, then at most 65534 items (MAVLink's uint16
+# count, home included).  A line as written here takes about 95 bytes; at 256 bytes a line, the
+# largest mission fits in 16 MiB, and a larger file is refused before it is read.
+MAX_WPL_ITEMS = max_mission_items(Autopilot.ARDUPILOT)
+MAX_WPL_FILE_BYTES = 16 * 2**20
 
 
 def _number(value: float, min_decimals: int) -> str:
@@ -57,6 +62,10 @@ def wpl_text(mission: Mission) -> str:
 
 def write_wpl(mission: Mission, path: str | Path) -> None:
     """Writes ``mission`` as a QGC WPL 110 file, home on line 0 (atomically, LF line ends)."""
+    check_sendable(mission, path)
+    if len(mission.items) > MAX_WPL_ITEMS:  # a PX4 mission may hold one more, but not beside a home line
+        raise MissionFileError(f"cannot write {len(mission.items)} mission items: a WPL file holds home and "
+                               f"at most {MAX_WPL_ITEMS} items", file=path)
     write_text_atomic(path, wpl_text(mission), newline="\n")
 
 
@@ -66,7 +75,8 @@ def read_wpl(path: str | Path) -> Mission:
     Line 0 becomes ``Mission.home``; the rest are the items.
     """
     path = Path(path)
-    lines = read_text(path).splitlines()
+    lines = read_text(path, MAX_WPL_FILE_BYTES, f"home and {MAX_WPL_ITEMS} items, the most MAVLink can send, "
+                      "fit at 256 bytes a line").splitlines()
     if not lines or lines[0].strip() != HEADER:
         found = lines[0].strip()[:40] if lines else ""
         raise MissionFileError(f"expected the header {HEADER!r}, got {found!r}", file=path, key="line 1")
@@ -78,11 +88,22 @@ def read_wpl(path: str | Path) -> Mission:
             continue
         seq, current, item = _parse_line(text, path, lineno)
         if home is None:
-            home = (item.x, item.y, item.z)
+            bad = next((f"{n} {v!r}" for n, v in zip(("latitude", "longitude", "altitude"), (item.x, item.y, item.z))
+                        if not math.isfinite(v)), None)
+            if bad:
+                raise MissionFileError(f"home {bad}: the home line needs numbers", file=path, key=f"line {lineno}")
             _check_position(item.x, item.y, path, lineno)
+            home = (item.x, item.y, item.z)
             continue
+        unset = item.unset_position()
+        if unset:
+            raise MissionFileError(f"{unset} in a positional command ({command_name(item.command)}): it needs a "
+                                   "number (a NaN would go out as 0, a real place)", file=path, key=f"line {lineno}")
         if item.has_position:
             _check_position(item.x, item.y, path, lineno)
+        if len(items) == MAX_WPL_ITEMS:
+            raise MissionFileError(f"more than {MAX_WPL_ITEMS} mission items after home, the most MAVLink can "
+                                   "send a vehicle", file=path, key=f"line {lineno}")
         items.append(item)
     return Mission(items=tuple(items), home=home, autopilot=Autopilot.ARDUPILOT, vehicle_type=MavType.GENERIC)
 
@@ -111,7 +132,7 @@ def _parse_line(text: str, path: Path, lineno: int) -> tuple[int, int, MissionIt
             raise MissionFileError(f"{COLUMNS[i]} {fields[i][:30]!r} is not a number", file=path,
                                    key=f"line {lineno}") from None
 
-    seq = integer(0, 0, 65535)
+    seq = integer(0, 0, MAX_WPL_ITEMS)
     current = integer(1, 0, 1)
     frame = integer(2, 0, 255)
     command = integer(3, 0, 65535)

@@ -9,15 +9,24 @@ Travel costs: missionplan.routing.costs; decomposition: .decompose; the GA and l
 ``missionplan route`` command: .standalone.
 """
 
-from .costs import CostMatrix, build_cost_matrix, leg_is_clear
-from .decompose import connected_kmeans, kmeans
-from .problem import GAHistory, RouteVehicle, RoutingProblem, RoutingResult, VehicleRoute
-from .scenario_routes import route_scenario
-from .solve import solve_routes, solve_tsp_baseline
-from .standalone import read_points_csv, route_points
+import importlib
 
-__all__ = [
-    "CostMatrix", "GAHistory", "RouteVehicle", "RoutingProblem", "RoutingResult", "VehicleRoute",
-    "build_cost_matrix", "connected_kmeans", "kmeans", "leg_is_clear", "read_points_csv", "route_points",
-    "route_scenario", "solve_routes", "solve_tsp_baseline",
-]
+# Loaded when first used: the GA's compiled kernels take seconds to import, and the preflight
+# (``missionplan validate``) needs only the costs module.
+_EXPORTS = {
+    "CostMatrix": ".costs", "build_cost_matrix": ".costs", "leg_is_clear": ".costs",
+    "connected_kmeans": ".decompose", "kmeans": ".decompose",
+    "GAHistory": ".problem", "RouteVehicle": ".problem", "RoutingProblem": ".problem", "RoutingResult": ".problem",
+    "VehicleRoute": ".problem",
+    "route_scenario": ".scenario_routes",
+    "solve_routes": ".solve", "solve_tsp_baseline": ".solve",
+    "read_points_csv": ".standalone", "route_points": ".standalone",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -204,6 +204,13 @@ class CostMatrix:
         return self.corners[chain[::-1]]
 
 
+def with_area_outside(obstacles, area, margin_nmi: float) -> tuple:
+    """The obstacles plus everything outside ``area`` (a frame around it), which routes keep out of too."""
+    x0, y0, x1, y1 = area.bounds
+    pad = 4.0 * margin_nmi + 1.0
+    return tuple(obstacles) + (shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(area),)
+
+
 def build_cost_matrix(
     xy: np.ndarray,
     obstacles=(),
@@ -228,9 +235,7 @@ def build_cost_matrix(
             i = int(np.flatnonzero(outside_xy)[0])
             what = f"point {i}" if i < n_points else f"start {tuple(xy[i])}"
             raise UserInputError(f"{what} at ({xy[i, 0]:g}, {xy[i, 1]:g}) lies outside the sea area", key="points")
-        x0, y0, x1, y1 = area.bounds
-        pad = 4.0 * margin_nmi + 1.0
-        obstacles = tuple(obstacles) + (shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad).difference(area),)
+        obstacles = with_area_outside(obstacles, area, margin_nmi)
     euclid = np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
     obs = prepare_obstacles(obstacles, margin_nmi)
     if obs.empty:

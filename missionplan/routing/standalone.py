@@ -15,17 +15,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import write_text_atomic
+from ..atomic import check_output_file, write_text_atomic
 from ..errors import UserInputError, read_user_text
+from ..limits import MAX_DETECTION_POINTS, MAX_ROUTING_BYTES
+from ..preflight import routing_bytes
 from ..scenario import PlannerParams
 from .problem import RouteVehicle, RoutingProblem, RoutingResult
 from .solve import Progress, solve_routes
 
 
+MAX_CSV_BYTES = 64 * MAX_DETECTION_POINTS + 1024
+# Coordinates beyond this make squared distances overflow float64 (about 1e308) in the cost matrix.
+MAX_COORDINATE = 1e150
+
+
 def read_points_csv(path: str | Path) -> np.ndarray:
     """Reads an ``x,y`` CSV.  Raises UserInputError naming the file and line of any mistake."""
     path = Path(path)
-    text = read_user_text(path, UserInputError, "CSV file")
+    text = read_user_text(path, UserInputError, "CSV file", max_bytes=MAX_CSV_BYTES,
+                          why=f"{MAX_DETECTION_POINTS:,} points, the most the router takes, at 64 bytes a row")
     rows = list(csv.reader(text.splitlines()))
     if not rows or not any(c.strip() for c in rows[0]):
         raise UserInputError("empty file: expected the header 'x,y' and one point a row", file=path, key="line 1")
@@ -47,8 +55,14 @@ def read_points_csv(path: str | Path) -> np.ndarray:
                 raise UserInputError(f"{name} {cell.strip()!r} is not a number", file=path, key=f"line {lineno}") from None
             if not math.isfinite(v):
                 raise UserInputError(f"{name} is {cell.strip()!r}, not a finite number", file=path, key=f"line {lineno}")
+            if abs(v) > MAX_COORDINATE:
+                raise UserInputError(f"{name} {v:g} is too large: squared distances would overflow (at most "
+                                     f"{MAX_COORDINATE:g})", file=path, key=f"line {lineno}")
             vals.append(v)
         pts.append(vals)
+        if len(pts) > MAX_DETECTION_POINTS:
+            raise UserInputError(f"more than {MAX_DETECTION_POINTS:,} points; the router takes at most "
+                                 f"{MAX_DETECTION_POINTS:,} (missionplan.limits)", file=path, key=f"line {lineno}")
     if not pts:
         raise UserInputError("no points: the file holds only the header", file=path, key="line 2")
     return np.array(pts, dtype=float)
@@ -63,9 +77,13 @@ def route_points(points, vehicles: int, *, start=(0.0, 0.0), closed: bool = Fals
     if vehicles > len(pts):
         raise UserInputError(f"{vehicles} vehicles but only {len(pts)} point(s): every vehicle needs a point",
                              key="vehicles")
+    params = params or replace(PlannerParams(), decomposition="joint")
+    need = routing_bytes(len(pts) + 1, 0, 0, params.population, len(pts))
+    if need > MAX_ROUTING_BYTES:
+        raise UserInputError(f"routing {len(pts):,} points with a population of {params.population:,} needs about "
+                             f"{need / 2**30:.1f} GiB; at most {MAX_ROUTING_BYTES / 2**30:.0f} GiB", key="points")
     fleet = tuple(RouteVehicle(f"v{i + 1}", tuple(start)) for i in range(int(vehicles)))
     problem = RoutingProblem(pts, fleet, (), closed=closed, objective="distance")
-    params = params or replace(PlannerParams(), decomposition="joint")
     return solve_routes(problem, params, seed=seed, progress=progress)
 
 
@@ -92,14 +110,15 @@ def parse_start(text: str) -> tuple[float, float]:
         x, y = (float(p) for p in parts)
     except ValueError:
         raise UserInputError(f"--start must be X,Y (two numbers), got {text!r}", key="--start") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise UserInputError(f"--start must be finite, got {text!r}", key="--start")
+    if not (math.isfinite(x) and math.isfinite(y)) or max(abs(x), abs(y)) > MAX_COORDINATE:
+        raise UserInputError(f"--start must be finite and within {MAX_COORDINATE:g}, got {text!r}", key="--start")
     return (x, y)
 
 
 def cmd_route(args) -> int:
     from ..progress import Progress as Bar
 
+    check_output_file(args.output)  # before the routing, not after it
     pts = read_points_csv(args.points)
     start = parse_start(args.start) if args.start else (0.0, 0.0)
     kw = {"decomposition": args.decomposition}

@@ -15,7 +15,7 @@ from pymavlink import mavwp
 
 from missionplan import load_scenario
 from missionplan.files import plan_text, read_mission, read_plan, read_wpl, write_mission, wpl_text
-from missionplan.mission import FenceCircle, FencePolygon, MavCmd, Mission, MissionItem
+from missionplan.mission import POSITION_COMMANDS, FenceCircle, FencePolygon, MavCmd, MavFrame, Mission, MissionItem
 from missionplan.missions import build_mission
 
 FIXTURES = Path(__file__).resolve().parents[1] / "data" / "fixtures"  # real files, see their ORIGIN.md
@@ -230,9 +230,12 @@ def missions(draw):
         command = draw(st.sampled_from(_COMMANDS))
         frame = draw(st.sampled_from(_FRAMES))
         p = [draw(_param) for _ in range(4)]
+        # a positional command needs a real altitude (the readers refuse NaN there); others may carry NaN
+        positional = command in POSITION_COMMANDS and frame != MavFrame.MISSION
         items.append(MissionItem(
             command=command, frame=frame, param1=p[0], param2=p[1], param3=p[2], param4=p[3],
-            x=draw(st.floats(-90, 90)), y=draw(st.floats(-180, 180)), z=draw(_param),
+            x=draw(st.floats(-90, 90)), y=draw(st.floats(-180, 180)),
+            z=draw(st.floats(-1e7, 1e7) if positional else _param),
             autocontinue=draw(st.booleans())))
     # a DO_JUMP names a real item number (1-based)
     items = [MissionItem(**{**{f: getattr(i, f) for f in i.__slots__},

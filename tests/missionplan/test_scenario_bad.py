@@ -45,7 +45,8 @@ CASES = [
     ("typo-top", irregular("seed = 1", "sead = 1"), "sead", "unknown key"),
     ("typo-class", irregular("speed_kn = 4.0", "sped_kn = 4.0"), "vehicle_classes.fine.sped_kn",
      "unknown key (did you mean speed_kn? allowed: altitude_m, count, depth_m, detection_radius_nmi, dwell_s, "
-     "endurance_nmi, firmware, name, names, serves, speed_kn, stands_in_for, vehicle_type)"),
+     "endurance_nmi, firmware, max_fence_vertices, max_mission_items, name, names, serves, speed_kn, stands_in_for, "
+     "vehicle_type)"),
     ("typo-origin", irregular("lon = 114.5", "lon = 114.5\nlong = 114.5"), "origin.long", "unknown key"),
     ("typo-planner", irregular("population = 120", "populaton = 120"), "planner.populaton",
      "unknown key (did you mean population? allowed: coverage_grid_nmi, crossover_probability, decomposition, "),
