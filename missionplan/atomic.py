@@ -80,8 +80,6 @@ def check_writable_parents(path: str | Path, *, error: type[Exception] | None = 
     symbolic-link loop or a link to nowhere); the last one that exists must be writable (the
     rest are created).
     """
-    from .errors import UserInputError
-
     error = error or UserInputError
     path = Path(path)  # its folders as the user wrote them (relative ones start at the current folder)
     last = Path(path.anchor or ".")
@@ -105,8 +103,6 @@ def check_writable_parents(path: str | Path, *, error: type[Exception] | None = 
 def check_output_file(path: str | Path, *, error: type[Exception] | None = None) -> None:
     """Refuses, before any work, an output file that could not be written: an existing folder of
     that name, or a path under a file or a symbolic-link loop."""
-    from .errors import UserInputError
-
     error = error or UserInputError
     check_writable_parents(path, error=error)
     if os.path.isdir(path):
