@@ -74,7 +74,7 @@ def demo_fleet(result, out: Path, *, loss: float = 0.0, record: str | None = Non
     with contextlib.ExitStack() as stack:
         stack.callback(loop.stop)
         tmp = stack.enter_context(atomic_output_dir(out))
-        result.write(tmp / PLAN_DIR)
+        result.write(tmp / PLAN_DIR, quiet=quiet)
         mocks = {}
         for i, vp in enumerate(result.vehicles):
             cls = vp.vehicle.vehicle_class

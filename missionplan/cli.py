@@ -34,7 +34,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     check_output_dir(args.output)  # before the planning, not after it
     result = plan(scenario, seed=args.seed, quiet=args.quiet)
-    out = result.write(args.output, plots=not args.no_plots)
+    out = result.write(args.output, plots=not args.no_plots, quiet=args.quiet)
     # The results go to stdout with or without --quiet, which silences the progress on stderr only.
     print(f"{'vehicle':<12} {'class':<10} {'points':>6} {'path nmi':>9} {'time h':>7}  files")
     for v in result.vehicles:

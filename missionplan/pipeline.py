@@ -7,6 +7,7 @@ existing folder is replaced whole, never half-overwritten).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
@@ -21,7 +22,7 @@ from .frame import geodesic_length_nmi
 from .frozen import FrozenMap
 from .geometry import polygon_parts
 from .mission import Mission
-from .progress import Progress, note
+from .progress import Heartbeat, Progress, note
 from .scenario import Scenario, Vehicle
 from .searchplan import ITEMS_FILE, SearchPlan
 
@@ -132,14 +133,18 @@ class Plan:
             "notes": list(self.notes),
         }
 
-    def write(self, out_dir: str | Path, *, plots: bool = True) -> Path:
-        """Writes every output file into ``out_dir`` (atomically) and returns its path."""
+    def write(self, out_dir: str | Path, *, plots: bool = True, quiet: bool = True) -> Path:
+        """Writes every output file into ``out_dir`` (atomically) and returns its path.
+        Unless ``quiet``, says so on stderr (the plots take a few seconds)."""
         from . import files
 
         out_dir = Path(out_dir)
         check_output_dir(out_dir)
         t0 = time.perf_counter()
-        with atomic_output_dir(out_dir) as tmp:
+        what = "the mission files" + (" and plots" if plots else "")
+        note(f"writing {what} ...", quiet=quiet)
+        beat = contextlib.nullcontext() if quiet else Heartbeat(lambda s: note(f"writing {what}: {s:.0f} s"))
+        with beat, atomic_output_dir(out_dir) as tmp:
             for v in self.vehicles:
                 files.write_plan(v.mission, safe_child(tmp, f"{v.name}.plan"))
                 files.write_wpl(v.mission, safe_child(tmp, f"{v.name}.waypoints"))
@@ -234,7 +239,7 @@ def plan(
     from .layout import make_layout
     from .missions import build_mission
     from .preflight import fit_fences, preflight
-    from .routing import route_scenario
+    from .routing import prepare_routing, route_scenario
 
     seed = scenario.seed if seed is None else int(seed)
     seconds: dict[str, float] = {}
@@ -244,11 +249,19 @@ def plan(
     for text in pre.notes:
         note(f"note: {text}", quiet=False)
     seconds["preflight"] = time.perf_counter() - t
+    # The routing kernels compile (first run after an install) or load in the background while the layout runs.
+    kernels = prepare_routing(scenario.planner, report=None if quiet else note, background=True)
+    note(f"laying out detection points for {scenario.name} ...", quiet=quiet)
     t = time.perf_counter()
-    layout = make_layout(scenario, seed=seed)
+    with contextlib.nullcontext() if quiet else Heartbeat(lambda s: note(f"laying out detection points: {s:.0f} s")):
+        layout = make_layout(scenario, seed=seed)
     seconds["layout"] = time.perf_counter() - t
     note(f"layout: {len(layout.points)} detection points ({layout.method}), coverage "
          f"{100 * layout.coverage.fraction:.2f}% verified in {seconds['layout']:.1f}s", quiet=quiet)
+
+    t = time.perf_counter()
+    kernels.wait()
+    seconds["kernels"] = time.perf_counter() - t  # what the layout left of the kernels' compile or load
 
     if progress is None and not quiet:
         bar = Progress("routing", 1)

@@ -5,13 +5,14 @@ dual-chromosome GA for min-max routes of heterogeneous vehicles.
     result = solve_routes(problem, params, seed=0)
 
 Travel costs: missionplan.routing.costs; decomposition: .decompose; the GA and local search:
-.solve over the compiled kernels in ._kernels; a scenario's layout: .scenario_routes; the
-``missionplan route`` command: .standalone.
+.solve over the compiled kernels in ._kernels (the GA) and ._search_kernels (the default
+method's local search), compiled once after an install by .jit (``prepare_routing``); a
+scenario's layout: .scenario_routes; the ``missionplan route`` command: .standalone.
 """
 
 import importlib
 
-# Loaded when first used: the GA's compiled kernels take seconds to import, and the preflight
+# Loaded when first used: the router's kernels import numba (a second or more), and the preflight
 # (``missionplan validate``) needs only the costs module.
 _EXPORTS = {
     "CostMatrix": ".costs", "build_cost_matrix": ".costs", "leg_is_clear": ".costs",
@@ -19,7 +20,7 @@ _EXPORTS = {
     "GAHistory": ".problem", "RouteVehicle": ".problem", "RoutingProblem": ".problem", "RoutingResult": ".problem",
     "VehicleRoute": ".problem",
     "route_scenario": ".scenario_routes",
-    "solve_routes": ".solve", "solve_tsp_baseline": ".solve",
+    "prepare_routing": ".solve", "solve_routes": ".solve", "solve_tsp_baseline": ".solve",
     "read_points_csv": ".standalone", "route_points": ".standalone",
 }
 

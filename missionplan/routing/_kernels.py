@@ -1,4 +1,4 @@
-"""Compiled inner loops of the router (numba, cached on disk).
+"""Compiled inner loops of the router's GA (numba), used by every routing method.
 
 A sub-problem has n points (local indices 0..n-1) and m vehicles.  ``D`` (n, n) holds the
 costs between points, ``Ds`` (m, n) the cost from vehicle k's start to each point (legs are
@@ -9,26 +9,39 @@ for a route longer than the vehicle's endurance.
 
 An individual of the dual-chromosome GA is a permutation ``seq`` of the n points and m-1 split
 points ``splits`` (strictly increasing in 1..n-1): vehicle k visits seq[splits[k-1]:splits[k]].
-Local search works on the same routes laid out as rows of ``R`` (m, n) with counts ``cnt``.
 
 Random numbers come from a small xorshift64* generator whose state (a uint64[1]) the caller
 seeds from its numpy Generator, so one seed gives one result.
+
+Every kernel is compiled for the one signature it declares (see :mod:`.jit`): point indices,
+split points and counts are int64 throughout, arrays C-contiguous.  The default method's local
+search and kicks are in :mod:`._search_kernels`, compiled only for the runs that use them.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import boolean, float64, int64, uint64, void
+
+from .jit import KernelSet
 
 EPS = 1e-9
 ENDURANCE_PENALTY = 100.0
-DOUBLE_BRIDGE_SPAN = 12
 SPLIT_WINDOW = 8  # split descent looks this many points either side of a split point
 SPLIT_DESCENT_ROUNDS = 2  # enough to follow a child's sequence; more rounds cost more than they give
+SMALL_SORT = 15  # argsort: insertion sort below this many items (as numba's np.argsort)
+SORT_STACK = 100  # argsort: pending partitions (it pushes the larger part: log2(n) of them at most)
+
+i8, f8, b1 = int64, float64, boolean
+I1, I2 = int64[::1], int64[:, ::1]
+F1, F2 = float64[::1], float64[:, ::1]
+B1, U1 = boolean[::1], uint64[::1]
+
+KERNELS = KernelSet("GA", about_s=6)
 
 
 # ---------------------------------------------------------------- random numbers
-@njit(cache=True)
+@KERNELS.kernel(uint64(U1))
 def _next(state):
     x = state[0]
     x ^= x >> np.uint64(12)
@@ -38,19 +51,19 @@ def _next(state):
     return x * np.uint64(2685821657736338717)
 
 
-@njit(cache=True)
+@KERNELS.kernel(i8(U1, i8))
 def rand_int(state, n):
     """Uniform integer in [0, n)."""
     return np.int64((_next(state) >> np.uint64(11)) % np.uint64(n))
 
 
-@njit(cache=True)
+@KERNELS.kernel(f8(U1))
 def rand_float(state):
     return np.float64(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 # ---------------------------------------------------------------- costs
-@njit(cache=True)
+@KERNELS.kernel(f8(f8, i8, i8, F1, F1, F1))
 def fval(L, c, k, inv, dwell, endur):
     f = L * inv[k] + dwell[k] * c
     if L > endur[k]:
@@ -58,19 +71,7 @@ def fval(L, c, k, inv, dwell, endur):
     return f
 
 
-@njit(cache=True)
-def link(a, b, k, D, Ds, closed):
-    """Cost of the leg a->b of vehicle k's route; -1 stands for the start (in front) or the end."""
-    if a >= 0 and b >= 0:
-        return D[a, b]
-    if a < 0 and b >= 0:
-        return Ds[k, b]
-    if b < 0 and a >= 0:
-        return Ds[k, a] if closed else 0.0
-    return 0.0
-
-
-@njit(cache=True)
+@KERNELS.kernel(f8(I1, i8, i8, i8, F2, F2, b1))
 def segment_length(seq, a, e, k, D, Ds, closed):
     """Length of vehicle k's route over seq[a:e]."""
     if e <= a:
@@ -83,7 +84,7 @@ def segment_length(seq, a, e, k, D, Ds, closed):
     return L
 
 
-@njit(cache=True)
+@KERNELS.kernel(f8(I1, I1, F2, F2, F1, F1, F1, b1, F1))
 def evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk):
     """Objective values of every vehicle into fk; returns the largest."""
     m = Ds.shape[0]
@@ -101,22 +102,101 @@ def evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk):
     return worst
 
 
-@njit(cache=True)
-def _better(new_max, new_sum, old_max, old_sum):
+@KERNELS.kernel(b1(f8, f8, f8, f8))
+def better(new_max, new_sum, old_max, old_sum):
     """Lexicographic (largest, sum) comparison: the longest route first, then the rest."""
     if new_max < old_max - EPS:
         return True
     return new_max <= old_max + EPS and new_sum < old_sum - EPS
 
 
+# ---------------------------------------------------------------- sorting
+@KERNELS.kernel(b1(f8, f8))
+def _sorts_before(a, b):
+    """a < b, NaN after every number (numba's order for floats)."""
+    return a < b or (np.isnan(b) and not np.isnan(a))
+
+
+@KERNELS.kernel(I1(F1))
+def argsort(a):
+    """``np.argsort(a)`` exactly as numba computes it, ties in the same order (median-of-three
+    quicksort, insertion sort below SMALL_SORT items, the smaller part first): numba's own
+    np.argsort is generic code that took a seventh of the router's whole compile time."""
+    n = a.shape[0]
+    r = np.empty(n, dtype=np.int64)
+    for t in range(n):
+        r[t] = t
+    if n < 2:
+        return r
+    stack = np.empty((SORT_STACK, 2), dtype=np.int64)
+    stack[0, 0] = 0
+    stack[0, 1] = n - 1
+    top = 1
+    while top > 0:
+        top -= 1
+        low = stack[top, 0]
+        high = stack[top, 1]
+        while high - low >= SMALL_SORT:
+            mid = (low + high) >> 1
+            if _sorts_before(a[r[mid]], a[r[low]]):
+                r[low], r[mid] = r[mid], r[low]
+            if _sorts_before(a[r[high]], a[r[mid]]):
+                r[high], r[mid] = r[mid], r[high]
+            if _sorts_before(a[r[mid]], a[r[low]]):
+                r[low], r[mid] = r[mid], r[low]
+            pivot = a[r[mid]]
+            r[high], r[mid] = r[mid], r[high]  # the pivot waits at the end
+            i = low
+            j = high - 1
+            while True:
+                while i < high and _sorts_before(a[r[i]], pivot):
+                    i += 1
+                while j >= low and _sorts_before(pivot, a[r[j]]):
+                    j -= 1
+                if i >= j:
+                    break
+                r[i], r[j] = r[j], r[i]
+                i += 1
+                j -= 1
+            r[i], r[high] = r[high], r[i]
+            if high - i > i - low:  # push the larger part, go on with the smaller
+                if high > i:
+                    stack[top, 0] = i + 1
+                    stack[top, 1] = high
+                    top += 1
+                high = i - 1
+            else:
+                if i > low:
+                    stack[top, 0] = low
+                    stack[top, 1] = i - 1
+                    top += 1
+                low = i + 1
+        for i in range(low + 1, high + 1):
+            k = r[i]
+            v = a[k]
+            j = i
+            while j > low and _sorts_before(v, a[r[j - 1]]):
+                r[j] = r[j - 1]
+                j -= 1
+            r[j] = k
+    return r
+
+
 # ---------------------------------------------------------------- GA operators
-@njit(cache=True)
+@KERNELS.kernel(void(I1, I1))
+def _copy(src, dst):
+    """dst[:] = src (a loop: numba's slice assignment compiles its broadcasting and error messages)."""
+    for t in range(src.shape[0]):
+        dst[t] = src[t]
+
+
+@KERNELS.kernel(void(I1, I1, I1, B1, U1))
 def nc_crossover(p1, p2, child, used, state):
     """The paper's neighbourhood-constrained crossover: keep P1[x1:x2] in place, fill the
     vacant positions left to right with the other points in P2's order."""
     n = p1.shape[0]
     if n < 2:
-        child[:] = p1
+        _copy(p1, child)
         return
     x1 = rand_int(state, n + 1)
     x2 = rand_int(state, n + 1)
@@ -124,7 +204,8 @@ def nc_crossover(p1, p2, child, used, state):
         x2 = rand_int(state, n + 1)
     if x1 > x2:
         x1, x2 = x2, x1
-    used[:] = False
+    for t in range(n):
+        used[t] = False
     for t in range(x1, x2):
         child[t] = p1[t]
         used[p1[t]] = True
@@ -138,20 +219,21 @@ def nc_crossover(p1, p2, child, used, state):
             pos += 1
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I1, I1, I1, B1, U1))
 def order_crossover(p1, p2, child, used, state):
     """Davis' order crossover OX1 (the baseline): keep P1[x1:x2], fill from x2 on, cyclically,
     with P2's points taken cyclically from x2."""
     n = p1.shape[0]
     if n < 2:
-        child[:] = p1
+        _copy(p1, child)
         return
     x1 = rand_int(state, n)
     x2 = rand_int(state, n)
     if x1 > x2:
         x1, x2 = x2, x1
     x2 += 1
-    used[:] = False
+    for t in range(n):
+        used[t] = False
     for t in range(x1, x2):
         child[t] = p1[t]
         used[p1[t]] = True
@@ -163,7 +245,7 @@ def order_crossover(p1, p2, child, used, state):
             pos = (pos + 1) % n
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I1, U1))
 def invert_segment(seq, state):
     n = seq.shape[0]
     if n < 2:
@@ -178,7 +260,7 @@ def invert_segment(seq, state):
         j -= 1
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I1, U1))
 def swap_two(seq, state):
     n = seq.shape[0]
     if n < 2:
@@ -188,7 +270,7 @@ def swap_two(seq, state):
     seq[i], seq[j] = seq[j], seq[i]
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I1, I1, F2, F2, F1, F1, F1, b1, F1, U1))
 def split_mutation(seq, splits, D, Ds, inv, dwell, endur, closed, fk, state):
     """The paper's split-point perturbation, in the balancing direction: the boundary s_i
     between vehicles i and i+1 moves by one point away from the heavier vehicle
@@ -212,7 +294,7 @@ def split_mutation(seq, splits, D, Ds, inv, dwell, endur, closed, fk, state):
         splits[i] = s
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I1, I1, F2, F2, F1, F1, F1, b1, F1))
 def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
     """Moves each split point, within SPLIT_WINDOW points, to where the larger of its two
     neighbouring routes is least (prefix sums make each candidate O(1)); a few rounds."""
@@ -240,7 +322,7 @@ def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
                 f1 = fval(L1, s - a, i, inv, dwell, endur)
                 f2 = fval(L2, e - s, i + 1, inv, dwell, endur)
                 mx = f1 if f1 > f2 else f2
-                if _better(mx, f1 + f2, best_max, best_sum):
+                if better(mx, f1 + f2, best_max, best_sum):
                     best_max = mx
                     best_sum = f1 + f2
                     best_s = s
@@ -251,7 +333,7 @@ def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
             break
 
 
-@njit(cache=True)
+@KERNELS.kernel(i8(F1, U1))
 def _pick_roulette(cum, state):
     r = rand_float(state) * cum[-1]
     lo = 0
@@ -265,14 +347,14 @@ def _pick_roulette(cum, state):
     return lo
 
 
-@njit(cache=True)
+@KERNELS.kernel(i8(F1, U1))
 def _pick_tournament(obj, state):
     a = rand_int(state, obj.shape[0])
     b = rand_int(state, obj.shape[0])
     return a if obj[a] <= obj[b] else b
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I2, I2, F1, F2, F2, F1, F1, F1, b1, i8, i8, f8, f8, i8, U1, F1, F1, F1, i8))
 def ga_generations(
     pop_seq, pop_split, pop_obj, D, Ds, inv, dwell, endur, closed,
     n_gens, elite, pc, pm, style, state, hist_best, hist_mean, hist_worst, g0,
@@ -294,10 +376,10 @@ def ga_generations(
     pref = np.empty(n)
     cum = np.empty(P)
     for g in range(n_gens):
-        order = np.argsort(pop_obj)
+        order = argsort(pop_obj)
         for e in range(elite):
-            new_seq[e] = pop_seq[order[e]]
-            new_split[e] = pop_split[order[e]]
+            _copy(pop_seq[order[e]], new_seq[e])
+            _copy(pop_split[order[e]], new_split[e])
             new_obj[e] = pop_obj[order[e]]
         if style == 0:
             acc = 0.0
@@ -318,8 +400,8 @@ def ga_generations(
                 else:
                     nc_crossover(pop_seq[p1], pop_seq[p2], child, used, state)
             else:
-                child[:] = pop_seq[p1]
-            new_split[c] = pop_split[p1]
+                _copy(pop_seq[p1], child)
+            _copy(pop_split[p1], new_split[c])
             if rand_float(state) < pm:
                 if style == 2 and rand_int(state, 2) == 0:
                     swap_two(child, state)
@@ -330,524 +412,27 @@ def ga_generations(
             if style == 1:
                 split_descent(child, new_split[c], D, Ds, inv, dwell, endur, closed, pref)
             new_obj[c] = evaluate(child, new_split[c], D, Ds, inv, dwell, endur, closed, fk)
-        pop_seq[:] = new_seq
-        pop_split[:] = new_split
-        pop_obj[:] = new_obj
-        hist_best[g0 + g] = pop_obj.min()
-        hist_mean[g0 + g] = pop_obj.mean()
-        hist_worst[g0 + g] = pop_obj.max()
+        lo = np.inf
+        hi = -np.inf
+        total = 0.0  # summed in order, as numba's ndarray.mean does
+        for i in range(P):
+            _copy(new_seq[i], pop_seq[i])
+            _copy(new_split[i], pop_split[i])
+            v = new_obj[i]
+            pop_obj[i] = v
+            lo = min(lo, v)
+            hi = max(hi, v)
+            total += v
+        hist_best[g0 + g] = lo
+        hist_mean[g0 + g] = total / P
+        hist_worst[g0 + g] = hi
 
 
-# ---------------------------------------------------------------- local search
-@njit(cache=True)
-def to_routes(seq, splits, R, cnt):
-    m = R.shape[0]
-    n = seq.shape[0]
-    a = 0
-    for k in range(m):
-        e = splits[k] if k < m - 1 else n
-        cnt[k] = e - a
-        for t in range(a, e):
-            R[k, t - a] = seq[t]
-        a = e
-
-
-@njit(cache=True)
-def from_routes(R, cnt, seq, splits):
-    m = R.shape[0]
-    p = 0
-    for k in range(m):
-        for t in range(cnt[k]):
-            seq[p] = R[k, t]
-            p += 1
-        if k < m - 1:
-            splits[k] = p
-
-
-@njit(cache=True)
-def route_length(R, cnt, k, D, Ds, closed):
-    c = cnt[k]
-    if c == 0:
-        return 0.0
-    L = Ds[k, R[k, 0]]
-    for t in range(c - 1):
-        L += D[R[k, t], R[k, t + 1]]
-    if closed:
-        L += Ds[k, R[k, c - 1]]
-    return L
-
-
-@njit(cache=True)
-def _at(R, cnt, k, t):
-    """Route k's node at position t, -1 beyond either end (the start or the end)."""
-    if t < 0 or t >= cnt[k]:
-        return -1
-    return R[k, t]
-
-
-@njit(cache=True)
-def _remove_segment(R, cnt, k, i, s):
-    c = cnt[k]
-    for t in range(i, c - s):
-        R[k, t] = R[k, t + s]
-    cnt[k] = c - s
-
-
-@njit(cache=True)
-def _insert_segment(R, cnt, k, q, seg, s):
-    c = cnt[k]
-    for t in range(c - 1, q - 1, -1):
-        R[k, t + s] = R[k, t]
-    for t in range(s):
-        R[k, q + t] = seg[t]
-    cnt[k] = c + s
-
-
-@njit(cache=True)
-def _reverse(R, k, i, j):
-    while i < j:
-        R[k, i], R[k, j] = R[k, j], R[k, i]
-        i += 1
-        j -= 1
-
-
-@njit(cache=True)
-def _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed):
-    """Positions, prefix lengths, length and objective value of route k after a change."""
-    c = cnt[k]
-    L = 0.0
-    for t in range(c):
-        node = R[k, t]
-        route_of[node] = k
-        pos_of[node] = t
-        L += Ds[k, node] if t == 0 else D[R[k, t - 1], node]
-        pre[k, t] = L
-    if closed and c > 0:
-        L += Ds[k, R[k, c - 1]]
-    Lk[k] = L
-    fk[k] = fval(L, c, k, inv, dwell, endur)
-
-
-@njit(cache=True)
-def _wake(active, a, b, c, d):
-    """Don't-look bits: points next to a change are examined again."""
-    if a >= 0:
-        active[a] = True
-    if b >= 0:
-        active[b] = True
-    if c >= 0:
-        active[c] = True
-    if d >= 0:
-        active[d] = True
-
-
-@njit(cache=True)
-def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
-    """Reversal in u's route that makes u and its neighbour v adjacent; returns True if applied."""
-    k = route_of[u]
-    i = pos_of[u]
-    j = pos_of[v]
-    if j > i + 1:  # reverse [i+1..j]: edges (u, v) and (R[i+1], after v)
-        a1 = R[k, i + 1]
-        nj = _at(R, cnt, k, j + 1)
-        delta = D[u, v] + link(a1, nj, k, D, Ds, closed) - D[u, a1] - link(v, nj, k, D, Ds, closed)
-        if delta < -EPS:
-            _wake(active, u, a1, v, nj)
-            _reverse(R, k, i + 1, j)
-            return True
-    elif j < i - 1:  # reverse [j+1..i]: edges (v, u) and (R[j+1], after u)
-        b1 = R[k, j + 1]
-        ni = _at(R, cnt, k, i + 1)
-        delta = D[v, u] + link(b1, ni, k, D, Ds, closed) - D[v, b1] - link(u, ni, k, D, Ds, closed)
-        if delta < -EPS:
-            _wake(active, v, b1, u, ni)
-            _reverse(R, k, j + 1, i)
-            return True
-    return False
-
-
-@njit(cache=True)
-def _try_head_reversal(R, cnt, k, D, Ds, closed, active):
-    """Reverses a leading part of route k where the start then sees a nearer first point."""
-    c = cnt[k]
-    if c < 2:
-        return False
-    r0 = R[k, 0]
-    for j in range(1, c):
-        nj = _at(R, cnt, k, j + 1)
-        delta = Ds[k, R[k, j]] + link(r0, nj, k, D, Ds, closed) - Ds[k, r0] - link(R[k, j], nj, k, D, Ds, closed)
-        if delta < -EPS:
-            _wake(active, r0, R[k, j], nj, -1)
-            _reverse(R, k, 0, j)
-            return True
-    return False
-
-
-@njit(cache=True)
-def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active):
-    """Moves a segment of 1-3 points that begins or ends at u next to one of u's neighbours,
-    in u's route or another; returns the routes changed (a, b) or (-1, -1)."""
-    a = route_of[u]
-    i = pos_of[u]
-    ca = cnt[a]
-    for s in range(1, 4):
-        for end in range(2):
-            if s == 1 and end == 1:
-                continue
-            i0 = i if end == 0 else i - s + 1
-            if i0 < 0 or i0 + s > ca:
-                continue
-            f = R[a, i0]
-            l = R[a, i0 + s - 1]
-            prev = _at(R, cnt, a, i0 - 1)
-            nxt = _at(R, cnt, a, i0 + s)
-            seg_len = 0.0
-            for t in range(i0, i0 + s - 1):
-                seg_len += D[R[a, t], R[a, t + 1]]
-            rem = link(prev, nxt, a, D, Ds, closed) - link(prev, f, a, D, Ds, closed) - link(l, nxt, a, D, Ds, closed) - seg_len
-            for t_ in range(nbr.shape[1]):
-                v = nbr[u, t_]
-                b = route_of[v]
-                j = pos_of[v]
-                if b == a and i0 <= j < i0 + s:
-                    continue
-                if b != a and ca - s < 1:
-                    continue
-                for side in range(2):
-                    if side == 0:  # after v
-                        x = v
-                        if b == a and j + 1 == i0:
-                            y = nxt
-                        else:
-                            y = _at(R, cnt, b, j + 1)
-                        rev = end == 1  # u must come first
-                    else:  # before v
-                        y = v
-                        if b == a and j - 1 == i0 + s - 1:
-                            x = prev
-                        else:
-                            x = _at(R, cnt, b, j - 1)
-                        rev = end == 0  # u must come last
-                    h = l if rev else f
-                    tl = f if rev else l
-                    ins = link(x, h, b, D, Ds, closed) + seg_len + link(tl, y, b, D, Ds, closed) - link(x, y, b, D, Ds, closed)
-                    if b == a:
-                        if rem + ins >= -EPS:
-                            continue
-                    else:
-                        La = Lk[a] + rem
-                        Lb = Lk[b] + ins
-                        fa = fval(La, ca - s, a, inv, dwell, endur)
-                        fb = fval(Lb, cnt[b] + s, b, inv, dwell, endur)
-                        if not _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
-                            continue
-                    for t in range(s):
-                        seg[t] = R[a, i0 + s - 1 - t] if rev else R[a, i0 + t]
-                    _wake(active, prev, nxt, f, l)
-                    _wake(active, x, y, -1, -1)
-                    jr = j if (b != a or j < i0) else j - s
-                    q = jr + 1 if side == 0 else jr
-                    _remove_segment(R, cnt, a, i0, s)
-                    _insert_segment(R, cnt, b, q, seg, s)
-                    return a, b
-    return -1, -1
-
-
-@njit(cache=True)
-def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, active):
-    """Exchanges u with the point before or after a neighbour v in another route."""
-    a = route_of[u]
-    i = pos_of[u]
-    pa = _at(R, cnt, a, i - 1)
-    na = _at(R, cnt, a, i + 1)
-    out_u = link(pa, u, a, D, Ds, closed) + link(u, na, a, D, Ds, closed)
-    for t_ in range(nbr.shape[1]):
-        v = nbr[u, t_]
-        b = route_of[v]
-        if b == a:
-            continue
-        j = pos_of[v]
-        for dj in (-1, 1):
-            w = _at(R, cnt, b, j + dj)
-            if w < 0:
-                continue
-            kk = j + dj
-            pb = _at(R, cnt, b, kk - 1)
-            nb = _at(R, cnt, b, kk + 1)
-            La = Lk[a] - out_u + link(pa, w, a, D, Ds, closed) + link(w, na, a, D, Ds, closed)
-            Lb = Lk[b] - link(pb, w, b, D, Ds, closed) - link(w, nb, b, D, Ds, closed) + link(pb, u, b, D, Ds, closed) + link(u, nb, b, D, Ds, closed)
-            fa = fval(La, cnt[a], a, inv, dwell, endur)
-            fb = fval(Lb, cnt[b], b, inv, dwell, endur)
-            if _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
-                _wake(active, pa, na, pb, nb)
-                _wake(active, u, w, -1, -1)
-                R[a, i] = w
-                R[b, kk] = u
-                return b
-    return -1
-
-
-@njit(cache=True)
-def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active):
-    """2-opt*: u's route keeps its points up to u and continues with a neighbour v and the rest
-    of v's route; v's route continues with what followed u."""
-    a = route_of[u]
-    i = pos_of[u]
-    ca = cnt[a]
-    for t_ in range(nbr.shape[1]):
-        v = nbr[u, t_]
-        b = route_of[v]
-        if b == a:
-            continue
-        j = pos_of[v]
-        cb = cnt[b]
-        if j == 0 and i + 1 >= ca:
-            continue  # b would be left empty
-        La = pre[a, i] + D[u, v] + (pre[b, cb - 1] - pre[b, j])
-        last_a = R[b, cb - 1]
-        if i + 1 < ca:
-            tail = pre[a, ca - 1] - pre[a, i + 1]
-            Lb = (pre[b, j - 1] + D[R[b, j - 1], R[a, i + 1]] if j >= 1 else Ds[b, R[a, i + 1]]) + tail
-            last_b = R[a, ca - 1]
-        else:
-            Lb = pre[b, j - 1]
-            last_b = R[b, j - 1]
-        if closed:
-            La += Ds[a, last_a]
-            Lb += Ds[b, last_b]
-        na = i + 1 + cb - j
-        nb = j + ca - i - 1
-        fa = fval(La, na, a, inv, dwell, endur)
-        fb = fval(Lb, nb, b, inv, dwell, endur)
-        if _better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
-            _wake(active, u, v, _at(R, cnt, a, i + 1), _at(R, cnt, b, j - 1))
-            m_ = 0
-            for t in range(i + 1, ca):
-                tmp[m_] = R[a, t]
-                m_ += 1
-            for t in range(j, cb):
-                R[a, i + 1 + t - j] = R[b, t]
-            for t in range(m_):
-                R[b, j + t] = tmp[t]
-            cnt[a] = na
-            cnt[b] = nb
-            return b
-    return -1
-
-
-@njit(cache=True)
-def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes, active):
-    """Granular local search (moves that make a point adjacent to one of its nearest
-    neighbours): 2-opt and segment relocation (or-opt) within a route, relocation, swap and
-    tail exchange (2-opt*) between routes, until a whole pass finds nothing.  Moves between
-    routes are accepted when they shorten the longer of the two routes (or keep it and
-    shorten their sum).  Only points flagged in ``active`` are examined, and points next to a
-    change are flagged again (don't-look bits).  Works in place; returns the largest objective
-    value."""
-    m = Ds.shape[0]
-    n = seq.shape[0]
-    R = np.zeros((m, n), dtype=seq.dtype)
-    cnt = np.zeros(m, dtype=np.int64)
-    to_routes(seq, splits, R, cnt)
-    Lk = np.empty(m)
-    fk = np.empty(m)
-    pre = np.empty((m, n))
-    route_of = np.empty(n, dtype=np.int64)
-    pos_of = np.empty(n, dtype=np.int64)
-    seg = np.empty(3, dtype=seq.dtype)
-    tmp = np.empty(n, dtype=seq.dtype)
-    for k in range(m):
-        _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-    for _pass in range(max_passes):
-        improved = False
-        for k in range(m):
-            while _try_head_reversal(R, cnt, k, D, Ds, closed, active):
-                _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                improved = True
-        for u in range(n):
-            if not active[u]:
-                continue
-            active[u] = False
-            for t_ in range(nbr.shape[1]):
-                v = nbr[u, t_]
-                if route_of[v] == route_of[u] and _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
-                    _refresh(R, cnt, route_of[u], pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                    improved = True
-            a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active)
-            if a >= 0:
-                _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                if b != a:
-                    _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                improved = True
-            if m > 1:
-                a = route_of[u]
-                b = _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, active)
-                if b >= 0:
-                    _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                    _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                    improved = True
-                a = route_of[u]
-                b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active)
-                if b >= 0:
-                    _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                    _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
-                    improved = True
-        if not improved:
-            break
-    from_routes(R, cnt, seq, splits)
-    worst = 0.0
-    for k in range(m):
-        if fk[k] > worst:
-            worst = fk[k]
-    return worst
-
-
-@njit(cache=True)
-def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active):
-    """A random kick for iterated local search: a local double bridge (segments of at most
-    ``DOUBLE_BRIDGE_SPAN`` points) inside the worst route, and ``strength`` random points of it
-    moved next to one of their nearest neighbours that another vehicle visits (or to a random
-    place in another route).  Flags the points next to each change in ``active``."""
-    m = Ds.shape[0]
-    n = seq.shape[0]
-    fk = np.empty(m)
-    evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk)
-    R = np.zeros((m, n), dtype=seq.dtype)
-    cnt = np.zeros(m, dtype=np.int64)
-    to_routes(seq, splits, R, cnt)
-    w = 0
-    for k in range(m):
-        if fk[k] > fk[w]:
-            w = k
-    seg = np.empty(3, dtype=seq.dtype)
-    c = cnt[w]
-    if c >= 8:
-        # double bridge: A B C D -> A C B D on the worst route
-        p = np.empty(3, dtype=np.int64)
-        p[0] = 1 + rand_int(state, c - 3)
-        p[1] = p[0] + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
-        p[2] = p[1] + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
-        if p[2] < c:
-            for t in range(3):
-                _wake(active, R[w, p[t] - 1], R[w, p[t]], -1, -1)
-            tmp = np.empty(c, dtype=seq.dtype)
-            o = 0
-            for t in range(p[0]):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(p[1], p[2]):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(p[0], p[1]):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(p[2], c):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(c):
-                R[w, t] = tmp[t]
-    if m > 1:
-        route_of = np.empty(n, dtype=np.int64)
-        pos_of = np.empty(n, dtype=np.int64)
-        for _ in range(strength):
-            if cnt[w] <= 1:
-                break
-            for k in range(m):
-                for t in range(cnt[k]):
-                    route_of[R[k, t]] = k
-                    pos_of[R[k, t]] = t
-            i = rand_int(state, cnt[w])
-            u = R[w, i]
-            b = -1
-            q = 0
-            for t in range(nbr.shape[1]):
-                v = nbr[u, t]
-                if route_of[v] != w:
-                    b = route_of[v]
-                    q = pos_of[v] + rand_int(state, 2)  # before or after v
-                    break
-            if b < 0:
-                b = rand_int(state, m - 1)
-                if b >= w:
-                    b += 1
-                q = rand_int(state, cnt[b] + 1)
-            seg[0] = u
-            _wake(active, u, _at(R, cnt, w, i - 1), _at(R, cnt, w, i + 1), -1)
-            _remove_segment(R, cnt, w, i, 1)
-            _wake(active, _at(R, cnt, b, q - 1), _at(R, cnt, b, q), -1, -1)
-            _insert_segment(R, cnt, b, q, seg, 1)
-    from_routes(R, cnt, seq, splits)
-
-
-@njit(cache=True)
-def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, state, active):
-    """A kick for iterated local search: take a point and up to ``size`` - 1 of its nearest
-    neighbours out of their routes (no route is emptied), and put them back one by one, in
-    random order, where the largest route objective grows least (then the length grows least).
-    Flags the moved points and their new neighbours in ``active``."""
-    m = Ds.shape[0]
-    n = seq.shape[0]
-    R = np.zeros((m, n), dtype=seq.dtype)
-    cnt = np.zeros(m, dtype=np.int64)
-    to_routes(seq, splits, R, cnt)
-    route_of = np.empty(n, dtype=np.int64)
-    pos_of = np.empty(n, dtype=np.int64)
-    removed = np.empty(size, dtype=seq.dtype)
-    nrem = 0
-    c = rand_int(state, n)
-    for t in range(-1, nbr.shape[1]):
-        if nrem >= size:
-            break
-        u = c if t < 0 else nbr[c, t]
-        for k in range(m):
-            for p in range(cnt[k]):
-                route_of[R[k, p]] = k
-                pos_of[R[k, p]] = p
-        k = route_of[u]
-        if cnt[k] <= 1:
-            continue
-        _wake(active, _at(R, cnt, k, pos_of[u] - 1), _at(R, cnt, k, pos_of[u] + 1), -1, -1)
-        _remove_segment(R, cnt, k, pos_of[u], 1)
-        removed[nrem] = u
-        nrem += 1
-    for t in range(nrem - 1, 0, -1):  # shuffle
-        j = rand_int(state, t + 1)
-        removed[t], removed[j] = removed[j], removed[t]
-    Lk = np.empty(m)
-    fk = np.empty(m)
-    for k in range(m):
-        Lk[k] = route_length(R, cnt, k, D, Ds, closed)
-        fk[k] = fval(Lk[k], cnt[k], k, inv, dwell, endur)
-    seg = np.empty(1, dtype=seq.dtype)
-    for t in range(nrem):
-        u = removed[t]
-        cur_max = fk.max()
-        best_key = 1e300
-        best_delta = 1e300
-        bk = -1
-        bq = -1
-        for k in range(m):
-            for q in range(cnt[k] + 1):
-                x = _at(R, cnt, k, q - 1)
-                y = _at(R, cnt, k, q)
-                delta = link(x, u, k, D, Ds, closed) + link(u, y, k, D, Ds, closed) - link(x, y, k, D, Ds, closed)
-                f = fval(Lk[k] + delta, cnt[k] + 1, k, inv, dwell, endur)
-                key = f if f > cur_max else cur_max
-                if key < best_key - EPS or (key <= best_key + EPS and delta < best_delta):
-                    best_key, best_delta, bk, bq = key, delta, k, q
-        seg[0] = u
-        _wake(active, u, _at(R, cnt, bk, bq - 1), _at(R, cnt, bk, bq), -1)
-        _insert_segment(R, cnt, bk, bq, seg, 1)
-        Lk[bk] += best_delta
-        fk[bk] = fval(Lk[bk], cnt[bk], bk, inv, dwell, endur)
-    from_routes(R, cnt, seq, splits)
-
-
-@njit(cache=True)
+@KERNELS.kernel(I1(F2, F2, i8))
 def nearest_neighbour_tour(D, Ds, k):
     """A greedy tour from vehicle k's start."""
     n = D.shape[0]
-    seq = np.empty(n, dtype=np.int32)
+    seq = np.empty(n, dtype=np.int64)
     used = np.zeros(n, dtype=np.bool_)
     cur = -1
     for t in range(n):

@@ -26,8 +26,10 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import UserInputError
 from ..scenario import PlannerParams
 from . import _kernels as K
+from . import _search_kernels as S
 from .costs import CostMatrix, build_cost_matrix
 from .decompose import connected_kmeans
+from .jit import CompileStats, KernelPreparation, KernelSet, Report, prepare_kernels
 from .problem import GAHistory, RouteVehicle, RoutingProblem, RoutingResult, VehicleRoute
 
 Progress = Callable[[int, int, str], None] | None
@@ -65,6 +67,26 @@ class _SubResult:
     worst: np.ndarray
 
 
+def kernel_sets(params: PlannerParams) -> tuple[KernelSet, ...]:
+    """The compiled kernels a run with ``params`` uses: the GA's always, the local search's only
+    for the default method with local search (the paper's method and the baseline never compile them)."""
+    if params.routing == "default" and params.local_search:
+        return (K.KERNELS, S.KERNELS)
+    return (K.KERNELS,)
+
+
+def prepare_routing(params: PlannerParams | None = None, report: Report = None, *,
+                    background: bool = False) -> CompileStats | KernelPreparation:
+    """Compiles (once after an install; numba caches them) or loads the kernels a run with
+    ``params`` uses.  ``report(line)`` receives the progress lines.  ``background=True`` returns
+    at once a :class:`KernelPreparation` whose ``wait()`` the caller calls before routing, so the
+    compile overlaps other work.  The router calls this itself (silently) when nobody did."""
+    sets = kernel_sets(params or PlannerParams())
+    if background:
+        return KernelPreparation(sets, report)
+    return prepare_kernels(sets, report)
+
+
 def _vehicle_arrays(problem: RoutingProblem, vids, objective: str, use_endurance: bool):
     vs = [problem.vehicles[i] for i in vids]
     if objective == "time":
@@ -94,7 +116,7 @@ def neighbour_lists(D: np.ndarray, k: int) -> np.ndarray:
 def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed) -> float:
     """Local search from every point, in place; returns the objective."""
     active = np.ones(len(seq), dtype=np.bool_)
-    return float(K.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
+    return float(S.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
 
 
 def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
@@ -103,10 +125,10 @@ def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
     s2, p2 = seq.copy(), spl.copy()
     active = np.zeros(len(seq), dtype=np.bool_)
     if len(seq) > RUIN_SIZE and K.rand_int(state, 2) == 0:  # half the kicks
-        K.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active)
+        S.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active)
     else:
-        K.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
-    val = float(K.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
+        S.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
+    val = float(S.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
     return s2, p2, val
 
 
@@ -130,13 +152,13 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
 
 
 def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search):
-    pop_seq = np.empty((P, n), dtype=np.int32)
+    pop_seq = np.empty((P, n), dtype=np.int64)
     pop_split = np.empty((P, max(m - 1, 0)), dtype=np.int64)
     even = np.round(np.linspace(0, n, m + 1)[1:-1]).astype(np.int64)
     even = np.maximum(even, np.arange(1, m))  # strictly increasing, at least one point each
     even = np.minimum(even, n - m + np.arange(1, m))
     for i in range(P):
-        pop_seq[i] = rng.permutation(n).astype(np.int32)
+        pop_seq[i] = rng.permutation(n)
         pop_split[i] = even
     pref = np.empty(n)
     fk = np.empty(m)
@@ -321,6 +343,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     """Plans one route per vehicle that together visit every point once, minimising the longest
     route (mission time or path length, per ``problem.objective``)."""
     params = params or PlannerParams()
+    prepare_routing(params)
     t0 = time.perf_counter()
     deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
     rng = np.random.default_rng(seed)
@@ -365,7 +388,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             if progress is not None:
                 progress(_base + int(_n * done / G), total, f"routing {len(pts)} points, {len(s.vehicles)} vehicle(s)")
 
-        seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, problem.closed, params, style, rng, sub_deadline, cb,
+        seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, bool(problem.closed), params, style, rng, sub_deadline, cb,
                                           share=len(pts) / total)
         hists.append((hb, hm, hw))
         bounds = [0, *[int(x) for x in spl], len(pts)]
@@ -388,6 +411,7 @@ def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed:
     ``start`` over Euclidean distances: binary tournaments, order crossover (OX1), swap or
     inversion mutation, elitism; no local search."""
     params = params or PlannerParams()
+    prepare_kernels((K.KERNELS,))
     pts = np.asarray(points, dtype=float)
     problem = RoutingProblem(pts, (RouteVehicle("baseline", tuple(start)),), (), objective="distance")
     t0 = time.perf_counter()

@@ -21,7 +21,7 @@ from ..limits import MAX_DETECTION_POINTS, MAX_ROUTING_BYTES
 from ..preflight import routing_bytes
 from ..scenario import PlannerParams
 from .problem import RouteVehicle, RoutingProblem, RoutingResult
-from .solve import Progress, solve_routes
+from .solve import Progress, prepare_routing, solve_routes
 
 
 MAX_CSV_BYTES = 64 * MAX_DETECTION_POINTS + 1024
@@ -117,6 +117,7 @@ def parse_start(text: str) -> tuple[float, float]:
 
 def cmd_route(args) -> int:
     from ..progress import Progress as Bar
+    from ..progress import note
 
     check_output_file(args.output)  # before the routing, not after it
     pts = read_points_csv(args.points)
@@ -133,6 +134,7 @@ def cmd_route(args) -> int:
         params = replace(PlannerParams(), **kw)
     except UserInputError as exc:
         raise UserInputError(exc.problem, key=(exc.key or "").replace("planner.", "--")) from None
+    prepare_routing(params, report=None if args.quiet else note)  # the first run after an install compiles
     bar = Bar("route", 1, quiet=args.quiet)
 
     def progress(done, total, note=""):

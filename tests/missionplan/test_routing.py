@@ -129,7 +129,7 @@ def test_split_mutation_moves_load_off_the_heavier_vehicle():
     pts = np.column_stack([np.arange(8) * 10.0, np.zeros(8)])
     D = np.abs(pts[:, None, 0] - pts[None, :, 0])
     Ds = np.vstack([pts[:, 0], 70.0 - pts[:, 0]])
-    seq = np.arange(8, dtype=np.int32)
+    seq = np.arange(8, dtype=np.int64)
     one, zero, big = np.ones(2), np.zeros(2), np.full(2, 1e300)
     for _ in range(5):
         splits = np.array([6], dtype=np.int64)

@@ -1,0 +1,176 @@
+"""Compiling the routing kernels with numba: once after an install, with progress, only what a run uses.
+
+Every kernel declares the one signature it is compiled for (without one, numba compiles a
+variant for each mix of argument types it meets).  The kernels of a module form a
+:class:`KernelSet`, compiled in the order they are defined, a kernel after the ones it calls, and from then on it
+refuses other argument types (numba's "No matching definition" TypeError) rather than compile a
+variant.  :func:`prepare_kernels` compiles or loads whole sets, reporting
+progress; :class:`KernelPreparation` does it in a background thread, so that the compile
+overlaps other work (the layout).
+
+numba keeps the machine code in its cache: ``NUMBA_CACHE_DIR`` when that is set, else the
+``__pycache__`` beside the module when it is writable, else the user's cache folder
+(``~/.cache/numba``).  An entry holds the module file's time stamp and size and numba's
+version, so an edit, a reinstall or a numba upgrade compiles afresh.  Where no folder is
+writable at all the kernels are compiled without a cache, in every run, and the report says so.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from numba import njit
+from numba.core import event
+
+from ..progress import HEARTBEAT_S, Heartbeat
+
+Report = Callable[[str], None] | None
+
+# One set at a time: a background preparation and the router's own call never compile side by side.
+_COMPILE_LOCK = threading.RLock()
+
+
+class KernelSet:
+    """The kernels of one module, each with its one signature.
+
+    ``about_s`` is the set's compile time on one idle core of the machine the figures in the
+    README come from (``benchmarks/first_run.py`` measures it), for the first-run message.
+    """
+
+    def __init__(self, name: str, about_s: float):
+        self.name = name
+        self.about_s = about_s
+        self.kernels: list[tuple[object, object]] = []  # (numba dispatcher, signature), in definition order
+        self.cached = True  # False when numba found no writable cache folder
+        self.ready = False
+
+    def kernel(self, signature):
+        """Decorator: ``@KERNELS.kernel(f8(I1, i8))`` makes a numba kernel compiled for that signature only."""
+
+        def decorate(py_func):
+            try:
+                dispatcher = njit(cache=True)(py_func)
+            except RuntimeError:  # numba: "cannot cache function ...: no locator available"
+                self.cached = False
+                dispatcher = njit(py_func)
+            self.kernels.append((dispatcher, signature))
+            return dispatcher
+
+        return decorate
+
+    def __repr__(self) -> str:
+        return f"KernelSet({self.name!r}, {len(self.kernels)} kernels, ready={self.ready})"
+
+
+@dataclass(frozen=True)
+class CompileStats:
+    """What :func:`prepare_kernels` did."""
+
+    kernels: int  # kernels made ready (compiled, or loaded from numba's cache)
+    compiled: int  # of which numba compiled (they were not in its cache)
+    seconds: float
+    cache_dir: str | None  # where numba keeps them (None: no cache)
+
+
+def _cache_dir(sets: Sequence[KernelSet]) -> str | None:
+    for s in sets:
+        for dispatcher, _sig in s.kernels:
+            path = dispatcher.stats.cache_path
+            if path:
+                return str(path)
+    return None
+
+
+def prepare_kernels(sets: Sequence[KernelSet], report: Report = None, *, heartbeat_s: float = HEARTBEAT_S,
+                    after_kernel: Callable[[int, int], None] | None = None) -> CompileStats:
+    """Compiles (or loads from numba's cache) every kernel of ``sets`` not ready yet, in order.
+
+    ``report(line)`` receives the progress: a line as soon as numba starts compiling (a kernel
+    is not in its cache) with the time to expect, a line whenever progress has been silent for
+    ``heartbeat_s`` seconds (:class:`~missionplan.progress.Heartbeat`), even while one long
+    kernel compiles, and a last line with the time taken and where the cache is.  When every
+    kernel comes from the cache there is nothing to say unless loading takes that long.
+    ``after_kernel(done, total)`` is called after each kernel.
+    """
+    t0 = time.perf_counter()
+    with _COMPILE_LOCK:
+        todo = [s for s in sets if not s.ready]
+        total = sum(len(s.kernels) for s in todo)
+        if total == 0:
+            return CompileStats(0, 0, 0.0, _cache_dir(sets))
+        progress = _CompileProgress(todo, total, report)
+        with contextlib.ExitStack() as stack:
+            stack.enter_context(event.install_listener("numba:compile", progress))
+            if report is not None:
+                stack.enter_context(Heartbeat(progress.beat, heartbeat_s))
+            for s in todo:
+                for dispatcher, signature in s.kernels:
+                    misses = sum(dispatcher.stats.cache_misses.values())
+                    dispatcher.compile(signature)
+                    dispatcher.disable_compile()  # no variant for whatever types a call brings
+                    progress.compiled += sum(dispatcher.stats.cache_misses.values()) > misses
+                    progress.done += 1
+                    if after_kernel is not None:
+                        after_kernel(progress.done, total)
+                s.ready = True
+        stats = CompileStats(total, progress.compiled, time.perf_counter() - t0, _cache_dir(todo))
+    if report is not None and stats.compiled:
+        if all(s.cached for s in todo):
+            where = f"numba keeps them in {stats.cache_dir}"
+        else:
+            where = ("numba found no writable cache folder: they are compiled again in every run "
+                     "(set NUMBA_CACHE_DIR to a writable folder)")
+        report(f"routing kernels compiled in {stats.seconds:.1f} s; {where}")
+    return stats
+
+
+class _CompileProgress(event.Listener):
+    """Counts the kernels done and says when numba starts compiling (its ``numba:compile`` event)."""
+
+    def __init__(self, sets: Sequence[KernelSet], total: int, report: Report):
+        self.sets, self.total, self.report = sets, total, report
+        self.done = 0
+        self.compiled = 0
+        self.compiling = False
+
+    def on_start(self, ev) -> None:
+        if not self.compiling:
+            self.compiling = True
+            if self.report is not None:
+                about = sum(s.about_s for s in self.sets)
+                self.report(f"compiling the routing kernels ({', '.join(s.name for s in self.sets)}): "
+                            f"once after installing, about {about:.0f} s of CPU")
+
+    def on_end(self, ev) -> None:
+        pass
+
+    def beat(self, elapsed: float) -> None:
+        verb = "compiling" if self.compiling else "loading"
+        self.report(f"{verb} the routing kernels: {self.done}/{self.total}, {elapsed:.0f} s")
+
+
+class KernelPreparation:
+    """:func:`prepare_kernels` in a background thread; :meth:`wait` returns its stats or raises its error."""
+
+    def __init__(self, sets: Sequence[KernelSet], report: Report = None, *, heartbeat_s: float = HEARTBEAT_S):
+        self._result: CompileStats | None = None
+        self._error: BaseException | None = None
+
+        def run() -> None:
+            try:
+                self._result = prepare_kernels(sets, report, heartbeat_s=heartbeat_s)
+            except BaseException as exc:  # handed to wait()
+                self._error = exc
+
+        self._thread = threading.Thread(target=run, name="routing-kernels", daemon=True)
+        self._thread.start()
+
+    def wait(self) -> CompileStats:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._result
