@@ -10,9 +10,10 @@ overlaps other work (the layout).
 
 numba keeps the machine code in its cache: ``NUMBA_CACHE_DIR`` when that is set, else the
 ``__pycache__`` beside the module when it is writable, else the user's cache folder
-(``~/.cache/numba``).  An entry holds the module file's time stamp and size and numba's
-version, so an edit, a reinstall or a numba upgrade compiles afresh.  Where no folder is
-writable at all the kernels are compiled without a cache, in every run, and the report says so.
+(``~/.cache/numba``).  An entry is keyed on a hash of the module's source, numba's version and
+the CPU, so an edit or a numba upgrade compiles afresh and a reinstall of the same code does
+not.  Where no folder is writable at all the kernels are compiled without a cache, in every run,
+and the report says so.
 """
 
 from __future__ import annotations

@@ -23,6 +23,7 @@ from missionplan.routing import (
 )
 from missionplan.routing import _kernels as K
 from missionplan.routing.decompose import link_graph
+from missionplan.routing.jit import prepare_kernels
 from missionplan.scenario import PlannerParams, load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -131,6 +132,7 @@ def test_split_mutation_moves_load_off_the_heavier_vehicle():
     Ds = np.vstack([pts[:, 0], 70.0 - pts[:, 0]])
     seq = np.arange(8, dtype=np.int64)
     one, zero, big = np.ones(2), np.zeros(2), np.full(2, 1e300)
+    prepare_kernels((K.KERNELS,))  # a kernel runs for its declared signature, once compiled
     for _ in range(5):
         splits = np.array([6], dtype=np.int64)
         K.split_mutation(seq, splits, D, Ds, one, zero, big, False, np.empty(2), np.array([9], dtype=np.uint64))
