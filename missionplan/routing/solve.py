@@ -132,13 +132,17 @@ def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
     return s2, p2, val
 
 
-def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, rng, state, deadline):
+def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, rng, state, deadline,
+                           on_kick=None):
     """Record-to-record travel over kicks: the walk accepts a kicked-and-repaired solution
-    within ILS_DEVIATION of the best one found; stops after a share of the kicks without a new best."""
+    within ILS_DEVIATION of the best one found; stops after a share of the kicks without a new best.
+    ``on_kick(k, kicks)`` is called before kick k (progress)."""
     cur_seq, cur_spl = seq, spl
     stall = 0
     kicks = int(FINAL_ILS_PER_GENERATION * G)
-    for _ in range(kicks):
+    for k in range(kicks):
+        if on_kick is not None:
+            on_kick(k, kicks)
         if stall >= max(20, int(FINAL_ILS_STALL_SHARE * kicks)) or (deadline is not None and time.perf_counter() > deadline):
             break
         s2, p2, val = _kick(cur_seq, cur_spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed, state)
@@ -178,7 +182,9 @@ def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, r
 def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, deadline,
                progress_cb=None, share: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """GA on one sub-problem (local indices).  Returns seq, splits and the per-generation history.
-    ``share``: this sub-problem's part of the run's points, and so of the final search's kicks."""
+    ``share``: this sub-problem's part of the run's points, and so of the final search's kicks.
+    ``progress_cb(fraction, phase)``: how far it is, in [0, 1]; with local search the final
+    search counts as the second half (it takes about as long as the GA)."""
     n = D.shape[0]
     m = Ds.shape[0]
     G = params.generations
@@ -187,6 +193,9 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
     local_search = params.local_search and style == STYLE_DEFAULT
     state = np.array([rng.integers(1, 2**63 - 1)], dtype=np.uint64)
     nbr = neighbour_lists(D, NEIGHBOURS)
+    ga_share = 0.5 if local_search else 1.0
+    if progress_cb is not None:
+        progress_cb(0.0, "initial population")
     pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state,
                                                       local_search)
     hb, hm, hw = np.empty(G), np.empty(G), np.empty(G)
@@ -210,7 +219,7 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
             pop_obj[b] = _polish(pop_seq[b], pop_split[b], D, Ds, nbr, inv, dwell, endur, closed)
             hb[done - 1] = pop_obj.min()
         if progress_cb is not None:
-            progress_cb(done, G)
+            progress_cb(ga_share * done / G)
         if deadline is not None and time.perf_counter() > deadline:
             break
     hb, hm, hw = hb[:done], hm[:done], hw[:done]
@@ -228,11 +237,16 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
             if len(starts) == ILS_WALKS:
                 break
         best = math.inf
-        for i in starts:
+        for w, i in enumerate(starts):
+            def on_kick(k, kicks, _w=w):
+                if progress_cb is not None:
+                    progress_cb(ga_share + (1 - ga_share) * (_w + k / max(1, kicks)) / len(starts),
+                                f"final search {_w + 1}/{len(starts)}")
+
             s0, p0 = pop_seq[i].copy(), pop_split[i].copy()
             v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed)
             s0, p0, v0 = _iterated_local_search(s0, p0, v0, share * G / len(starts), D, Ds, nbr, inv, dwell,
-                                                endur, closed, rng, state, deadline)
+                                                endur, closed, rng, state, deadline, on_kick)
             if v0 < best - 1e-9:
                 seq, spl, best = s0, p0, v0
         if len(hb):
@@ -356,6 +370,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             starts.append(v.start)
         start_node[i] = n + starts.index(v.start)
     xy = np.vstack([problem.points, np.array(starts, dtype=float)])
+    if progress is not None:
+        progress(0, n, "travel costs around the obstacles")
     cm = build_cost_matrix(xy, problem.obstacles, area=problem.area, margin_nmi=problem.safety_margin_nmi,
                            mode=problem.cost_mode,
                            alpha=problem.penalty_alpha, n_points=n)
@@ -384,9 +400,10 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             remaining = max(0.0, deadline - time.perf_counter())
             sub_deadline = time.perf_counter() + remaining * len(pts) / max(1, total - done_pts)
 
-        def cb(done, G, _base=done_pts, _n=len(pts)):
+        def cb(fraction, phase="", _base=done_pts, _n=len(pts)):
             if progress is not None:
-                progress(_base + int(_n * done / G), total, f"routing {len(pts)} points, {len(s.vehicles)} vehicle(s)")
+                text = f"routing {len(pts)} points, {len(s.vehicles)} vehicle(s)" + (f", {phase}" if phase else "")
+                progress(_base + int(_n * fraction), total, text)
 
         seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, bool(problem.closed), params, style, rng, sub_deadline, cb,
                                           share=len(pts) / total)
