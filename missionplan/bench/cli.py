@@ -57,6 +57,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise BenchInputError(f"--runs must be an integer >= 1, got {args.runs}")
     total = len(make_cases(instances, args.runs, args.seed, overrides))
+    # Compiled here once (the first run after an install), the kernels load from numba's cache in every worker.
+    from ..routing import prepare_routing
+
+    prepare_routing(report=None if args.quiet else note)
     bar = Progress("bench", total, quiet=args.quiet, interval=0.0)
     results = run_bench(instances, args.runs, jobs=args.jobs, seed=args.seed, planner_overrides=overrides,
                         progress=lambda done, n, text: bar.update(done, text))

@@ -1,19 +1,19 @@
 """Compiling the routing kernels with numba: once after an install, with progress, only what a run uses.
 
 Every kernel declares the one signature it is compiled for (without one, numba compiles a
-variant for each mix of argument types it meets).  The kernels of a module form a
-:class:`KernelSet`, compiled in the order they are defined, a kernel after the ones it calls, and from then on it
-refuses other argument types (numba's "No matching definition" TypeError) rather than compile a
-variant.  :func:`prepare_kernels` compiles or loads whole sets, reporting
-progress; :class:`KernelPreparation` does it in a background thread, so that the compile
-overlaps other work (the layout).
+variant for each mix of argument types it meets: int32 against int64, each literal constant).
+The kernels of a module form a :class:`KernelSet`.  :func:`prepare_kernels` compiles (or loads)
+whole sets in the order their kernels are defined, a kernel after the ones it calls, with
+progress; from then on a kernel refuses other argument types (numba's "No matching definition"
+TypeError) rather than compile a variant.  :class:`KernelPreparation` does the same in a
+background thread, so that the compile overlaps other work (the layout).
 
 numba keeps the machine code in its cache: ``NUMBA_CACHE_DIR`` when that is set, else the
 ``__pycache__`` beside the module when it is writable, else the user's cache folder
-(``~/.cache/numba``).  An entry is keyed on a hash of the module's source, numba's version and
-the CPU, so an edit or a numba upgrade compiles afresh and a reinstall of the same code does
-not.  Where no folder is writable at all the kernels are compiled without a cache, in every run,
-and the report says so.
+(``~/.cache/numba``): numba's own search order.  An entry is keyed on a hash of the module's
+source, numba's version and the CPU, so an edit or a numba upgrade compiles afresh.  Where no
+folder is writable at all the kernels are compiled without a cache, in every run, and the
+report says so.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ _COMPILE_LOCK = threading.RLock()
 class KernelSet:
     """The kernels of one module, each with its one signature.
 
-    ``about_s`` is the set's compile time on one idle core of the machine the figures in the
-    README come from (``benchmarks/first_run.py`` measures it), for the first-run message.
+    ``about_s``: the CPU seconds the set takes to compile, as ``benchmarks/first_run.py``
+    measured them for the README, for the first-run message.
     """
 
     def __init__(self, name: str, about_s: float):
