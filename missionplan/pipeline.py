@@ -234,6 +234,7 @@ def plan(
     First the preflight (:mod:`missionplan.preflight`) sizes the plan and refuses one the planner or
     the vehicles cannot take; a simplified polygon or geofence is reported on stderr and in ``notes``.
     """
+    note(f"planning {scenario.name} ...", quiet=quiet)  # before the imports (numba): a busy machine takes seconds
     from .capacity import check_mission_fits
     from .fence import check_routes_inside
     from .layout import make_layout
@@ -251,7 +252,6 @@ def plan(
     seconds["preflight"] = time.perf_counter() - t
     # The routing kernels compile (first run after an install) or load in the background while the layout runs.
     kernels = prepare_routing(scenario.planner, report=None if quiet else note, background=True)
-    note(f"laying out detection points for {scenario.name} ...", quiet=quiet)
     t = time.perf_counter()
     with contextlib.nullcontext() if quiet else Heartbeat(lambda s: note(f"laying out detection points: {s:.0f} s")):
         layout = make_layout(scenario, seed=seed)
