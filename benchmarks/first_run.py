@@ -1,18 +1,18 @@
 """The first run after install against a warm one: numba compile time, and the longest silence.
 
-    python benchmarks/first_run.py [SCENARIO] [--only plan|demo] [--warm-repeat 1]
+    python benchmarks/first_run.py [SCENARIO] [--only plan|demo] [--warm-repeat 1] [--json OUT]
 
 Runs, each in a fresh process, ``missionplan plan SCENARIO -o TMP`` and then
 ``dispatch demo SCENARIO -o TMP``, first with an empty numba cache (``NUMBA_CACHE_DIR`` set to
 a new temporary folder: what a user meets right after ``pip install``), then again with the
 cache that run left ("warm").  Progress stays on, as a user sees it.  For each run it prints
-the wall time, the seconds numba spent compiling (from numba's own ``numba:compile`` events,
-recorded inside the child process), and the longest time with no new line on stderr (process
-start to the first line and the last line to the exit included).  For the cold runs it breaks
-the compile seconds down by kernel module and lists the kernels that took longest ("self":
-without the kernels compiled inside them; one kernel compiled for several argument types
-counts each).
-"""
+the wall and CPU time of the process, the wall and CPU seconds numba spent compiling (from
+numba's own ``numba:compile`` events, recorded inside the child process), and the longest time
+with no new line on stderr (process start to the first line and the last line to the exit
+included).  For the cold runs it breaks the compile time down by kernel module (a module's
+kernels with the numba helpers compiled for them) and lists the functions that took longest
+("self": without the functions compiled inside them; a function compiled for several argument
+types counts each).  CPU seconds are the steadier figure on a shared machine."""
 
 from __future__ import annotations
 
@@ -40,17 +40,19 @@ records, stacks = [], {}
 
 class _Recorder(event.Listener):
     def on_start(self, ev):
-        stacks.setdefault(threading.get_ident(), []).append([time.perf_counter(), 0.0])
+        stacks.setdefault(threading.get_ident(), []).append([time.perf_counter(), time.thread_time(), 0.0, 0.0])
 
     def on_end(self, ev):
         stack = stacks[threading.get_ident()]
-        t0, nested = stack.pop()
-        took = time.perf_counter() - t0
+        t0, c0, nested, nested_cpu = stack.pop()
+        took, cpu = time.perf_counter() - t0, time.thread_time() - c0
         if stack:
-            stack[-1][1] += took
+            stack[-1][2] += took
+            stack[-1][3] += cpu
         f = ev.data["dispatcher"].py_func
         records.append({"kernel": f.__name__, "module": f.__module__, "args": str(ev.data["args"]),
-                        "seconds": took, "self": took - nested, "top": not stack})
+                        "seconds": took, "self": took - nested, "cpu": cpu, "self_cpu": cpu - nested_cpu,
+                        "top": not stack})
 
 event.register("numba:compile", _Recorder())
 atexit.register(lambda: open(os.environ["FIRST_RUN_EVENTS"], "w").write(json.dumps(records)))
@@ -92,11 +94,13 @@ def run(argv: list[str], cache_dir: Path) -> dict:
     gap, where = max(gaps)
     before = stamps[where - 1][1] if where >= 1 else "(process start)"
     return {"wall": wall, "cpu": cpu, "records": records, "silence": gap, "silence_after": before.strip()[:70],
-            "lines": len(stamps), "compile": sum(r["seconds"] for r in records if r["top"])}
+            "lines": len(stamps), "compile": sum(r["seconds"] for r in records if r["top"]),
+            "compile_cpu": sum(r["cpu"] for r in records if r["top"])}
 
 
 def print_run(name: str, r: dict) -> None:
-    print(f"{name:<12}{r['wall']:>9.1f}{r['cpu']:>8.1f}{r['compile']:>11.1f}{len(r['records']):>10}{r['silence']:>10.1f}"
+    print(f"{name:<12}{r['wall']:>9.1f}{r['cpu']:>8.1f}{r['compile']:>11.1f}{r['compile_cpu']:>8.1f}"
+          f"{len(r['records']):>10}{r['silence']:>10.1f}"
           f"{r['lines']:>7}   {r['silence_after']}")
 
 
@@ -104,20 +108,23 @@ def print_breakdown(name: str, r: dict, top: int) -> None:
     if not r["records"]:
         print(f"\n{name}: nothing compiled")
         return
-    by_module: dict[str, list[float]] = defaultdict(lambda: [0.0, 0])
+    by_module: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0, 0])
     for rec in r["records"]:
-        by_module[rec["module"]][0] += rec["self"]
-        by_module[rec["module"]][1] += 1
-    print(f"\n{name}: compile seconds by kernel module (self time, compilations)")
-    for mod, (sec, count) in sorted(by_module.items(), key=lambda kv: -kv[1][0]):
-        print(f"  {mod:<44}{sec:>8.1f}{count:>6}")
+        if rec["top"]:  # numba's own helpers compiled for a kernel count with the kernel
+            by_module[rec["module"]][0] += rec["seconds"]
+            by_module[rec["module"]][1] += rec["cpu"]
+            by_module[rec["module"]][2] += 1
+    print(f"\n{name}: compile seconds by kernel module (wall, CPU, kernels compiled)")
+    for mod, (sec, cpu, count) in sorted(by_module.items(), key=lambda kv: -kv[1][1]):
+        print(f"  {mod:<44}{sec:>8.1f}{cpu:>8.1f}{count:>6}")
     per_kernel: dict[str, list] = defaultdict(lambda: [0.0, 0])
     for rec in r["records"]:
-        per_kernel[rec["kernel"]][0] += rec["self"]
+        per_kernel[rec["kernel"]][0] += rec["self_cpu"]
         per_kernel[rec["kernel"]][1] += 1
-    print(f"{name}: the {top} kernels that took longest (self seconds, type specialisations)")
-    for k, (sec, count) in sorted(per_kernel.items(), key=lambda kv: -kv[1][0])[:top]:
-        print(f"  {k:<44}{sec:>8.1f}{count:>6}")
+    print(f"{name}: the {top} functions that took longest to compile (CPU seconds without the functions "
+          "compiled inside them, type specialisations)")
+    for k, (cpu, count) in sorted(per_kernel.items(), key=lambda kv: -kv[1][0])[:top]:
+        print(f"  {k:<44}{cpu:>8.1f}{count:>6}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,8 +144,8 @@ def main(argv: list[str] | None = None) -> int:
             "plan": ["missionplan", "plan", scenario, "-o", str(tmp / "plan")],
             "demo": ["dispatch", "demo", scenario, "-o", str(tmp / "demo")],
         }
-        print(f"{'run':<12}{'wall s':>9}{'cpu s':>8}{'compile s':>11}{'compiled':>10}{'silence s':>10}{'lines':>7}   "
-              "longest silence after")
+        print(f"{'run':<12}{'wall s':>9}{'cpu s':>8}{'compile s':>11}{'cpu s':>8}{'compiled':>10}{'silence s':>10}"
+              f"{'lines':>7}   longest silence after")
         for name, argv_ in commands.items():
             if args.only and name != args.only:
                 continue
@@ -150,8 +157,9 @@ def main(argv: list[str] | None = None) -> int:
             results[f"{name} warm"] = warm
             print_run(f"{name} warm", warm)
             print(f"{'':<12}cold / warm = {cold['wall'] / warm['wall']:.2f}")
-    print("wall = the whole process, cpu = its user + system CPU seconds; compile = seconds inside numba compilations (nested ones counted once); "
-          "silence = longest time with no new stderr line")
+    print("wall = the whole process, cpu = its user + system CPU seconds; compile = wall and CPU seconds inside "
+          "numba compilations (nested ones counted once), compiled = functions numba compiled (its own helpers "
+          "included); silence = longest time with no new stderr line")
     for name, r in results.items():
         if name.endswith("cold"):
             print_breakdown(name, r, args.top)
