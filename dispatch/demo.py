@@ -59,11 +59,12 @@ def _held_matches_plan(mock, mission) -> bool:
 
 
 @contextlib.contextmanager
-def demo_fleet(result, out: Path, *, loss: float = 0.0, record: str | None = None, **options):
+def demo_fleet(result, out: Path, *, loss: float = 0.0, record: str | None = None, quiet: bool = True, **options):
     """The demo's output folder, built beside ``out`` and swapped in at the end, with the plan
     written to it, and one mock vehicle per planned vehicle (system ids 1, 2, ... in plan order;
     flavour and MAV_TYPE from its class, home at its start; ``options`` go to each) on one loop,
-    recording what they fly in the folder's ``record`` subfolder if one is named.
+    recording what they fly in the folder's ``record`` subfolder if one is named.  Unless
+    ``quiet``, writing the plan says so on stderr.
     Yields ``(folder, {name: MockVehicle}, Fleet)``."""
     from sitl_mocks import Faults, MockVehicle
     from sitl_mocks.loop import EventLoop
@@ -99,7 +100,7 @@ def run_demo(scenario_path: str | Path, out_dir: str | Path, *, seed: int | None
     out = Path(out_dir)
     check_replaceable_dir(out, what="a demo output", allowed=_is_demo_output_file)
     result = plan(scenario, seed=seed, quiet=quiet)
-    with demo_fleet(result, out, loss=loss) as (tmp, mocks, fleet):
+    with demo_fleet(result, out, loss=loss, quiet=quiet) as (tmp, mocks, fleet):
         (tmp / FLEET_FILE).write_text(fleet_toml(fleet))
         missions = {vp.name: vp.mission for vp in result.vehicles}
         report = upload_fleet(missions, fleet, backend=backend, timeout=timeout, retries=retries,

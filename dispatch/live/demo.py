@@ -78,7 +78,7 @@ def run_flying_demo(scenario_path: str | Path, out_dir: str | Path, *, flights=(
     events = [parse_flight(kind, text, mission_s) for kind, text in flights]
     schedule = [FlightEvent(kind, system_id[name], at) for kind, name, at in events]
     scale = time_scale or max(1.0, max(mission_s.values()) / DEMO_SECONDS)
-    with demo_fleet(result, out, loss=loss, time_scale=scale, arming_required=True, schedule=schedule,
+    with demo_fleet(result, out, loss=loss, quiet=quiet, time_scale=scale, arming_required=True, schedule=schedule,
                     position_noise_m=noise_m, record=RECORD_DIR) as (tmp, mocks, fleet):
         s = DEMO_SETTINGS
         (tmp / FLEET_FILE).write_text(fleet_toml(fleet) + "\n[operations]  # for a mock fleet at "
