@@ -92,8 +92,10 @@ _REPEATABLE = frozenset({"MISSION_ITEM_INT", "MISSION_REQUEST_INT", "MISSION_COU
 class MavsdkVehicle(PymavlinkVehicle):
     """Heartbeat and clash bookkeeping from the hub; transfers by MAVSDK."""
 
-    def __init__(self, hub, link: VehicleLink, *, timeout: float, retries: int, adaptive: bool):
-        super().__init__(hub, link, timeout=timeout, retries=retries, adaptive=adaptive)
+    def __init__(self, hub, link: VehicleLink, *, timeout: float, retries: int, adaptive: bool,
+                 deadline: float | None = None):
+        # MAVSDK's own transfers end after its fixed retries; ``deadline`` bounds ours (heartbeat, clear)
+        super().__init__(hub, link, timeout=timeout, retries=retries, adaptive=adaptive, deadline=deadline)
         mavsdk, self._mr = _import()
         self._sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_manual(hub.gcs_sysid, GCS_COMPONENT_ID, True))
         lib = self._sdk._lib
@@ -167,7 +169,7 @@ class MavsdkVehicle(PymavlinkVehicle):
             progress(what, len(items), len(items))
         return len(items)
 
-    def download(self, mission_type, progress=None):
+    def download(self, mission_type, progress=None, expected: int | None = None):  # MAVSDK reads all
         return self._blocking_download(mission_type, progress)
         yield  # a job that never waits: MAVSDK blocks this thread
 
@@ -231,12 +233,13 @@ class MavsdkSession(PymavlinkSession):
     name = "mavsdk"
     threaded = True
 
-    def __init__(self, fleet: Fleet, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False):
+    def __init__(self, fleet: Fleet, *, timeout: float = 1.5, retries: int = 5, adaptive: bool = False,
+                 deadline: float | None = None):
         if adaptive:
             raise FleetFileError("MAVSDK's timeout is one fixed value; the adaptive timer needs "
                                  "--backend pymavlink", key="--adaptive")
         _import()
-        super().__init__(fleet, timeout=timeout, retries=retries, adaptive=adaptive)
+        super().__init__(fleet, timeout=timeout, retries=retries, adaptive=adaptive, deadline=deadline)
         self._vehicles: list[MavsdkVehicle] = []
         self._lock = threading.Lock()
 

@@ -11,6 +11,8 @@ import sys
 
 from missionplan.atomic import write_text_atomic
 
+from .report import check_writable_file
+
 
 def _names(text: str | None) -> list[str] | None:
     if not text:
@@ -23,12 +25,24 @@ def cmd_upload(args: argparse.Namespace) -> int:
     from .runner import _stderr_progress, upload_fleet
 
     fleet = load_fleet(args.fleet)
+    if args.report:
+        check_writable_file(args.report, key="--report")  # before any vehicle is touched
     report = upload_fleet(args.plan_dir, fleet, timeout=args.timeout, retries=args.retries, adaptive=args.adaptive,
                           verify=not args.no_verify, start=args.start, backend=args.backend,
                           progress=_stderr_progress(args.quiet), only=_names(args.only),
-                          heartbeat_timeout=args.heartbeat_timeout, boot_wait=args.boot_wait)
-    if args.report:
-        write_text_atomic(args.report, report.to_json())
+                          heartbeat_timeout=args.heartbeat_timeout, boot_wait=args.boot_wait,
+                          deadline=args.deadline)
+    status = _print_upload(args, report)
+    if args.report:  # after the results are out: a failure here cannot hide them
+        try:
+            write_text_atomic(args.report, report.to_json())
+        except OSError as exc:
+            print(f"dispatch: error: {args.report}: --report: cannot write: {exc.strerror or exc}", file=sys.stderr)
+            return 2
+    return status
+
+
+def _print_upload(args: argparse.Namespace, report) -> int:
     for w in report.warnings:
         print(f"dispatch: warning: {w}", file=sys.stderr)
     for v in report.vehicles:
@@ -56,7 +70,7 @@ def cmd_download(args: argparse.Namespace) -> int:
     missions, failures = download_fleet(args.fleet, args.output, timeout=args.timeout, retries=args.retries,
                                         adaptive=args.adaptive, backend=args.backend, only=_names(args.only),
                                         heartbeat_timeout=args.heartbeat_timeout,
-                                        progress=_stderr_progress(args.quiet))
+                                        progress=_stderr_progress(args.quiet), deadline=args.deadline)
     for name, m in missions.items():
         print(f"{name}: {len(m.items)} mission items, {sum(len(p.vertices) for p in m.fence_polygons)} fence vertices, "
               f"{len(m.rally_points)} rally points -> {args.output}/{name}.plan, {name}.waypoints")
@@ -69,7 +83,7 @@ def cmd_clear(args: argparse.Namespace) -> int:
     from .runner import clear_fleet
 
     results = clear_fleet(args.fleet, timeout=args.timeout, retries=args.retries, backend=args.backend,
-                          only=_names(args.only), heartbeat_timeout=args.heartbeat_timeout)
+                          only=_names(args.only), heartbeat_timeout=args.heartbeat_timeout, deadline=args.deadline)
     for name, reason in results.items():
         print(f"{name}: {'cleared' if not reason else 'FAILED: ' + reason}")
     return 1 if any(results.values()) else 0
@@ -140,10 +154,14 @@ def _common(p: argparse.ArgumentParser, *, transfers: bool = True, progress: boo
                    help="how long to wait for each vehicle's heartbeat (default 5)")
     if transfers:
         p.add_argument("--timeout", type=_positive, default=1.5, metavar="S",
-                       help="per-item timeout in seconds (default 1.5, as QGroundControl)")
-        p.add_argument("--retries", type=_count, default=5, metavar="N", help="retries per item (default 5)")
+                       help="longest wait for each answer in seconds (default 1.5, as QGroundControl); "
+                            "sooner at the link's measured pace")
+        p.add_argument("--retries", type=_count, default=5, metavar="N",
+                       help="timeouts in a row before a transfer fails (default 5)")
         p.add_argument("--adaptive", action="store_true",
-                       help="derive the timeout from measured round trips (slow radios, lossy links)")
+                       help="let the wait grow beyond --timeout with measured round trips (slow radios)")
+        p.add_argument("--deadline", type=_positive, default=None, metavar="S",
+                       help="most seconds any one transfer may take (default: --timeout x (items + retries + 1))")
         p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                        help="protocol implementation (default pymavlink)")
     if progress:

@@ -8,7 +8,11 @@ connection = "udpout:127.0.0.1:14560"    # udpin:, udpout:, tcp:, tcpin:
 system_id = 1
 component_id = 1                         # optional
 signing_key = "00ff…"                    # optional, 32 bytes as 64 hex digits
+capacity = {mission = 1312, fence = 168, rally = 100}   # optional: more (or less) than its firmware's usual
 ```
+
+Vehicle names become file names (``dispatch download``), so they follow the
+scenario's rule for names (:func:`missionplan.scenario.check_name`).
 
 Several vehicles may share one ``udpin``/``tcpin`` listening port; they are
 told apart by system id, so two vehicles on one link with one system id are
@@ -17,6 +21,7 @@ rejected here.
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +63,7 @@ class VehicleLink:
     system_id: int
     component_id: int = 1
     signing_key: bytes | None = None
+    capacity: tuple[tuple[str, int], ...] = ()  # (mission type name, items): see dispatch.capacity
 
     @property
     def endpoint(self) -> Endpoint:
@@ -144,7 +150,29 @@ def parse_signing_key(value: object, *, file: object = None, key: str | None = N
 
 _TOP_KEYS = {"gcs", "vehicles", "operations"}  # [operations]: dispatch run's thresholds (dispatch.live.settings)
 _GCS_KEYS = {"system_id"}
-_VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key"}
+_VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key", "capacity"}
+_CAPACITY_KEYS = ("mission", "fence", "rally")
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def check_vehicle_name(name: object, *, file: object = None) -> str:
+    """A vehicle name is a file name: the scenario's rule (1-64 letters, digits, '-' and '_', no device names)."""
+    from missionplan.errors import ScenarioError
+    from missionplan.scenario import check_name
+
+    shown = name if isinstance(name, str) and _BARE_KEY.fullmatch(name) else f'"{name}"'  # as TOML quotes it
+    try:
+        return check_name(name, key=f"vehicles.{shown}")
+    except ScenarioError as exc:
+        raise FleetFileError(exc.problem, file=file, key=exc.key) from None
+
+
+def parse_capacity(value: object, *, file: object = None, key: str) -> tuple[tuple[str, int], ...]:
+    if not isinstance(value, dict):
+        raise FleetFileError("must be a table like {mission = 655, fence = 84, rally = 50}", file=file, key=key)
+    _unknown(value, set(_CAPACITY_KEYS), file=file, prefix=key + ".")
+    return tuple((k, _int_in(value[k], 0, 65535, file=file, key=f"{key}.{k}")) for k in _CAPACITY_KEYS
+                 if k in value)
 
 
 def _unknown(keys, allowed, *, file, prefix, required=()) -> None:
@@ -173,6 +201,7 @@ def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
                              key="vehicles")
     links: list[VehicleLink] = []
     for name, table in vehicles.items():
+        check_vehicle_name(name, file=file)
         prefix = f"vehicles.{name}."
         if not isinstance(table, dict):
             raise FleetFileError("must be a table", file=file, key=f"vehicles.{name}")
@@ -182,7 +211,9 @@ def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
         compid = _int_in(table.get("component_id", 1), 0, 255, file=file, key=prefix + "component_id")
         key = table.get("signing_key")
         key_bytes = None if key is None else parse_signing_key(key, file=file, key=prefix + "signing_key")
-        links.append(VehicleLink(str(name), table["connection"], sysid, compid, key_bytes))
+        capacity = parse_capacity(table["capacity"], file=file, key=prefix + "capacity") if "capacity" in table \
+            else ()
+        links.append(VehicleLink(str(name), table["connection"], sysid, compid, key_bytes, capacity))
     return Fleet(tuple(links), gcs_sysid, file)
 
 
@@ -193,6 +224,7 @@ def check_fleet(fleet: Fleet) -> None:
     by_link: dict[Endpoint, dict[int, str]] = {}
     keys_by_link: dict[Endpoint, bytes | None] = {}
     for v in fleet.vehicles:
+        check_vehicle_name(v.name, file=file)
         key = f"vehicles.{v.name}"
         if v.name in seen_names:
             raise FleetFileError("vehicle listed twice", file=file, key=key)

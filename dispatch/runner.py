@@ -20,6 +20,7 @@ from typing import Callable, Mapping
 from missionplan.atomic import atomic_output_dir, check_replaceable_dir, safe_child
 from missionplan.mission import Autopilot, Mission, MissionType, wire_items
 
+from .capacity import Capacity, firmware_capacity, misfit
 from .compare import mission_difference
 from .convert import mission_from_wire
 from .jobs import JobFailed
@@ -31,6 +32,7 @@ ProgressFn = Callable[[str, str, int, int], None]  # (vehicle, phase, done, tota
 BACKENDS = ("pymavlink", "mavsdk")
 CLASH_LISTEN_S = 1.2  # a heartbeat period (1 s) and some
 BOOT_RETRY_S = 1.0  # between uploads to a vehicle whose storage is not ready (NO_SPACE after boot)
+JUST_BOOTED_S = 60.0  # a NO_SPACE this soon after boot is storage not yet ready (SITL: several seconds)
 
 
 def _autopilot_name(code: int | None) -> str:
@@ -40,15 +42,16 @@ def _autopilot_name(code: int | None) -> str:
     return f"{entry.name} ({code})" if entry is not None else str(code)
 
 
-def open_session(fleet: Fleet, backend: str, *, timeout: float, retries: int, adaptive: bool):
+def open_session(fleet: Fleet, backend: str, *, timeout: float, retries: int, adaptive: bool,
+                 deadline: float | None = None):
     if backend == "pymavlink":
         from .backend_pymavlink import PymavlinkSession
 
-        return PymavlinkSession(fleet, timeout=timeout, retries=retries, adaptive=adaptive)
+        return PymavlinkSession(fleet, timeout=timeout, retries=retries, adaptive=adaptive, deadline=deadline)
     if backend == "mavsdk":
         from .backend_mavsdk import MavsdkSession
 
-        return MavsdkSession(fleet, timeout=timeout, retries=retries, adaptive=adaptive)
+        return MavsdkSession(fleet, timeout=timeout, retries=retries, adaptive=adaptive, deadline=deadline)
     raise FleetFileError(f"unknown backend {backend!r} (use {' or '.join(BACKENDS)})", key="--backend")
 
 
@@ -123,7 +126,8 @@ class _Failed(Exception):
     pass
 
 
-def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int, verify: bool, progress) -> str:
+def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int, verify: bool, progress,
+                  capacity: Capacity | None = None) -> str:
     """Fence or rally: returns its status; a vehicle without support is reported, not failed.
 
     With nothing of this type in the plan, an empty upload clears what the vehicle holds ("cleared");
@@ -140,6 +144,9 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int
         if exc.kind == "unsupported" or (exc.kind == "partial" and exc.at_item == 0):
             acc.notes.append(f"{label} not supported by the vehicle ({exc.reason}); not uploaded")
             return "unsupported"
+        if exc.kind == "no_space":
+            raise _Failed((yield from _no_space_reason(vehicle, exc, capacity, len(items), mission_type, 0.0))) \
+                from None
         # A lost final ACK after every item went out (ArduPilot does not ACK a repeated last
         # item): as for the mission, only the read-back can tell.
         if not (exc.kind == "timeout" and exc.at_item == len(items) and verify):
@@ -148,8 +155,14 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int
     if not verify:
         return "uploaded" if items else "cleared"
     try:
-        got = yield from vehicle.download(mission_type, progress)
+        got = yield from vehicle.download(mission_type, progress, expected=len(items) if items else None)
     except TransferError as exc:
+        if exc.kind == "mismatch":
+            if exc.at_item == 0:  # the count it holds
+                acc.notes.append(f"{label} not supported by the vehicle (it reports 0 {label} items after the "
+                                 "upload)")
+                return "unsupported"
+            raise _Failed(f"{label} verification failed: {exc.reason}") from None
         if exc.kind == "unsupported":
             if items:
                 acc.notes.append(f"{label} not supported by the vehicle ({exc.reason})")
@@ -168,22 +181,51 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int
     return "verified"
 
 
-def _upload_with_boot_wait(vehicle, items, progress, boot_wait: float):
+def _capacity_of(link, autopilot: int, vehicle_type: int) -> Capacity | None:
+    base = firmware_capacity(autopilot, vehicle_type)
+    return base.with_overrides(dict(link.capacity)) if base is not None else None
+
+
+def _no_space_reason(vehicle, exc: TransferError, capacity: Capacity | None, count: int, mission_type: int,
+                     boot_wait: float):
+    """Job: why a vehicle answered NO_SPACE to a plan that fits its firmware, in words: its storage is not
+    ready yet (right after boot, as ArduPilot SITL for several seconds), or it holds less than usual."""
+    uptime = yield from vehicle.uptime(min(2.0, max(0.3, 2 * vehicle.timer_value)))
+    label = mission_type_name(mission_type)
+    if uptime is not None and uptime < JUST_BOOTED_S:
+        tail = (f"still refused after waiting --boot-wait {boot_wait:g} s" if boot_wait > 0 else
+                "upload again with --boot-wait 10 to keep retrying for 10 s")
+        return (f"{exc.reason} {uptime:.0f} s after the vehicle booted: its {label} storage is not ready yet "
+                f"(ArduPilot refuses uploads for several seconds after start-up); {tail}")
+    usual = (f", though one running {capacity.firmware} holds {capacity.limit(mission_type)}" if capacity else "")
+    when = f"it booted {uptime:.0f} s ago" if uptime is not None else "its time since boot is unknown"
+    return f"{exc.reason}: the vehicle cannot hold {count} {label} items{usual} ({when}); its {label} was not replaced"
+
+
+def _upload_with_boot_wait(vehicle, items, progress, boot_wait: float, capacity: Capacity | None):
     """Job: the mission upload, retried while a just-booted vehicle answers NO_SPACE, for up to ``boot_wait`` s."""
     give_up = time.monotonic() + boot_wait
     while True:
         try:
             return (yield from vehicle.upload(items, MissionType.MISSION, progress))
         except TransferError as exc:
-            if exc.kind != "no_space" or time.monotonic() + BOOT_RETRY_S > give_up:
-                if exc.kind == "no_space" and boot_wait > 0:
-                    exc.reason += f" (still refused after waiting {boot_wait:g} s)"
+            if exc.kind != "no_space":
+                raise
+            if time.monotonic() + BOOT_RETRY_S > give_up:
+                exc.reason = yield from _no_space_reason(vehicle, exc, capacity, len(items), MissionType.MISSION,
+                                                         boot_wait)
                 raise
         if progress is not None:
             progress("vehicle storage not ready (NO_SPACE), waiting", 0, 1)
         end = time.monotonic() + BOOT_RETRY_S
         while time.monotonic() < end:
             yield end - time.monotonic()
+
+
+def _with_signing_problem(vehicle, reason: str) -> str:
+    """A vehicle that seems silent or deaf because of MAVLink 2 signing: say so."""
+    problem = vehicle.signing_problem()
+    return f"{reason}: {problem}" if problem else reason
 
 
 def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, heartbeat_timeout: float,
@@ -215,13 +257,17 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         clash = vehicle.clash()
         if clash:
             raise _Failed(clash)
+        items = wire_items(mission, MissionType.MISSION)
+        capacity = _capacity_of(link, hb.autopilot, hb.vehicle_type)
+        problem = misfit(mission, capacity, len(items)) if capacity is not None else None
+        if problem:
+            raise _Failed(f"the plan does not fit the vehicle: {problem}; nothing was sent")
         reboots_before = vehicle.reboots()
         vehicle.expect_readback(verify)
-        items = wire_items(mission, MissionType.MISSION)
         acc.mission = "failed"  # until the upload (and the read-back) say otherwise
         ack_missing = False
         try:
-            yield from _upload_with_boot_wait(vehicle, items, prog, boot_wait)
+            yield from _upload_with_boot_wait(vehicle, items, prog, boot_wait, capacity)
         except TransferError as exc:
             # A lost final ACK after every item went out: only the read-back can tell.
             if exc.kind == "timeout" and exc.at_item == len(items) and verify:
@@ -231,8 +277,10 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
                 raise _Failed(exc.reason) from None
         if verify:
             try:
-                got = yield from vehicle.download(MissionType.MISSION, prog)
+                got = yield from vehicle.download(MissionType.MISSION, prog, expected=len(items))
             except TransferError as exc:
+                if exc.kind == "mismatch":
+                    raise _Failed(f"mission verification failed: {exc.reason}") from None
                 raise _Failed(f"mission verify: {exc.reason}") from None
             diff = mission_difference(items, got, autopilot=mission.autopilot)
             if diff is not None:
@@ -246,8 +294,8 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         # rally points) clears the vehicle's old one, which could belong to another area.
         fence, rally = wire_items(mission, MissionType.FENCE), wire_items(mission, MissionType.RALLY)
         acc.fence_items, acc.rally_items = len(fence), len(rally)
-        acc.fence = yield from _upload_extra(vehicle, acc, mission, fence, MissionType.FENCE, verify, prog)
-        acc.rally = yield from _upload_extra(vehicle, acc, mission, rally, MissionType.RALLY, verify, prog)
+        acc.fence = yield from _upload_extra(vehicle, acc, mission, fence, MissionType.FENCE, verify, prog, capacity)
+        acc.rally = yield from _upload_extra(vehicle, acc, mission, rally, MissionType.RALLY, verify, prog, capacity)
         if start:
             first = 1 if mission.has_home_item else 0
             try:
@@ -263,7 +311,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         prog("done", 1, 1)
         return acc.report(vehicle, True, "", time.perf_counter() - t0)
     except _Failed as exc:
-        reason = str(exc)
+        reason = _with_signing_problem(vehicle, str(exc))
         if reboots_before is not None and "timeout" in reason:
             # A vehicle that restarts mid-transfer just goes quiet; its clock tells, once it is back.
             if (yield from vehicle.wait_reboot(reboots_before, 2.5)):
@@ -299,7 +347,7 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
                  timeout: float = 1.5, retries: int = 5, adaptive: bool = False, verify: bool = True,
                  start: bool = False, backend: str = "pymavlink", progress: ProgressFn | None = None,
                  only: list[str] | None = None, heartbeat_timeout: float = 5.0,
-                 boot_wait: float = 0.0) -> FleetReport:
+                 boot_wait: float = 0.0, deadline: float | None = None) -> FleetReport:
     """Upload every vehicle's mission (and fence and rally points) concurrently; verify each by read-back.
 
     ``missions`` is ``{vehicle name: Mission}`` or a plan output folder.  ``progress`` is
@@ -309,6 +357,13 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     plan without a fleet entry are listed in ``FleetReport.skipped`` and make the report not
     ``ok``, unless ``only`` names the vehicles to upload; fleet vehicles the plan does not have
     raise :class:`~dispatch.fleet.FleetFileError`.
+
+    Every transfer (each upload, each read-back) has an overall budget of ``timeout`` x
+    (``retries`` + 1 + 3 x (items + 1)) seconds (:func:`dispatch.protocol.transfer_budget`), or
+    ``deadline`` seconds when given, so that a vehicle that keeps a transfer going cannot keep it
+    going for ever.  A plan larger than its firmware holds (:mod:`dispatch.capacity`, or the
+    fleet file's ``capacity``) raises :class:`~missionplan.errors.MissionFileError` before any
+    vehicle is touched.
     """
     fleet = _as_fleet(fleet).only(only)
     source = None
@@ -320,9 +375,13 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
         raise FleetFileError("must be positive", key="--timeout")
     if retries < 0:
         raise FleetFileError("must be 0 or more", key="--retries")
+    if deadline is not None and not deadline > 0:
+        raise FleetFileError("must be positive", key="--deadline")
+    check_plans_fit(missions, fleet, plan_source=source)
     skipped = tuple(n for n in missions if n not in fleet.by_name()) if not only else ()
     t0 = time.perf_counter()
-    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
+    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive,
+                      deadline=deadline) as session:
         vehicles = [session.vehicle(link) for link in fleet.vehicles]
         jobs = [(v, _upload_one(v, link, missions[link.name], verify=verify, start=start,
                                 heartbeat_timeout=heartbeat_timeout, progress=progress, boot_wait=boot_wait))
@@ -336,6 +395,22 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     return FleetReport(reports, time.perf_counter() - t0, backend, tuple(warnings), skipped)
 
 
+def check_plans_fit(missions: Mapping[str, Mission], fleet: Fleet, *, plan_source: object = None) -> None:
+    """Every fleet vehicle's plan fits its firmware (as the plan names it): else one line, nothing sent."""
+    from missionplan.errors import MissionFileError
+
+    for link in fleet.vehicles:
+        mission = missions[link.name]
+        capacity = _capacity_of(link, int(mission.autopilot), int(mission.vehicle_type))
+        if capacity is None:
+            continue  # a generic plan: checked against the vehicle's heartbeat instead
+        problem = misfit(mission, capacity, len(wire_items(mission, MissionType.MISSION)))
+        if problem:
+            raise MissionFileError(f"{problem}; nothing was sent to any vehicle (a vehicle that holds more: "
+                                   f"give it capacity = {{...}} in {fleet.source or 'the fleet'})",
+                                   file=plan_source, key=f"vehicle {link.name}")
+
+
 # --- download, clear, ping ------------------------------------------------------------------------
 def _download_one(vehicle, link, heartbeat_timeout: float, progress):
     """Job: ``(name, Mission | None, failure reason, notes)``."""
@@ -343,7 +418,8 @@ def _download_one(vehicle, link, heartbeat_timeout: float, progress):
         return link.name, None, vehicle.link_error, []
     hb = yield from vehicle.wait_heartbeat(heartbeat_timeout)
     if hb is None:
-        return link.name, None, f"no heartbeat from system {link.system_id} on {link.connection}", []
+        return link.name, None, _with_signing_problem(
+            vehicle, f"no heartbeat from system {link.system_id} on {link.connection}"), []
     notes = []
 
     def prog(phase, done, total):
@@ -353,7 +429,7 @@ def _download_one(vehicle, link, heartbeat_timeout: float, progress):
     try:
         items = yield from vehicle.download(MissionType.MISSION, prog)
     except TransferError as exc:
-        return link.name, None, exc.reason, []
+        return link.name, None, _with_signing_problem(vehicle, exc.reason), []
     extra = {}
     for mt in (MissionType.FENCE, MissionType.RALLY):
         try:
@@ -374,7 +450,8 @@ def _run_each(session, fleet: Fleet, job_for) -> list:
 
 def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = None, *, timeout: float = 1.5,
                    retries: int = 5, adaptive: bool = False, backend: str = "pymavlink", only=None,
-                   heartbeat_timeout: float = 5.0, progress: ProgressFn | None = None):
+                   heartbeat_timeout: float = 5.0, progress: ProgressFn | None = None,
+                   deadline: float | None = None):
     """Each vehicle's current mission, fence and rally points as a Mission.
 
     Returns ``(missions, failures)``: ``{name: Mission}`` and ``{name: reason}``.  With
@@ -388,7 +465,8 @@ def download_fleet(fleet: Fleet | str | Path, output_dir: str | Path | None = No
 
     if output_dir is not None:  # before any vehicle is asked: a bad folder is the user's to fix first
         check_replaceable_dir(output_dir, what="a download", allowed=is_download_file)
-    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive) as session:
+    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=adaptive,
+                      deadline=deadline) as session:
         results = _run_each(session, fleet, lambda v, l: _download_one(v, l, heartbeat_timeout, progress))
     missions, failures = {}, {}
     for link, r in zip(fleet.vehicles, results):
@@ -414,11 +492,11 @@ def _clear_one(vehicle, link, heartbeat_timeout: float):
     if vehicle.link_error:
         return vehicle.link_error
     if (yield from vehicle.wait_heartbeat(heartbeat_timeout)) is None:
-        return f"no heartbeat from system {link.system_id} on {link.connection}"
+        return _with_signing_problem(vehicle, f"no heartbeat from system {link.system_id} on {link.connection}")
     try:
         yield from vehicle.clear(MissionType.MISSION)
     except TransferError as exc:
-        return exc.reason
+        return _with_signing_problem(vehicle, exc.reason)
     for mt in (MissionType.FENCE, MissionType.RALLY):
         try:
             yield from vehicle.clear(mt)
@@ -429,10 +507,11 @@ def _clear_one(vehicle, link, heartbeat_timeout: float):
 
 
 def clear_fleet(fleet: Fleet | str | Path, *, timeout: float = 1.5, retries: int = 5, backend: str = "pymavlink",
-                only=None, heartbeat_timeout: float = 5.0) -> dict[str, str]:
+                only=None, heartbeat_timeout: float = 5.0, deadline: float | None = None) -> dict[str, str]:
     """MISSION_CLEAR_ALL for mission, fence and rally on every vehicle; ``{name: ""}`` or why it failed."""
     fleet = _as_fleet(fleet).only(only)
-    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=False) as session:
+    with open_session(fleet, backend, timeout=timeout, retries=retries, adaptive=False,
+                      deadline=deadline) as session:
         results = _run_each(session, fleet, lambda v, l: _clear_one(v, l, heartbeat_timeout))
     return {link.name: (f"internal error: {r}" if isinstance(r, JobFailed) else r)
             for link, r in zip(fleet.vehicles, results)}
@@ -445,9 +524,9 @@ def _ping_one(vehicle, link, wait: float):
     hb = yield from vehicle.wait_heartbeat(wait)
     if hb is None:
         others = vehicle.heard_systems()
-        return PingResult(link.name, link.system_id, False, reason=(
+        return PingResult(link.name, link.system_id, False, reason=_with_signing_problem(vehicle, (
             f"nothing from system {link.system_id} on {link.connection} in {wait:g} s"
-            + (f" (heard system ids {', '.join(map(str, others))})" if others else "")))
+            + (f" (heard system ids {', '.join(map(str, others))})" if others else ""))))
     # Listen a little longer: a second sender with the same id shows up within a heartbeat period.
     end = max(t0 + wait, time.monotonic() + 1.2)
     while time.monotonic() < end:

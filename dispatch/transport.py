@@ -73,6 +73,11 @@ class SeenSystem:
         return [a for a, t in self.addresses.items() if now - t <= CLASH_WINDOW_S]
 
 
+def _is_signed(msg) -> bool:
+    buf = getattr(msg, "_msgbuf", None)
+    return bool(buf) and len(buf) > 2 and buf[0] == 0xFD and bool(buf[2] & 0x01)
+
+
 class _Peer:
     """One remote end of a link: its parser (and, for TCP, its socket)."""
 
@@ -104,6 +109,8 @@ class Link:
             self.packer.signing.timestamp = signing_clock()
         self.peers: dict[object, _Peer] = {}
         self.seen: dict[int, SeenSystem] = {}
+        self.refused: dict[int, list[int]] = {}  # sysid -> [unsigned frames, badly signed frames] refused
+        self.signed_senders: set[int] = set()  # on a link without a key: systems whose frames are signed
         self.channels: dict[int, "Channel"] = {}
         self.sock: socket.socket | None = None
         self.listener: socket.socket | None = None
@@ -215,8 +222,11 @@ class Link:
         for msg in msgs:
             mtype = msg.get_type()
             if mtype == "BAD_DATA":
+                self._note_refused(msg)
                 continue
             sysid = msg.get_srcSystem()
+            if self.signing_key is None and sysid not in self.signed_senders and _is_signed(msg):
+                self.signed_senders.add(sysid)
             if mtype == "HEARTBEAT" and msg.type != MAV_TYPE_GCS:
                 self._note_heartbeat(msg, address, now)
             elif mtype in BOOT_CLOCK_TYPES and sysid in self.seen:
@@ -226,6 +236,17 @@ class Link:
             channel = self.channels.get(sysid)
             if channel is not None:
                 channel.deliver(msg, mtype, address, now)
+
+    def _note_refused(self, bad) -> None:
+        """A frame our parser refused: if for its signature, count it by sender (to say why a vehicle
+        seems silent: it signs with another key, or not at all)."""
+        if "signature" not in str(getattr(bad, "reason", "")):
+            return
+        raw = bytes(getattr(bad, "data", b""))
+        if len(raw) < 10 or raw[0] != 0xFD:
+            return
+        counts = self.refused.setdefault(raw[5], [0, 0])  # sysid -> [unsigned, bad signature]
+        counts[1 if raw[2] & 0x01 else 0] += 1
 
     def _note_heartbeat(self, msg, address, now: float) -> None:
         sysid = msg.get_srcSystem()

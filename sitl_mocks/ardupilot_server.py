@@ -144,6 +144,16 @@ class ArduPilotMissionServer(MissionServer):
             self.link.statustext(6, "Flight plan received")
         self._request_next_or_finish(upload, last)
 
+    def _finish_upload(self, upload: Upload) -> None:
+        # AC_PolyFence_loader::write_fence: the whole fence must fit the fence storage (8 bytes an item)
+        if upload.mission_type == FENCE and fl.ap_fence_bytes(upload.buffer) > 8 * self.capacity[FENCE]:
+            self._drop_upload(FENCE)
+            self.link.statustext(4, "Fence exceeds storage size")
+            self._log_upload(upload, FENCE, upload.count, ERROR, upload.partner)
+            self._send_ack(upload.addr, upload.partner, ERROR, FENCE)
+            return
+        super()._finish_upload(upload)
+
     def _install(self, upload: Upload) -> int:
         if upload.mission_type == FENCE:
             self.plans[FENCE] = upload.buffer

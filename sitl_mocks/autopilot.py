@@ -1,13 +1,14 @@
 """The vehicle apart from mission transfers: its modes (armed, AUTO), the mission it flies (a
 :class:`~sitl_mocks.motion.MissionRunner`), what happens to it on its flight schedule
 (:mod:`sitl_mocks.schedule`), and what it says: HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION, HOME_POSITION,
-GLOBAL_POSITION_INT, MISSION_CURRENT and MISSION_ITEM_REACHED, on request and at 1 Hz / 10 Hz.
+GLOBAL_POSITION_INT, SYSTEM_TIME, MISSION_CURRENT and MISSION_ITEM_REACHED, on request and at 1 Hz / 10 Hz.
 """
 
 from __future__ import annotations
 
 import math
 import struct
+import time
 
 import numpy as np
 
@@ -121,6 +122,9 @@ class Autopilot:
         opaque = self.missions.opaque
         payload = struct.pack("<HHBBIII", seq, total, state, mode, opaque[MISSION], opaque[FENCE], opaque[RALLY])
         self.link.broadcast(msg, payload)
+
+    def system_time(self):
+        return self.link.mav.system_time_encode(int(time.time() * 1e6), self._time_boot_ms())
 
     def _time_boot_ms(self) -> int:
         return int(max(0.0, self.link.since_boot()) * 1000) & 0xFFFFFFFF

@@ -62,7 +62,8 @@ class CommandServer:
             result, after = MAV_RESULT_ACCEPTED, ap.autopilot_version()
         elif command == 512:  # REQUEST_MESSAGE
             wanted = int(p[0])
-            messages = {148: ap.autopilot_version, 242: ap.home_position, 0: ap.heartbeat, 33: ap.global_position}
+            messages = {148: ap.autopilot_version, 242: ap.home_position, 0: ap.heartbeat, 33: ap.global_position,
+                        2: ap.system_time}
             if wanted in messages:
                 result, after = MAV_RESULT_ACCEPTED, messages[wanted]()
             elif wanted == 42:

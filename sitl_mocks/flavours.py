@@ -219,6 +219,22 @@ _AP_ALT_FRAME = {F_GLOBAL: F_GLOBAL, F_MISSION: F_GLOBAL, F_GLOBAL_INT: F_GLOBAL
                  F_TERRAIN: F_TERRAIN, F_TERRAIN_INT: F_TERRAIN}
 
 
+def ap_fence_bytes(items: list[dict]) -> int:
+    """Bytes an ArduPilot fence takes in storage: a 4-byte header, each polygon 2 bytes (type, count) and
+    8 per vertex, each circle 13 (type, lat, lon, radius), a return point 9."""
+    total, k = 4, 0
+    while k < len(items):
+        command = items[k]["command"]
+        if command in (5001, 5002):
+            count = max(1, int(items[k]["param1"]))
+            total += 2 + 8 * count
+            k += count
+            continue
+        total += 13 if command in (5003, 5004) else 9
+        k += 1
+    return total
+
+
 def ap_alt_cm(z: float) -> float:
     """ArduPilot keeps altitude as int32 centimetres computed in float32: -5.123 -> -5.12."""
     cm = int(_F32(z) * _F32(100.0))
@@ -280,6 +296,8 @@ class ArduPilotFlavour(Flavour):
                 return bad, None
             p1 = 0.0
             if command in (5001, 5002):
+                if not 0 <= item["param1"] <= 255:  # the vertex count is kept in a byte
+                    return INVALID_PARAM1, None
                 p1 = _KINDS["u8"](item["param1"])
             elif command in (5003, 5004):
                 p1 = f32(item["param1"])
@@ -402,8 +420,13 @@ def crc32part(data: bytes, crc: int) -> int:
     return zlib.crc32(data, crc ^ 0xFFFFFFFF) ^ 0xFFFFFFFF
 
 
+# ArduPilot's limits come from its storage areas (StorageManager, the 16 KiB layout of Pixhawk boards and
+# SITL, ArduSub/Rover): 9842 bytes of mission at 15 an item after a 4-byte header (655, home included, as
+# the ArduSub SITL refused the 656th), 750 bytes of rally points at 15 each (50), 672 bytes of fence: a
+# MISSION_COUNT above one item per 8 bytes is refused (84), and the fence must then fit the bytes
+# (AC_PolyFence_loader: see ``ap_fence_bytes``).  PX4 (NuttX): 2000 items, 63 fence items, 7 rally points.
 ARDUPILOT = ArduPilotFlavour(
-    name="ardupilot", autopilot=3, capacity={MISSION: 655, FENCE: 126, RALLY: 10}, rerequest_s=1.0,
+    name="ardupilot", autopilot=3, capacity={MISSION: 655, FENCE: 84, RALLY: 50}, rerequest_s=1.0,
     upload_timeout_s=8.0, has_home=True, flight_sw_version=(4 << 24) | (5 << 16) | (7 << 8) | 255,
     start_needs_arming=True, prearm_prefix="PreArm: ", failsafe_mode=9,  # ArduSub SURFACE
 )

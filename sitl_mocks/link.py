@@ -68,6 +68,7 @@ class Link:
         self.lock = lock
         self.loop = loop  # a vehicle with its own loop gets it at attach
         self.boot = time.monotonic()
+        self.uptime_at_start_s = 0.0  # a vehicle that was already up when the mock started
         self.down_until = 0.0  # rebooting until then
         self.silenced = False  # Faults.silent_after_items struck
         self.off_air = False  # lost on its flight schedule (sitl_mocks.schedule)
@@ -111,7 +112,7 @@ class Link:
                on_new_peer: Callable[[Address], None]) -> None:
         """Start listening (loop thread): each message goes to ``on_message``, a new peer first to ``on_new_peer``."""
         self.loop = loop
-        self.boot = loop.time()
+        self.boot = loop.time() - self.uptime_at_start_s
         self._on_message = on_message
         self._on_new_peer = on_new_peer
         loop.add_reader(self.sock, self._on_readable)
@@ -191,6 +192,12 @@ class Link:
                     raw = bytes(msg.data)
                     signed = len(raw) > 2 and raw[0] == 0xFD and raw[2] & 0x01
                     self.stats["bad_signature" if signed else "unsigned_rejected"] += 1
+                    # SITL's UDP port answers whoever sent it bytes, understood or not: the ground station
+                    # still hears the vehicle's (signed) heartbeats, and can tell why it is ignored
+                    is_new_peer = addr not in self.peers
+                    self.peers[addr] = self.now()
+                    if is_new_peer:
+                        self._on_new_peer(addr)
                 else:
                     self.stats["bad_data"] += 1
                 continue

@@ -82,6 +82,7 @@ class MockVehicle:
         rerequest_s: float | None = None,
         upload_timeout_s: float | None = None,
         uid: int | None = None,
+        uptime_s: float = 0.0,
         rng: np.random.Generator | None = None,
         loop: EventLoop | None = None,
         arming_required: bool = False,
@@ -131,6 +132,7 @@ class MockVehicle:
         self._link = Link(sysid=self.system_id, compid=self.component_id, mavlink_version=mavlink_version,
                           signing_key=self.signing_key, faults=faults or Faults(), fault_key=fault_key, host=host,
                           port=port, gcs_address=gcs_address, stats=self._stats, lock=self._lock, loop=loop)
+        self._link.uptime_at_start_s = float(uptime_s)  # up a while already: its boot clock says so
         self.host = host
         self.port = self._link.port
         self.gcs_address = gcs_address

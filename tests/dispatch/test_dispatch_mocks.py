@@ -128,7 +128,9 @@ def test_reboot_silence_and_refusal_fail_only_their_vehicle():
         assert not by["uuv2"].ok and "timeout at item" in by["uuv2"].reason
         assert not by["uuv3"].ok and "no heartbeat from system 3" in by["uuv3"].reason
         assert not by["uuv4"].ok and "MAV_MISSION_DENIED" in by["uuv4"].reason
-        assert not by["uuv5"].ok and "NO_SPACE" in by["uuv5"].reason and "just booted" in by["uuv5"].reason
+        # NO_SPACE right after boot: said so, with the option that rides it out
+        assert not by["uuv5"].ok and "NO_SPACE" in by["uuv5"].reason and "after the vehicle booted" in \
+            by["uuv5"].reason and "--boot-wait" in by["uuv5"].reason
         assert not by["uuv6"].ok and "timeout at item" in by["uuv6"].reason
         assert not report.ok and len(report.failed()) == 5
 
@@ -150,13 +152,6 @@ def test_boot_wait_rides_out_no_space_after_boot():
         report = upload_fleet({"uuv1": m}, fleet_of(mocks.vehicles), boot_wait=6.0, **FAST)
         assert report.ok, report.vehicles[0].line()
         assert holds_plan(mocks.vehicles[0], m)
-
-
-def test_too_many_items_is_no_space():
-    rng = np.random.default_rng(1)
-    with MockFleet(n=1, seed=1) as mocks:
-        report = upload_fleet({"uuv1": make_mission(700, rng)}, fleet_of(mocks.vehicles), **FAST)
-        assert not report.ok and "MAV_MISSION_NO_SPACE" in report.vehicles[0].reason
 
 
 def test_wrong_firmware_is_refused_before_upload():
@@ -248,7 +243,7 @@ def test_signing():
         assert not wrong.ok and "no heartbeat" in wrong.vehicles[0].reason  # its signatures do not check out
         unsigned = upload_fleet({"uuv2": m}, fleet_of(mocks.vehicles[1:], ["uuv2"]), adaptive=True, timeout=0.2,
                                 retries=2, heartbeat_timeout=0.8)
-        assert not unsigned.ok and "no heartbeat" in unsigned.vehicles[0].reason  # it ignores unsigned us
+        assert not unsigned.ok and "signs its frames" in unsigned.vehicles[0].reason  # it ignores unsigned us
         assert mocks.vehicles[1].mission_items(0)[1:] == []
 
 

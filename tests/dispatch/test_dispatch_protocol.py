@@ -97,19 +97,26 @@ def test_adaptive_upload_takes_its_first_round_trip_from_timesync(clock):
         raise AssertionError("the upload did not end at the ACCEPTED ack")
 
 
-def test_fixed_timeout_sends_no_probe_and_ignores_stray_timesync():
+def test_the_default_timer_probes_too_and_ignores_stray_timesync(clock):
+    """Not adaptive, the timer still paces its retries from round trips (never waiting longer than
+    --timeout), so it probes the link as well."""
     ch = FakeChannel()
     client = MissionClient(ch, timeout=1.5, retries=3, adaptive=False)
     job = client.upload(items(1), 0)
-    assert next(job) > 1.4 and ch.types() == ["MISSION_COUNT"]
+    assert next(job) > 1.4 and ch.types() == ["TIMESYNC"] * 3 + ["MISSION_COUNT"]
     # a vehicle's own TIMESYNC request (tc1 = 0) is no answer to anything of ours
     assert job.send(from_vehicle(mavlink2.MAVLink_timesync_message(0, 5))) > 1.3
-    assert ch.types() == ["MISSION_COUNT"]
+    assert ch.types() == ["TIMESYNC"] * 3 + ["MISSION_COUNT"]
+    probes = [m for m in ch.sent if m.get_type() == "TIMESYNC"]
+    clock.advance(0.02)
+    wait = job.send(from_vehicle(mavlink2.MAVLink_timesync_message(987654321, probes[0].ts1)))
+    assert wait < 0.5  # a measured 20 ms round trip: retry at that pace, not after 1.5 s
 
 
 def test_windowed_download_keeps_five_requests_in_flight_and_re_requests_the_lost():
     ch = FakeChannel()
     client = MissionClient(ch, timeout=1.0, retries=3, adaptive=False)
+    client.timer.samples.extend([0.3] * 3)  # a link of 0.3 s round trips: the waits are the 1 s timeout
     job = client.download(0, window=5)
     next(job)
     job.send(from_vehicle(mavlink2.MAVLink_mission_count_message(255, 190, 8, 0)))
@@ -141,47 +148,35 @@ def test_windowed_download_keeps_five_requests_in_flight_and_re_requests_the_los
     assert ch.sent[-1].get_type() == "MISSION_ACK"
 
 
-def test_adaptive_timer_retries_sooner_but_gives_up_no_sooner_than_the_fixed_one(clock):
-    """On loopback the adaptive wait is milliseconds; a vehicle (or a loaded ground station)
-    that stalls for a moment must not fail an upload the fixed 0.2 s x 3 tries would finish."""
+def test_the_timer_retries_sooner_but_gives_up_no_sooner_than_a_fixed_one(clock):
+    """On loopback the paced wait is milliseconds, adaptive or not; a vehicle (or a loaded ground
+    station) that stalls for a moment must not fail an upload a fixed 0.2 s x 3 tries would finish."""
     from dispatch.protocol import TransferError
 
-    def learnt_upload(adaptive: bool):
+    for adaptive in (True, False):
         ch = FakeChannel()
         client = MissionClient(ch, timeout=0.2, retries=2, adaptive=adaptive)
         job = client.upload(items(100), 0)
         next(job)
-        for seq in range(5):  # five quick round trips (2 ms) teach the adaptive timer the link
+        for seq in range(5):  # five quick round trips (2 ms) teach the timer the link
             clock.advance(0.002)
             wait = job.send(from_vehicle(mavlink2.MAVLink_mission_request_int_message(255, 190, seq, 0)))
-        return job, wait
-
-    job, wait = learnt_upload(adaptive=True)
-    assert wait < 0.05  # it learnt a fast link
-    waits = []
-    for _ in range(12):  # twelve timeouts in a row, with no time passing: far less than 0.2 s x 3 of stall
-        waits.append(job.send(None))
-    assert all(b > a - 1e-3 for a, b in zip(waits, waits[1:]))  # backing off ...
-    assert waits[0] < 0.05 and 0.15 < waits[-1] <= 0.2 + 1e-9  # ... up to the configured timeout
-    clock.advance(0.59)
-    job.send(None)  # a stall of 0.59 s: still patient
-    clock.advance(0.02)  # 0.61 s: as long as the fixed timer's three tries, so now it gives up
-    try:
-        job.send(None)
-    except TransferError as e:
-        assert e.kind == "timeout" and e.at_item == 5
-    else:
-        raise AssertionError("no give-up after a stall as long as the fixed timer's patience")
-
-    job, _ = learnt_upload(adaptive=False)
-    job.send(None)
-    job.send(None)
-    try:
-        job.send(None)  # the third timeout in a row: retries=2 are spent
-    except TransferError as e:
-        assert e.kind == "timeout"
-    else:
-        raise AssertionError("the fixed timer did not give up after its retries")
+        assert wait < 0.05  # it learnt a fast link
+        waits = []
+        for _ in range(12):  # twelve timeouts in a row, with no time passing: far less than 0.2 s x 3 of stall
+            waits.append(job.send(None))
+        assert all(b > a - 1e-3 for a, b in zip(waits, waits[1:]))  # backing off ...
+        assert waits[0] < 0.05 and 0.15 < waits[-1] <= 0.2 + 1e-9  # ... up to the configured timeout
+        assert sum(w < 0.1 for w in waits) <= 6  # doubling once the retries are spent: few quick resends
+        clock.advance(0.59)
+        job.send(None)  # a stall of 0.59 s: still patient
+        clock.advance(0.02)  # 0.61 s: as long as a fixed timer's three tries, so now it gives up
+        try:
+            job.send(None)
+        except TransferError as e:
+            assert e.kind == "timeout" and e.at_item == 5
+        else:
+            raise AssertionError("no give-up after a stall as long as the fixed timer's patience")
 
 
 def test_a_lost_final_ack_is_left_to_the_read_back_at_once(clock):
@@ -209,3 +204,67 @@ def test_a_lost_final_ack_is_left_to_the_read_back_at_once(clock):
     else:
         raise AssertionError("still waiting for the final ACK after its retries")
     assert clock.now - started < 1.0  # three quick waits, not the 1 s timeout (let alone 1 s x 6)
+
+
+def test_the_last_item_goes_out_only_when_asked_for():
+    """Sent ahead after a loss, a last item the vehicle took would end the upload with an ACK that may be
+    lost, and nothing would tell that every item went out."""
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.0, retries=5)
+    job = client.upload(items(4), 0)
+    next(job)
+    job.send(from_vehicle(mavlink2.MAVLink_mission_request_message(255, 190, 1, 0)))
+    for _ in range(4):  # timeouts in a row: items 1 and 2 go out again, never 3
+        job.send(None)
+    sent = [m.seq for m in ch.sent if m.get_type() == "MISSION_ITEM_INT"]
+    assert 3 not in sent and set(sent) == {1, 2}
+
+
+def test_a_read_back_denied_after_a_lost_final_ack_sends_the_last_item_and_asks_again():
+    from dispatch.protocol import TransferError
+
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.0, retries=5, ack_retries=1)
+    up = client.upload(items(3), 0)
+    next(up)
+    for seq in range(3):
+        up.send(from_vehicle(mavlink2.MAVLink_mission_request_message(255, 190, seq, 0)))
+    try:
+        up.send(None)
+        up.send(None)
+    except TransferError as e:
+        assert e.kind == "timeout" and e.at_item == 3
+    else:
+        raise AssertionError("the upload did not leave the missing ACK to the read-back")
+    down = client.download(0)
+    next(down)
+    before = len(ch.sent)
+    down.send(from_vehicle(mavlink2.MAVLink_mission_ack_message(255, 190, 14, 0)))  # DENIED: still receiving
+    assert [(m.get_type(), getattr(m, "seq", None)) for m in ch.sent[before:]] == [("MISSION_ITEM_INT", 2)]
+    before = len(ch.sent)
+    down.send(from_vehicle(mavlink2.MAVLink_mission_request_message(255, 190, 2, 0)))  # it asks for it itself
+    assert [(m.get_type(), m.seq) for m in ch.sent[before:]] == [("MISSION_ITEM_INT", 2)]
+    before = len(ch.sent)
+    down.send(from_vehicle(mavlink2.MAVLink_mission_ack_message(255, 190, 0, 0)))  # the late ACK: ask at once
+    assert [m.get_type() for m in ch.sent[before:]] == ["MISSION_REQUEST_LIST"]
+    down.send(from_vehicle(mavlink2.MAVLink_mission_count_message(255, 190, 3, 0)))
+    assert ch.sent[-1].get_type() == "MISSION_REQUEST_INT"
+
+
+def test_a_vehicle_asking_again_for_what_it_was_sent_makes_no_progress(clock):
+    from dispatch.protocol import TransferError
+
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=0.05, retries=2)
+    job = client.upload(items(5), 0)
+    next(job)
+    job.send(from_vehicle(mavlink2.MAVLink_mission_request_message(255, 190, 0, 0)))
+    clock.advance(0.2)  # longer than 0.05 s x (2 + 1) without progress
+    asked = 1
+    try:
+        for _ in range(10):
+            job.send(from_vehicle(mavlink2.MAVLink_mission_request_message(255, 190, 0, 0)))
+            asked += 1
+    except TransferError as e:
+        assert "vehicle kept re-requesting item 0 (4 requests for it" in e.reason, e.reason
+    assert asked == 3  # the third repeat in a row is the give-up: retries=2 spent

@@ -428,3 +428,23 @@ def test_fence_upload_is_atomic_but_rally_is_not(vehicle, gcs):
     assert gcs.upload(bad, SYS, mission_type=2)[0].type == 2
     held = [r["x"] for r in vehicle.mission_items(2)]
     assert held == [bad[0]["x"], bad[1]["x"], rally[2]["x"]]  # written as they came
+
+
+def test_fence_and_rally_limits_are_the_firmwares_storage():
+    """ArduSub on a 16 KiB storage layout (the SITL of §7): 672 bytes of fence, refused at MISSION_COUNT above
+    84 items (8 bytes each) and at the end when the polygons need more (2 + 8 per vertex each, after a
+    4-byte header: one polygon of at most 83 vertices); a vertex count is a byte; 50 rally points."""
+    with MockVehicle(system_id=SYS, flavour="ardupilot") as v, Gcs(v.port) as g:
+        assert g.wait_heartbeat() is not None
+        assert g.upload(fence_items(85, -35.0), SYS, mission_type=1)[0].type == 4  # NO_SPACE at the count
+        assert g.upload(fence_items(83, -35.0), SYS, mission_type=1)[0].type == 0
+        ack, requested = g.upload(fence_items(84, -36.0), SYS, mission_type=1)
+        assert ack.type == 1 and len(requested) == 84  # ERROR once all came: 678 bytes do not fit
+        assert len(v.mission_items(1)) == 83 and v.stats["acks_sent_ERROR"] == 1  # the old fence stays
+        bad = [dict(f, param1=300.0) for f in fence_items(4, -35.0)]
+        assert g.upload(bad, SYS, mission_type=1)[0].type == 6  # INVALID_PARAM1: the count is a byte
+        rally = [{"seq": i, "frame": 6, "command": 5100, "current": 0, "autocontinue": 1, "param1": 0.0,
+                  "param2": 0.0, "param3": 0.0, "param4": 0.0, "x": -353600000 + 1000 * i, "y": 1491600000,
+                  "z": 10.0, "mission_type": 2} for i in range(51)]
+        assert g.upload(rally, SYS, mission_type=2)[0].type == 4
+        assert g.upload(rally[:50], SYS, mission_type=2)[0].type == 0

@@ -178,7 +178,11 @@ def test_signed_vehicle_ignores_unsigned_and_wrongly_signed_and_signs_its_own():
     with MockVehicle(system_id=5, signing_key=KEY.hex()) as v:
         with Gcs(v.port) as plain:
             plain.heartbeat()
-            assert plain.recv("HEARTBEAT", timeout=0.6) is None
+            # as SITL's UDP port, it sends to whoever sent it bytes: its (signed) heartbeat comes ...
+            hb = plain.recv("HEARTBEAT", timeout=1.5)
+            assert hb is not None and bytes(hb.get_msgbuf())[2] & 0x01
+            plain.send(plain.mav.mission_request_list_encode(5, 1, 0))
+            assert plain.recv("MISSION_COUNT", timeout=0.6) is None  # ... but nothing unsigned is obeyed
         with Gcs(v.port, key=bytes(32)) as wrong:
             wrong.heartbeat()
             assert wrong.recv(timeout=0.6) is None
