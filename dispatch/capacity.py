@@ -1,117 +1,104 @@
-"""What a vehicle's firmware can hold, checked before the vehicle is touched.
+"""What the uploader holds a plan against before it touches a vehicle.
 
-A vehicle refuses an upload too large for it, but only once it has begun: an
-ArduPilot vehicle that refuses a fence has already replaced its mission.  So
-the plan is held against these figures first, and a plan that does not fit is
-never sent.
+A vehicle refuses an upload too large for it, but only once it has begun: an ArduPilot vehicle
+that refuses a fence has already replaced its mission.  So each plan is held first against what
+the vehicle's firmware stores, and a plan that does not fit is never sent.
 
-ArduPilot keeps missions, fences and rally points in fixed areas of its
-storage (StorageManager).  With the 16 KiB layout of Pixhawk-class boards and
-of SITL (the ArduSub SITL of the project's notes took 655 mission items and
-refused more with NO_SPACE), Sub, Rover and Plane get 9842 bytes of mission
-(15 bytes an item after a 4-byte header: 655 items, home included), 672 bytes
-of fence and 750 of rally points (15 bytes each: 50); Copter gets 9758, 560
-and 690 (650 items, 46 rally points).  The fence protocol (AC_PolyFence_loader)
-refuses a MISSION_COUNT above one item per 8 bytes (84 and 70), then writes
-the fence as a 4-byte header, 2 bytes plus 8 per vertex for each polygon, 13
-bytes for each circle and 9 for a return point, which must fit in the area:
-one polygon holds at most 83 vertices in 672 bytes, and a polygon never more
-than 255 (its count is a byte).
+The figures for missions and geofences are :mod:`missionplan.capacity`'s (the planner fits its
+plans into the same ones).  Added here, for the uploader:
 
-PX4 (mavlink_mission.cpp MAX_COUNT on NuttX boards): 2000 mission items, 63
-fence items and 7 rally points (the first slot of each dataman area holds its
-count).
-
-A board with more storage (an SD card, 32 KiB of flash) holds more: the fleet
-file says so per vehicle (``capacity = {mission = 1312, fence = 168,
-rally = 100}``); for ArduPilot the fence area is then 8 bytes per fence item.
+- rally points: ArduPilot keeps them in its StorageRally areas, 150 + 300 + 300 = 750 bytes on the
+  16 KiB storage layout of SITL and Pixhawk-class boards, 15 bytes a point (AP_Rally's
+  ``get_rally_max``): 50; PX4 has 8 dataman slots, the first holding their count: 7;
+- ArduCopter, whose storage layout is smaller (StorageManager's copter table): 9758 bytes of
+  mission (650 items, home included), 560 of fence (70 items) and 690 of rally points (46);
+- the vehicle's own heartbeat says which firmware and frame it is (the plan's firmwareType and
+  vehicleType are used before it is heard from);
+- a fleet entry's ``max_mission_items``, ``max_fence_vertices`` and ``max_rally_points`` (the first two
+  as a scenario's vehicle class spells them) for a vehicle with more storage (an SD card, 32 KiB of
+  flash); for ArduPilot the fence area is then 8 bytes a fence item, as the firmware's
+  ``max_items()`` reckons.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from missionplan.capacity import FIRMWARE_CAPACITY, Capacity as FirmwareCapacity
 from missionplan.mission import Autopilot, Mission, MissionType
 
-ARDUPILOT_POLYGON_MAX_VERTICES = 255
-_AP_FENCE_HEADER, _AP_POLYGON_HEADER, _AP_VERTEX, _AP_CIRCLE = 4, 2, 8, 13
 _COPTER_TYPES = frozenset({2, 3, 4, 13, 14, 15, 29, 35, 43})  # MAV_TYPE of ArduCopter's frames
+_ARDUCOPTER = replace(FIRMWARE_CAPACITY["ardupilot"], mission_items=650, fence_items=70, fence_bytes=560,
+                      source="ArduCopter")
 
 
 @dataclass(frozen=True, slots=True)
-class Capacity:
-    """The most a vehicle holds of each mission type; ``fence_bytes`` is ArduPilot's fence area (None: no
-    byte budget, only the item count)."""
+class VehicleCapacity:
+    """The firmware's mission and fence figures, and the rally points it keeps."""
 
-    firmware: str
-    mission: int
-    fence: int
-    rally: int
-    fence_bytes: int | None = None
+    firmware: FirmwareCapacity
+    rally_points: int
+
+    @property
+    def name(self) -> str:
+        return self.firmware.source
 
     def limit(self, mission_type: int) -> int:
-        return {MissionType.MISSION: self.mission, MissionType.FENCE: self.fence,
-                MissionType.RALLY: self.rally}[int(mission_type)]
+        return {MissionType.MISSION: self.firmware.mission_items, MissionType.FENCE: self.firmware.fence_items,
+                MissionType.RALLY: self.rally_points}[int(mission_type)]
 
-    def with_overrides(self, overrides: dict[str, int]) -> "Capacity":
-        """The fleet file's ``capacity`` table: larger (or smaller) storage than the firmware's usual."""
-        if not overrides:
+    def with_overrides(self, *, max_mission_items: int | None = None, max_fence_vertices: int | None = None,
+                       max_rally_points: int | None = None) -> "VehicleCapacity":
+        """A fleet entry's own figures: more (or less) storage than the firmware's usual."""
+        if max_mission_items is None and max_fence_vertices is None and max_rally_points is None:
             return self
-        out = replace(self, **{k: int(v) for k, v in overrides.items()})
-        if self.fence_bytes is not None and "fence" in overrides:
-            out = replace(out, fence_bytes=8 * int(overrides["fence"]))
-        return replace(out, firmware=f"{self.firmware}, as the fleet file says")
+        fw = self.firmware
+        if max_mission_items is not None:
+            fw = replace(fw, mission_items=int(max_mission_items))
+        if max_fence_vertices is not None:
+            fence = int(max_fence_vertices)
+            fw = replace(fw, fence_items=fence, fence_bytes=None if fw.fence_bytes is None else 8 * fence)
+        fw = replace(fw, source=f"{fw.source} (as the fleet file says)")
+        return VehicleCapacity(fw, self.rally_points if max_rally_points is None else int(max_rally_points))
 
 
-def firmware_capacity(autopilot: int, vehicle_type: int) -> Capacity | None:
+def firmware_capacity(autopilot: int, vehicle_type: int) -> VehicleCapacity | None:
     """What a vehicle with this heartbeat (or plan firmwareType / vehicleType) holds; None when unknown."""
     if int(autopilot) == Autopilot.ARDUPILOT:
         if int(vehicle_type) in _COPTER_TYPES:
-            return Capacity("ArduCopter", mission=650, fence=70, rally=46, fence_bytes=560)
-        return Capacity("ArduPilot", mission=655, fence=84, rally=50, fence_bytes=672)
+            return VehicleCapacity(_ARDUCOPTER, rally_points=46)
+        return VehicleCapacity(FIRMWARE_CAPACITY["ardupilot"], rally_points=50)
     if int(autopilot) == Autopilot.PX4:
-        return Capacity("PX4", mission=2000, fence=63, rally=7)
+        return VehicleCapacity(FIRMWARE_CAPACITY["px4"], rally_points=7)
     return None
-
-
-def ardupilot_fence_bytes(mission: Mission) -> int:
-    """Bytes of ArduPilot fence storage the mission's fence takes (AC_PolyFence_loader's layout)."""
-    return (_AP_FENCE_HEADER + sum(_AP_POLYGON_HEADER + _AP_VERTEX * len(p.vertices) for p in mission.fence_polygons)
-            + _AP_CIRCLE * len(mission.fence_circles))
 
 
 def _count(n: int, noun: str) -> str:
     return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
-def fence_item_count(mission: Mission) -> int:
-    return sum(len(p.vertices) for p in mission.fence_polygons) + len(mission.fence_circles)
-
-
-def misfit(mission: Mission, capacity: Capacity, mission_items: int) -> str | None:
-    """Why ``mission`` (``mission_items`` on the wire, ArduPilot's home included) does not fit, or None."""
-    fw = capacity.firmware
-    if mission_items > capacity.mission:
-        home = mission_items - len(mission.items)
-        counted = (f"{len(mission.items)} items ({mission_items} on the wire with the home at seq 0)" if home
-                   else f"{mission_items} items")
-        return f"the mission has {counted}, more than the {capacity.mission} a vehicle running {fw} holds"
-    fence = fence_item_count(mission)
-    if fence > capacity.fence:
-        return (f"the geofence has {fence} items ({_count(len(mission.fence_polygons), 'polygon')}, "
-                f"{_count(len(mission.fence_circles), 'circle')}), more than the {capacity.fence} a vehicle "
-                f"running {fw} takes")
-    if capacity.fence_bytes is not None:
-        for k, polygon in enumerate(mission.fence_polygons, start=1):
-            if len(polygon.vertices) > ARDUPILOT_POLYGON_MAX_VERTICES:
-                return (f"geofence polygon {k} has {len(polygon.vertices)} vertices; ArduPilot keeps at most "
-                        f"{ARDUPILOT_POLYGON_MAX_VERTICES} in one polygon")
-        used = ardupilot_fence_bytes(mission)
-        if fence and used > capacity.fence_bytes:
-            return (f"the geofence needs {used} bytes of fence storage ({fence} items), more than the "
-                    f"{capacity.fence_bytes} bytes of a vehicle running {fw} (one polygon of at most "
-                    f"{(capacity.fence_bytes - _AP_FENCE_HEADER - _AP_POLYGON_HEADER) // _AP_VERTEX} vertices)")
-    if len(mission.rally_points) > capacity.rally:
-        return (f"the plan has {len(mission.rally_points)} rally points, more than the {capacity.rally} "
-                f"a vehicle running {fw} holds")
+def misfit(mission: Mission, capacity: VehicleCapacity, wire_items: int) -> str | None:
+    """Why ``mission`` (``wire_items`` MISSION_ITEM_INTs, ArduPilot's home included) does not fit, or None."""
+    fw, name = capacity.firmware, capacity.name
+    if wire_items > fw.mission_items:
+        home = wire_items - len(mission.items)
+        counted = (f"{len(mission.items)} items ({wire_items} on the wire with the home at seq 0)" if home
+                   else f"{wire_items} items")
+        return f"the mission has {counted}, more than the {fw.mission_items} a vehicle running {name} holds"
+    sizes = [len(p.vertices) for p in mission.fence_polygons]
+    circles = len(mission.fence_circles)
+    items, used = fw.fence_use(sizes, circles)
+    if items > fw.fence_items:
+        return (f"the geofence has {items} items ({_count(len(sizes), 'polygon')}, {_count(circles, 'circle')}), "
+                f"more than the {fw.fence_items} a vehicle running {name} takes")
+    for k, n in enumerate(sizes, start=1):
+        if n > fw.polygon_vertices:
+            return (f"geofence polygon {k} has {n} vertices; {name} keeps at most {fw.polygon_vertices} in one "
+                    "polygon")
+    if items and used is not None and used > fw.fence_bytes:
+        return (f"the geofence needs {used} bytes of fence storage ({items} items), more than the "
+                f"{fw.fence_bytes} bytes of a vehicle running {name}")
+    if len(mission.rally_points) > capacity.rally_points:
+        return (f"the plan has {len(mission.rally_points)} rally points, more than the {capacity.rally_points} "
+                f"a vehicle running {name} holds")
     return None

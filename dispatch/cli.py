@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import partial
 
-from missionplan.atomic import write_text_atomic
-
-from .report import check_writable_file
+from missionplan.atomic import check_output_file, write_text_atomic
+from missionplan.errors import UserInputError
 
 
 def _names(text: str | None) -> list[str] | None:
@@ -26,7 +26,7 @@ def cmd_upload(args: argparse.Namespace) -> int:
 
     fleet = load_fleet(args.fleet)
     if args.report:
-        check_writable_file(args.report, key="--report")  # before any vehicle is touched
+        check_output_file(args.report, error=partial(UserInputError, key="--report"))  # before any vehicle is touched
     report = upload_fleet(args.plan_dir, fleet, timeout=args.timeout, retries=args.retries, adaptive=args.adaptive,
                           verify=not args.no_verify, start=args.start, backend=args.backend,
                           progress=_stderr_progress(args.quiet), only=_names(args.only),

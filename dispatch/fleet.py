@@ -8,7 +8,9 @@ connection = "udpout:127.0.0.1:14560"    # udpin:, udpout:, tcp:, tcpin:
 system_id = 1
 component_id = 1                         # optional
 signing_key = "00ff…"                    # optional, 32 bytes as 64 hex digits
-capacity = {mission = 1312, fence = 168, rally = 100}   # optional: more (or less) than its firmware's usual
+max_mission_items = 1312                 # optional, for a vehicle that stores more (or less) than its
+max_fence_vertices = 168                 # firmware's usual (as a scenario class may say): see
+max_rally_points = 100                   # dispatch.capacity
 ```
 
 Vehicle names become file names (``dispatch download``), so they follow the
@@ -63,7 +65,9 @@ class VehicleLink:
     system_id: int
     component_id: int = 1
     signing_key: bytes | None = None
-    capacity: tuple[tuple[str, int], ...] = ()  # (mission type name, items): see dispatch.capacity
+    max_mission_items: int | None = None  # None: the firmware's usual (see dispatch.capacity)
+    max_fence_vertices: int | None = None
+    max_rally_points: int | None = None
 
     @property
     def endpoint(self) -> Endpoint:
@@ -150,8 +154,8 @@ def parse_signing_key(value: object, *, file: object = None, key: str | None = N
 
 _TOP_KEYS = {"gcs", "vehicles", "operations"}  # [operations]: dispatch run's thresholds (dispatch.live.settings)
 _GCS_KEYS = {"system_id"}
-_VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key", "capacity"}
-_CAPACITY_KEYS = ("mission", "fence", "rally")
+CAPACITY_KEYS = ("max_mission_items", "max_fence_vertices", "max_rally_points")
+_VEHICLE_KEYS = {"connection", "system_id", "component_id", "signing_key", *CAPACITY_KEYS}
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
@@ -165,14 +169,6 @@ def check_vehicle_name(name: object, *, file: object = None) -> str:
         return check_name(name, key=f"vehicles.{shown}")
     except ScenarioError as exc:
         raise FleetFileError(exc.problem, file=file, key=exc.key) from None
-
-
-def parse_capacity(value: object, *, file: object = None, key: str) -> tuple[tuple[str, int], ...]:
-    if not isinstance(value, dict):
-        raise FleetFileError("must be a table like {mission = 655, fence = 84, rally = 50}", file=file, key=key)
-    _unknown(value, set(_CAPACITY_KEYS), file=file, prefix=key + ".")
-    return tuple((k, _int_in(value[k], 0, 65535, file=file, key=f"{key}.{k}")) for k in _CAPACITY_KEYS
-                 if k in value)
 
 
 def _unknown(keys, allowed, *, file, prefix, required=()) -> None:
@@ -211,9 +207,8 @@ def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
         compid = _int_in(table.get("component_id", 1), 0, 255, file=file, key=prefix + "component_id")
         key = table.get("signing_key")
         key_bytes = None if key is None else parse_signing_key(key, file=file, key=prefix + "signing_key")
-        capacity = parse_capacity(table["capacity"], file=file, key=prefix + "capacity") if "capacity" in table \
-            else ()
-        links.append(VehicleLink(str(name), table["connection"], sysid, compid, key_bytes, capacity))
+        limits = {k: _int_in(table[k], 0, 65535, file=file, key=prefix + k) for k in CAPACITY_KEYS if k in table}
+        links.append(VehicleLink(str(name), table["connection"], sysid, compid, key_bytes, **limits))
     return Fleet(tuple(links), gcs_sysid, file)
 
 

@@ -569,7 +569,8 @@ class MissionClient:
             while True:
                 now = time.monotonic()
                 if now >= give_up_at:
-                    busy = f" (the vehicle answered DENIED {denied} times: still receiving our upload)" if denied else ""
+                    busy = (f" (the vehicle answered DENIED {denied} times: still receiving our upload)"
+                            if denied else "")
                     raise TransferError(f"{what}: out of time ({self._budget_note(0)}){busy}", "budget",
                                         at_item=at_item)
                 msg = (yield min(deadline, give_up_at) - now)

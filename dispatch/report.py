@@ -2,43 +2,8 @@
 
 from __future__ import annotations
 
-import errno
 import json
-import os
-import stat
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
-
-from missionplan.errors import UserInputError
-
-
-def check_writable_file(path: str | Path, *, key: str) -> None:
-    """Raise :class:`UserInputError` unless a file can be written at ``path`` (replacing a file there, or in a
-    folder that exists or can be made): checked before any vehicle is touched, so that a report that cannot
-    be written never costs the results of an upload."""
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        st = None
-    except OSError as exc:  # a symlink loop, a parent that is a file, no permission
-        raise UserInputError(f"cannot write a file there: {exc.strerror}", file=path, key=key) from None
-    if st is not None and not stat.S_ISREG(st.st_mode):
-        raise UserInputError("is a folder (or not a regular file): give a file name", file=path, key=key)
-    folder = path.absolute().parent
-    while True:
-        try:
-            st = os.stat(folder)
-            break
-        except FileNotFoundError:
-            folder = folder.parent
-        except OSError as exc:
-            raise UserInputError(f"cannot write a file there: {exc.strerror}", file=path, key=key) from None
-    if not stat.S_ISDIR(st.st_mode):
-        raise UserInputError(f"cannot write a file there: {folder} is not a folder", file=path, key=key)
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise UserInputError(f"cannot write a file there: {os.strerror(errno.EACCES)} in {folder}", file=path,
-                             key=key)
 
 
 @dataclass(frozen=True, slots=True)

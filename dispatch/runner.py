@@ -20,7 +20,7 @@ from typing import Callable, Mapping
 from missionplan.atomic import atomic_output_dir, check_replaceable_dir, safe_child
 from missionplan.mission import Autopilot, Mission, MissionType, wire_items
 
-from .capacity import Capacity, firmware_capacity, misfit
+from .capacity import VehicleCapacity, firmware_capacity, misfit
 from .compare import mission_difference
 from .convert import mission_from_wire
 from .jobs import JobFailed
@@ -127,7 +127,7 @@ class _Failed(Exception):
 
 
 def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int, verify: bool, progress,
-                  capacity: Capacity | None = None) -> str:
+                  capacity: VehicleCapacity | None = None) -> str:
     """Fence or rally: returns its status; a vehicle without support is reported, not failed.
 
     With nothing of this type in the plan, an empty upload clears what the vehicle holds ("cleared");
@@ -181,12 +181,15 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int
     return "verified"
 
 
-def _capacity_of(link, autopilot: int, vehicle_type: int) -> Capacity | None:
+def _capacity_of(link, autopilot: int, vehicle_type: int) -> VehicleCapacity | None:
     base = firmware_capacity(autopilot, vehicle_type)
-    return base.with_overrides(dict(link.capacity)) if base is not None else None
+    if base is None:
+        return None
+    return base.with_overrides(max_mission_items=link.max_mission_items, max_fence_vertices=link.max_fence_vertices,
+                               max_rally_points=link.max_rally_points)
 
 
-def _no_space_reason(vehicle, exc: TransferError, capacity: Capacity | None, count: int, mission_type: int,
+def _no_space_reason(vehicle, exc: TransferError, capacity: VehicleCapacity | None, count: int, mission_type: int,
                      boot_wait: float):
     """Job: why a vehicle answered NO_SPACE to a plan that fits its firmware, in words: its storage is not
     ready yet (right after boot, as ArduPilot SITL for several seconds), or it holds less than usual."""
@@ -197,12 +200,12 @@ def _no_space_reason(vehicle, exc: TransferError, capacity: Capacity | None, cou
                 "upload again with --boot-wait 10 to keep retrying for 10 s")
         return (f"{exc.reason} {uptime:.0f} s after the vehicle booted: its {label} storage is not ready yet "
                 f"(ArduPilot refuses uploads for several seconds after start-up); {tail}")
-    usual = (f", though one running {capacity.firmware} holds {capacity.limit(mission_type)}" if capacity else "")
+    usual = (f", though one running {capacity.name} holds {capacity.limit(mission_type)}" if capacity else "")
     when = f"it booted {uptime:.0f} s ago" if uptime is not None else "its time since boot is unknown"
     return f"{exc.reason}: the vehicle cannot hold {count} {label} items{usual} ({when}); its {label} was not replaced"
 
 
-def _upload_with_boot_wait(vehicle, items, progress, boot_wait: float, capacity: Capacity | None):
+def _upload_with_boot_wait(vehicle, items, progress, boot_wait: float, capacity: VehicleCapacity | None):
     """Job: the mission upload, retried while a just-booted vehicle answers NO_SPACE, for up to ``boot_wait`` s."""
     give_up = time.monotonic() + boot_wait
     while True:
@@ -362,7 +365,7 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     (``retries`` + 1 + 3 x (items + 1)) seconds (:func:`dispatch.protocol.transfer_budget`), or
     ``deadline`` seconds when given, so that a vehicle that keeps a transfer going cannot keep it
     going for ever.  A plan larger than its firmware holds (:mod:`dispatch.capacity`, or the
-    fleet file's ``capacity``) raises :class:`~missionplan.errors.MissionFileError` before any
+    fleet file's ``max_mission_items`` and the like) raises :class:`~missionplan.errors.MissionFileError` before any
     vehicle is touched.
     """
     fleet = _as_fleet(fleet).only(only)
@@ -407,7 +410,8 @@ def check_plans_fit(missions: Mapping[str, Mission], fleet: Fleet, *, plan_sourc
         problem = misfit(mission, capacity, len(wire_items(mission, MissionType.MISSION)))
         if problem:
             raise MissionFileError(f"{problem}; nothing was sent to any vehicle (a vehicle that holds more: "
-                                   f"give it capacity = {{...}} in {fleet.source or 'the fleet'})",
+                                   f"give it max_mission_items, max_fence_vertices or max_rally_points in "
+                                   f"{fleet.source or 'the fleet'})",
                                    file=plan_source, key=f"vehicle {link.name}")
 
 

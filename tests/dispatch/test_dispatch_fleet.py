@@ -75,7 +75,8 @@ signing_key = "{key}"
     ('[gcs]\nsysid = 1\n[vehicles.a]\nconnection = "udpout:127.0.0.1:14550"\nsystem_id = 1\n', "gcs.sysid",
      "unknown key (did you mean system_id? allowed: system_id)"),
     ('[vehicles.a]\nconnection = "udpout:127.0.0.1:14550"\nsystem_id = 1\ncompid = 1\n', "vehicles.a.compid",
-     "unknown key (did you mean component_id? allowed: capacity, component_id, connection, signing_key, system_id)"),
+     "unknown key (did you mean component_id? allowed: component_id, connection, max_fence_vertices, "
+     "max_mission_items, max_rally_points, signing_key, system_id)"),
     ('[vehicles.a]\nconnection = "udpout:127.0.0.1:1"\nsystem_id = 1\nsigning_key = "abc"\n',
      "vehicles.a.signing_key", "hex"),
     ('[vehicles.a]\nconnection = "udpin:0.0.0.0:14550"\nsystem_id = 1\n'

@@ -80,9 +80,9 @@ def test_the_transfer_budget_bounds_an_upload_that_never_stalls(deadline):
         r = upload_fleet({"uuv1": survey(5)}, one_vehicle(hostile), deadline=deadline, timeout=0.1, retries=9,
                          heartbeat_timeout=3.0).vehicles[0]
     if deadline is None:  # --timeout 0.1 x (--retries 9 + 1 + 3 x (7 items + 1)) = 3.4 s; 7 items take 3.6 s
-        assert not r.ok and r.reason.startswith("mission upload: out of time (3.4 s for 7 items: --timeout 0.1 s x "
-                                                "(--retries 9 + 1 + 3 x (7 + 1)); --deadline S sets another) at item "), \
-            r.reason
+        expected = ("mission upload: out of time (3.4 s for 7 items: --timeout 0.1 s x "
+                    "(--retries 9 + 1 + 3 x (7 + 1)); --deadline S sets another) at item ")
+        assert not r.ok and r.reason.startswith(expected), r.reason
         assert hostile.counts["uploads_completed"] == 0
     else:  # --deadline gives it the time it needs
         assert r.ok and r.verified, r.reason
@@ -195,7 +195,7 @@ def _square_fence(n_vertices: int) -> FencePolygon:
     (dict(items=743), "the mission has 743 items (744 on the wire with the home at seq 0), more than the 655 a "
                       "vehicle running ArduPilot holds"),
     (dict(fence=139), "the geofence has 139 items (1 polygon, 0 circles), more than the 84"),
-    (dict(fence=84), "the geofence needs 678 bytes of fence storage (84 items), more than the 672 bytes"),
+    (dict(fence=84), "the geofence needs 679 bytes of fence storage (84 items), more than the 672 bytes"),
     (dict(fence=1077), "the geofence has 1077 items"),
     (dict(rally=51), "the plan has 51 rally points, more than the 50"),
 ])
@@ -235,12 +235,12 @@ def test_the_cli_refuses_a_plan_too_big_with_one_line_and_exit_2(tmp_path, capsy
 
 
 def test_an_ardupilot_polygon_over_255_vertices_is_named():
-    from dispatch.capacity import Capacity, misfit
+    from dispatch.capacity import firmware_capacity, misfit
 
+    roomy = firmware_capacity(Autopilot.ARDUPILOT, 12).with_overrides(max_fence_vertices=1000)  # 8000 bytes
     mission = Mission(items=(), fence_polygons=(_square_fence(300),))
-    roomy = Capacity("ArduPilot", mission=655, fence=1000, rally=50, fence_bytes=8000)
-    assert misfit(mission, roomy, 1) == "geofence polygon 1 has 300 vertices; ArduPilot keeps at most 255 in " \
-                                        "one polygon"
+    assert misfit(mission, roomy, 1) == "geofence polygon 1 has 300 vertices; ArduPilot (as the fleet file says) " \
+                                        "keeps at most 255 in one polygon"
 
 
 def test_a_vehicle_that_holds_less_than_its_firmware_says_no_space_plainly():
@@ -256,7 +256,7 @@ def test_a_fleet_file_may_say_a_vehicle_holds_more():
     rng = np.random.default_rng(7)
     with MockVehicle(system_id=1, capacity={0: 1000}, seed=1) as mock:
         mission = make_mission(800, rng)
-        fleet = fleet_of([mock], capacity=(("mission", 1000),))
+        fleet = fleet_of([mock], max_mission_items=1000)
         r = upload_fleet({"uuv1": mission}, fleet, adaptive=True, heartbeat_timeout=3.0).vehicles[0]
         assert r.ok and r.verified and r.wire_items == 801, r.reason
         assert holds_plan(mock, mission)
