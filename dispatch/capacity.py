@@ -77,28 +77,30 @@ def _count(n: int, noun: str) -> str:
     return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
-def misfit(mission: Mission, capacity: VehicleCapacity, wire_items: int) -> str | None:
-    """Why ``mission`` (``wire_items`` MISSION_ITEM_INTs, ArduPilot's home included) does not fit, or None."""
+def misfit(mission: Mission, capacity: VehicleCapacity, wire_items: int) -> tuple[str, str] | None:
+    """Why ``mission`` (``wire_items`` MISSION_ITEM_INTs, ArduPilot's home included) does not fit, and the
+    fleet key that would give the vehicle more room; None when it fits."""
     fw, name = capacity.firmware, capacity.name
     if wire_items > fw.mission_items:
         home = wire_items - len(mission.items)
         counted = (f"{len(mission.items)} items ({wire_items} on the wire with the home at seq 0)" if home
                    else f"{wire_items} items")
-        return f"the mission has {counted}, more than the {fw.mission_items} a vehicle running {name} holds"
+        return (f"the mission has {counted}, more than the {fw.mission_items} a vehicle running {name} holds",
+                "max_mission_items")
     sizes = [len(p.vertices) for p in mission.fence_polygons]
     circles = len(mission.fence_circles)
     items, used = fw.fence_use(sizes, circles)
     if items > fw.fence_items:
         return (f"the geofence has {items} items ({_count(len(sizes), 'polygon')}, {_count(circles, 'circle')}), "
-                f"more than the {fw.fence_items} a vehicle running {name} takes")
+                f"more than the {fw.fence_items} a vehicle running {name} takes", "max_fence_vertices")
     for k, n in enumerate(sizes, start=1):
         if n > fw.polygon_vertices:
             return (f"geofence polygon {k} has {n} vertices; {name} keeps at most {fw.polygon_vertices} in one "
-                    "polygon")
+                    "polygon", "max_fence_vertices")
     if items and used is not None and used > fw.fence_bytes:
         return (f"the geofence needs {used} bytes of fence storage ({items} items), more than the "
-                f"{fw.fence_bytes} bytes of a vehicle running {name}")
+                f"{fw.fence_bytes} bytes of a vehicle running {name}", "max_fence_vertices")
     if len(mission.rally_points) > capacity.rally_points:
         return (f"the plan has {len(mission.rally_points)} rally points, more than the {capacity.rally_points} "
-                f"a vehicle running {name} holds")
+                f"a vehicle running {name} holds", "max_rally_points")
     return None

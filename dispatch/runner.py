@@ -264,7 +264,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
         capacity = _capacity_of(link, hb.autopilot, hb.vehicle_type)
         problem = misfit(mission, capacity, len(items)) if capacity is not None else None
         if problem:
-            raise _Failed(f"the plan does not fit the vehicle: {problem}; nothing was sent")
+            raise _Failed(f"the plan does not fit the vehicle: {problem[0]}; nothing was sent")
         reboots_before = vehicle.reboots()
         vehicle.expect_readback(verify)
         acc.mission = "failed"  # until the upload (and the read-back) say otherwise
@@ -409,9 +409,9 @@ def check_plans_fit(missions: Mapping[str, Mission], fleet: Fleet, *, plan_sourc
             continue  # a generic plan: checked against the vehicle's heartbeat instead
         problem = misfit(mission, capacity, len(wire_items(mission, MissionType.MISSION)))
         if problem:
-            raise MissionFileError(f"{problem}; nothing was sent to any vehicle (a vehicle that holds more: "
-                                   f"give it max_mission_items, max_fence_vertices or max_rally_points in "
-                                   f"{fleet.source or 'the fleet'})",
+            reason, key = problem
+            raise MissionFileError(f"{reason}; nothing was sent to any vehicle (for a vehicle that holds more, "
+                                   f"give it {key} in {fleet.source or 'the fleet'})",
                                    file=plan_source, key=f"vehicle {link.name}")
 
 

@@ -217,6 +217,8 @@ def test_a_plan_too_big_for_the_firmware_is_refused_before_any_vehicle_is_touche
         assert holds_plan(mocks.vehicles[0], old)  # the old plan is still there, whole
     message = str(info.value)
     assert "vehicle uuv1" in message and expected in message and "nothing was sent" in message, message
+    assert ("max_rally_points" if "rally" in expected else "max_fence_vertices" if "fence" in expected
+            else "max_mission_items") in message
 
 
 def test_the_cli_refuses_a_plan_too_big_with_one_line_and_exit_2(tmp_path, capsys):
@@ -239,8 +241,8 @@ def test_an_ardupilot_polygon_over_255_vertices_is_named():
 
     roomy = firmware_capacity(Autopilot.ARDUPILOT, 12).with_overrides(max_fence_vertices=1000)  # 8000 bytes
     mission = Mission(items=(), fence_polygons=(_square_fence(300),))
-    assert misfit(mission, roomy, 1) == "geofence polygon 1 has 300 vertices; ArduPilot (as the fleet file says) " \
-                                        "keeps at most 255 in one polygon"
+    assert misfit(mission, roomy, 1) == ("geofence polygon 1 has 300 vertices; ArduPilot (as the fleet file says) "
+                                         "keeps at most 255 in one polygon", "max_fence_vertices")
 
 
 def test_a_vehicle_that_holds_less_than_its_firmware_says_no_space_plainly():
