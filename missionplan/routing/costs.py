@@ -5,9 +5,11 @@ Two modes:
 * ``visibility`` (default): the cost of a leg is the length of the shortest path that keeps
   clear of the obstacles inflated by the safety margin.  Where the straight leg is clear it
   is the Euclidean distance; otherwise the path runs through corners of the inflated
-  obstacles (a visibility graph).  Built vectorised: which point pairs see each other,
-  which points see which corners, all-pairs corner distances (scipy), then a min-plus
-  combination ``min_{u,w} d(i,u) + D(u,w) + d(w,j)`` for the blocked pairs only.
+  obstacles (a visibility graph).  Built with compiled kernels (:mod:`._visibility`: the
+  obstacle edges filed in a grid, each segment testing only the cells it crosses, legs not
+  tangent at their corners left out): which point pairs see each other, which points see
+  which corners, all-pairs corner distances (scipy), then a min-plus combination
+  ``min_{u,w} d(i,u) + D(u,w) + d(w,j)`` for the blocked pairs only.
 * ``penalty`` (the paper, eq. 9): ``alpha * d`` for a leg that crosses an inflated obstacle,
   ``d`` otherwise; the vehicle flies the straight leg.
 
@@ -24,11 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from shapely.geometry.base import BaseGeometry
+from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import shortest_path
 
 from ..errors import InternalError, UserInputError
 from ..geometry import polygon_parts
+from . import _visibility as V
 
 # Corners are pushed this far (nmi) off the inflated obstacle so that legs between them
 # touch no obstacle edge; orientation tests stay robust at coordinates of a few hundred nmi.
@@ -36,8 +39,6 @@ CORNER_PUSH_NMI = 1e-6
 # The inflated shape approximates round joins by chords; enlarge it so chords keep the margin.
 QUAD_SEGS = 2
 _CHORD_FACTOR = 1.0 / math.cos(math.pi / (4 * QUAD_SEGS))
-# Pair tests are done in blocks of about this many (segment, edge) combinations.
-_BLOCK = 1 << 21
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,7 +50,8 @@ class ObstacleSet:
     raw_edges: tuple[np.ndarray, ...]  # per shape: edges of the un-inflated obstacles inside it
     bounds: np.ndarray  # (K, 4)
     corners: np.ndarray  # (V, 2) corners that a shortest path may turn at
-    raw_union: BaseGeometry  # the obstacles as given (not inflated), merged
+    raw_union: object
+    corner_arms: np.ndarray = None  # (V, 4) each corner's two ring neighbours (x, y, x, y): its tangents
 
     @property
     def empty(self) -> bool:
@@ -66,10 +68,11 @@ def _polygon_edges(poly) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros((0, 4))
 
 
-def _ring_corners(ring, obstacle_on_left: bool) -> np.ndarray:
+def _ring_corners(ring, obstacle_on_left: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The convex corners of a ring pushed into the water, and each one's two ring neighbours."""
     c = np.asarray(ring.coords)[:-1, :2]
     if len(c) < 3:
-        return np.zeros((0, 2))
+        return np.zeros((0, 2)), np.zeros((0, 4))
     a, v, b = np.roll(c, 1, axis=0), c, np.roll(c, -1, axis=0)
     u1 = v - a
     u2 = b - v
@@ -83,7 +86,7 @@ def _ring_corners(ring, obstacle_on_left: bool) -> np.ndarray:
     n2 = sign * np.column_stack([u2[:, 1], -u2[:, 0]])
     out = n1 + n2
     out /= np.linalg.norm(out, axis=1, keepdims=True) + 1e-300
-    return (v + CORNER_PUSH_NMI * out)[convex]
+    return (v + CORNER_PUSH_NMI * out)[convex], np.column_stack([a, b])[convex]
 
 
 def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
@@ -95,7 +98,7 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
         geom = shapely.make_valid(geom)
         polys.extend(polygon_parts(geom))
     if not polys:
-        return ObstacleSet((), (), (), np.zeros((0, 4)), np.zeros((0, 2)), shapely.Polygon())
+        return ObstacleSet((), (), (), np.zeros((0, 4)), np.zeros((0, 2)), shapely.Polygon(), np.zeros((0, 4)))
     raw_union = shapely.union_all(polys)
     if margin_nmi > 0:
         inflated = shapely.union_all(
@@ -104,7 +107,7 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
     else:
         inflated = raw_union
     shapes = tuple(shapely.normalize(p) for p in polygon_parts(inflated))
-    edges, raw_edges, corners = [], [], []
+    edges, raw_edges, corners, arms = [], [], [], []
     for shape in shapes:
         edges.append(_polygon_edges(shape))
         raw_part = polygon_parts(raw_union.intersection(shape)) if margin_nmi > 0 else [shape]
@@ -112,37 +115,28 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
         for ring, is_hole in [(shape.exterior, False)] + [(r, True) for r in shape.interiors]:
             ccw = bool(shapely.is_ccw(ring))
             # exterior ring: the obstacle lies left of a counter-clockwise ring; a hole is the reverse
-            corners.append(_ring_corners(ring, obstacle_on_left=(ccw != is_hole)))
+            c, a = _ring_corners(ring, obstacle_on_left=(ccw != is_hole))
+            corners.append(c)
+            arms.append(a)
     corners_xy = np.concatenate(corners) if corners else np.zeros((0, 2))
+    arms_xy = np.concatenate(arms) if arms else np.zeros((0, 4))
     if len(corners_xy):
         union = shapely.union_all(list(shapes))
-        corners_xy = corners_xy[~shapely.contains_xy(union, corners_xy[:, 0], corners_xy[:, 1])]
+        outside = ~shapely.contains_xy(union, corners_xy[:, 0], corners_xy[:, 1])
+        corners_xy, arms_xy = corners_xy[outside], arms_xy[outside]
     bounds = np.array([s.bounds for s in shapes], dtype=float)
-    return ObstacleSet(shapes, tuple(edges), tuple(raw_edges), bounds, corners_xy, raw_union)
+    return ObstacleSet(shapes, tuple(edges), tuple(raw_edges), bounds, corners_xy, raw_union, arms_xy)
 
 
-def _orient(px, py, qx, qy, rx, ry):
-    return (qx - px) * (ry - py) - (qy - py) * (rx - px)
-
-
-def _crosses_edges(p: np.ndarray, q: np.ndarray, edges: np.ndarray) -> np.ndarray:
-    """Does segment p-q properly cross any of the edges?  p, q: (M, 2); returns (M,) bool."""
-    out = np.zeros(len(p), dtype=bool)
-    if len(p) == 0 or len(edges) == 0:
-        return out
-    ax, ay, bx, by = (edges[:, i][None, :] for i in range(4))
-    step = max(1, _BLOCK // len(edges))
-    for s in range(0, len(p), step):
-        px, py = p[s : s + step, 0:1], p[s : s + step, 1:2]
-        qx, qy = q[s : s + step, 0:1], q[s : s + step, 1:2]
-        d1 = _orient(px, py, qx, qy, ax, ay)
-        d2 = _orient(px, py, qx, qy, bx, by)
-        hit = (d1 * d2) < 0
-        d3 = _orient(ax, ay, bx, by, px, py)
-        d4 = _orient(ax, ay, bx, by, qx, qy)
-        hit &= (d3 * d4) < 0
-        out[s : s + step] = hit.any(axis=1)
-    return out
+def edge_grid(obs: ObstacleSet, *points: np.ndarray) -> V.EdgeGrid:
+    """Every inflated and raw edge of ``obs`` filed in a grid that also spans ``points``."""
+    parts = [(e, k, False) for k, e in enumerate(obs.edges)] + [(e, k, True) for k, e in enumerate(obs.raw_edges)]
+    edges = np.concatenate([e for e, _, _ in parts]) if parts else np.zeros((0, 4))
+    shape_id = np.concatenate([np.full(len(e), k) for e, k, _ in parts]) if parts else np.zeros(0, dtype=np.int64)
+    raw = np.concatenate([np.full(len(e), r) for e, _, r in parts]) if parts else np.zeros(0, dtype=bool)
+    xy = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in points] + [np.zeros((0, 2))])
+    extent = (xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()) if len(xy) else (0.0, 0.0, 0.0, 0.0)
+    return V.EdgeGrid(edges, shape_id, raw, extent)
 
 
 def segments_blocked(obs: ObstacleSet, p: np.ndarray, q: np.ndarray, inside_p: np.ndarray, inside_q: np.ndarray) -> np.ndarray:
@@ -151,19 +145,16 @@ def segments_blocked(obs: ObstacleSet, p: np.ndarray, q: np.ndarray, inside_p: n
     ``inside_p[i, k]`` says p[i] lies within inflated shape k; such a segment is tested against
     shape k's un-inflated obstacles only.
     """
+    p = np.asarray(p, dtype=float).reshape(-1, 2)
+    q = np.asarray(q, dtype=float).reshape(-1, 2)
     blocked = np.zeros(len(p), dtype=bool)
     if obs.empty or len(p) == 0:
         return blocked
-    lo = np.minimum(p, q)
-    hi = np.maximum(p, q)
-    for k in range(len(obs.shapes)):
-        x0, y0, x1, y1 = obs.bounds[k]
-        near = (hi[:, 0] >= x0) & (lo[:, 0] <= x1) & (hi[:, 1] >= y0) & (lo[:, 1] <= y1) & ~blocked
-        raw = inside_p[:, k] | inside_q[:, k]
-        for edges, sel in ((obs.edges[k], near & ~raw), (obs.raw_edges[k], near & raw)):
-            idx = np.flatnonzero(sel)
-            if len(idx):
-                blocked[idx[_crosses_edges(p[idx], q[idx], edges)]] = True
+    grid = edge_grid(obs, p, q)
+    kp, kq = _shape_index(inside_p), _shape_index(inside_q)
+    args = grid.args()
+    for i in range(len(p)):
+        blocked[i] = V.segment_blocked(p[i, 0], p[i, 1], q[i, 0], q[i, 1], kp[i], kq[i], *args)
     return blocked
 
 
@@ -171,6 +162,14 @@ def _inside(obs: ObstacleSet, xy: np.ndarray) -> np.ndarray:
     if obs.empty:
         return np.zeros((len(xy), 0), dtype=bool)
     return np.column_stack([shapely.contains_xy(s, xy[:, 0], xy[:, 1]) for s in obs.shapes])
+
+
+def _shape_index(inside: np.ndarray) -> np.ndarray:
+    """The merged shape each point lies inside (they are disjoint), -1 for none."""
+    inside = np.asarray(inside, dtype=bool)
+    if inside.shape[1] == 0:
+        return np.full(len(inside), -1, dtype=np.int64)
+    return np.where(inside.any(axis=1), inside.argmax(axis=1), -1).astype(np.int64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,8 +183,7 @@ class CostMatrix:
     straight: np.ndarray  # (N, N) bool: the straight leg keeps clear of the (inflated) obstacles
     corners: np.ndarray  # (V, 2)
     _last_corner: np.ndarray | None  # (N, N) int32: corner before j on the path i->j, -1 if straight
-    _first_corner: np.ndarray | None  # (N, V) int32: first corner on the path from node i to corner w
-    _corner_pred: np.ndarray | None  # (V, V) scipy predecessors between corners
+    _pred: np.ndarray | None  # (N, V + N) int32: predecessor of each corner on the shortest paths from node i
 
     def leg(self, i: int, j: int) -> np.ndarray:
         """The detour corners (k, 2) flown between node i and node j (empty if straight)."""
@@ -194,14 +192,16 @@ class CostMatrix:
         w = int(self._last_corner[i, j])
         if w < 0:
             return np.zeros((0, 2))
-        u = int(self._first_corner[i, w])
+        v = len(self.corners)
         chain = [w]
-        while chain[-1] != u:
-            prev = int(self._corner_pred[u, chain[-1]])
-            if prev < 0:  # cannot happen for a finite cost; keep the path honest if it does
-                raise InternalError(f"broken corner path {i}->{j}")
+        for _ in range(v):  # a shortest path visits each corner once at most
+            prev = int(self._pred[i, chain[-1]])
+            if prev == v + i:  # back at node i
+                return self.corners[chain[::-1]]
+            if prev < 0 or prev >= v:  # cannot happen for a finite cost; keep the path honest if it does
+                break
             chain.append(prev)
-        return self.corners[chain[::-1]]
+        raise RuntimeError(f"broken corner path {i}->{j}")
 
 
 def with_area_outside(obstacles, area, margin_nmi: float) -> tuple:
@@ -239,67 +239,45 @@ def build_cost_matrix(
     euclid = np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
     obs = prepare_obstacles(obstacles, margin_nmi)
     if obs.empty:
-        return CostMatrix(xy, euclid, euclid, n_points, np.ones((n, n), dtype=bool), np.zeros((0, 2)), None, None, None)
+        return CostMatrix(xy, euclid, euclid, n_points, np.ones((n, n), dtype=bool), np.zeros((0, 2)), None, None)
     in_raw = shapely.contains_xy(obs.raw_union, xy[:, 0], xy[:, 1])
     if in_raw.any():
         i = int(np.flatnonzero(in_raw)[0])
         what = f"point {i}" if i < n_points else f"start {tuple(xy[i])}"
         raise UserInputError(f"{what} at ({xy[i, 0]:g}, {xy[i, 1]:g}) lies inside an obstacle", key="points")
-    inside = _inside(obs, xy)
-    iu, ju = np.triu_indices(n, 1)
-    blocked_pairs = segments_blocked(obs, xy[iu], xy[ju], inside[iu], inside[ju])
-    straight = np.ones((n, n), dtype=bool)
-    straight[iu[blocked_pairs], ju[blocked_pairs]] = False
-    straight[ju[blocked_pairs], iu[blocked_pairs]] = False
+    shape = _shape_index(_inside(obs, xy))
+    corners = obs.corners
+    grid = edge_grid(obs, xy, corners)
+    args = grid.args()
+    blocked = V.pairs_blocked(xy[:, 0].copy(), xy[:, 1].copy(), shape, *args)
+    straight = ~blocked
     if mode == "penalty":
-        cost = euclid.copy()
-        cost[iu[blocked_pairs], ju[blocked_pairs]] *= alpha
-        cost[ju[blocked_pairs], iu[blocked_pairs]] *= alpha
-        return CostMatrix(xy, cost, euclid, n_points, straight, np.zeros((0, 2)), None, None, None)
+        cost = np.where(blocked, alpha * euclid, euclid)
+        return CostMatrix(xy, cost, euclid, n_points, straight, np.zeros((0, 2)), None, None)
     if mode != "visibility":
         raise UserInputError(f"unknown cost mode {mode!r}", key="cost_mode")
 
-    corners = obs.corners
     v = len(corners)
-    no_inside = np.zeros((v, len(obs.shapes)), dtype=bool)
-    # corners among themselves
-    cu, cw = np.triu_indices(v, 1)
-    cc_blocked = segments_blocked(obs, corners[cu], corners[cw], no_inside[cu], no_inside[cw])
-    cc = np.full((v, v), np.inf)
-    d = np.linalg.norm(corners[cu] - corners[cw], axis=1)
-    cc[cu[~cc_blocked], cw[~cc_blocked]] = d[~cc_blocked]
-    cc[cw[~cc_blocked], cu[~cc_blocked]] = d[~cc_blocked]
-    np.fill_diagonal(cc, 0.0)
-    corner_dist, corner_pred = shortest_path(np.where(np.isfinite(cc), cc, 0.0), method="D", directed=False,
-                                             return_predecessors=True)
-    # nodes to corners
-    ni, nw = np.repeat(np.arange(n), v), np.tile(np.arange(v), n)
-    nc_blocked = segments_blocked(obs, xy[ni], corners[nw], inside[ni], no_inside[nw]).reshape(n, v)
-    to_corner = np.where(nc_blocked, np.inf, np.linalg.norm(xy[:, None, :] - corners[None, :, :], axis=2))
-    # reach[i, w]: shortest from node i to corner w through corners; first[i, w]: the first corner
-    reach = np.empty((n, v))
-    first = np.empty((n, v), dtype=np.int32)
-    step = max(1, _BLOCK // max(1, v * v))
-    for s in range(0, n, step):
-        tot = to_corner[s : s + step, :, None] + corner_dist[None, :, :]
-        first[s : s + step] = tot.argmin(axis=1)
-        reach[s : s + step] = tot.min(axis=1)
+    cx, cy = corners[:, 0].copy(), corners[:, 1].copy()
+    arms = np.ascontiguousarray(obs.corner_arms, dtype=float)
+    # The graph: corners, then the nodes; legs between corners tangent at both ends, and from
+    # each node to the corners it sees along a leg tangent at the corner.  Dijkstra from every
+    # node gives reach[i, w], node i to corner w through corners, and the paths themselves.
+    a, b, d = V.corner_pairs(cx, cy, arms, *args)
+    indptr, idx, dist = V.node_corner_visibility(xy[:, 0].copy(), xy[:, 1].copy(), shape, cx, cy, arms, *args)
+    node_of = np.repeat(np.arange(n), np.diff(indptr)) + v
+    rows = np.concatenate([a, b, node_of])
+    cols = np.concatenate([b, a, idx])
+    graph = coo_matrix((np.concatenate([d, d, dist]), (rows, cols)), shape=(v + n, v + n)).tocsr()
+    reach, pred = shortest_path(graph, method="D", directed=True, indices=np.arange(v, v + n), return_predecessors=True)
+    reach = np.ascontiguousarray(reach[:, :v])
 
     cost = euclid.copy()
     last = np.full((n, n), -1, dtype=np.int32)
-    bi, bj = iu[blocked_pairs], ju[blocked_pairs]
-    step = max(1, _BLOCK // max(1, v))
-    for s in range(0, len(bi), step):
-        i, j = bi[s : s + step], bj[s : s + step]
-        tot = reach[i] + to_corner[j]
-        w = tot.argmin(axis=1)
-        c = tot[np.arange(len(i)), w]
-        cost[i, j] = c
-        cost[j, i] = c
-        last[i, j] = w
-        # the reverse leg ends at the first corner of the forward one
-        last[j, i] = first[i, w]
-    return CostMatrix(xy, cost, cost, n_points, straight, corners, last, first, corner_pred)
+    bi, bj = np.nonzero(np.triu(blocked, 1))
+    V.detour_costs(bi.astype(np.int64), bj.astype(np.int64), reach, np.ascontiguousarray(pred, dtype=np.int32),
+                   v, indptr, idx, dist, cost, last)
+    return CostMatrix(xy, cost, cost, n_points, straight, corners, last, pred.astype(np.int32))
 
 
 def leg_is_clear(a, b, obstacles) -> bool:
