@@ -20,7 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import CoverageError, ScenarioError
-from ..frozen import FrozenMap, freeze_mapping, readonly_array
+from ..reach import check_reach
 from ..regions import ValueRegions, classify_regions
 from ..scenario import LAYOUT_METHODS, Scenario
 from .baseline import baseline_class_layout
@@ -45,14 +45,8 @@ class Layout:
     seconds: float
     seed: int
     spacing: float
-    stats: Mapping[str, Any] = field(default_factory=FrozenMap)  # per value class: what each stage added
-
-    def __post_init__(self) -> None:
-        # Frozen through and through (see missionplan.frozen); compared and hashed by identity.
-        object.__setattr__(self, "points", readonly_array(self.points, float))
-        object.__setattr__(self, "radius", readonly_array(self.radius, float))
-        object.__setattr__(self, "value_class", tuple(self.value_class))
-        object.__setattr__(self, "stats", freeze_mapping(self.stats))
+    stats: dict = field(default_factory=dict)  # per value class: what each stage added
+    reach: object = None  # missionplan.reach.Reach: where points may stand, water left out
 
     def __len__(self) -> int:
         return len(self.points)
@@ -94,7 +88,9 @@ def make_layout(scenario: Scenario, method: str | None = None, *, seed: int | No
     if isinstance(spacing, bool) or not isinstance(spacing, (int, float)) or not 0 < spacing <= 1:
         raise ScenarioError(f"the layout spacing must lie in (0, 1], got {spacing!r}", key="planner.layout_spacing")
     regions = classify_regions(scenario)
-    domains = class_domains(scenario, regions)
+    # Water no vehicle can search: refused unless planner.min_coverage allows leaving it out.
+    reach = check_reach(scenario, regions)
+    domains = class_domains(scenario, regions, reach)
     # One child generator per value class: a class's points do not depend on the other's.
     rngs = np.random.default_rng(int(seed)).spawn(len(domains))
     pts, classes, radii, stats = [], [], [], {}
@@ -106,7 +102,8 @@ def make_layout(scenario: Scenario, method: str | None = None, *, seed: int | No
         stats[domain.value_class] = st
     points = np.concatenate(pts) if pts else np.empty((0, 2))
     radius = np.concatenate(radii) if radii else np.empty(0)
-    report = check_coverage(regions, points, classes, radius, grid_nmi=planner.coverage_grid_nmi)
+    left_out = {c.value_class: c.left_out for c in reach.classes}
+    report = check_coverage(regions, points, classes, radius, grid_nmi=planner.coverage_grid_nmi, left_out=left_out)
     need = planner.min_coverage
     if (need >= 1.0 and not report.verified) or report.fraction < need:
         raise CoverageError(
@@ -116,4 +113,4 @@ def make_layout(scenario: Scenario, method: str | None = None, *, seed: int | No
     points.setflags(write=False)
     radius.setflags(write=False)
     return Layout(points, tuple(classes), radius, regions, report, method, time.perf_counter() - t0,
-                  int(seed), float(spacing), stats)
+                  int(seed), float(spacing), stats, reach)

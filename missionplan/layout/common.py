@@ -42,17 +42,20 @@ class ClassDomain:
         return self.radius * DESIGN_RADIUS_FACTOR
 
 
-def class_domains(scenario: Scenario, regions: ValueRegions) -> list[ClassDomain]:
-    """The value classes to cover, each with the radius of the vehicle class serving it."""
+def class_domains(scenario: Scenario, regions: ValueRegions, reach=None) -> list[ClassDomain]:
+    """The value classes to cover, each with the radius of the vehicle class serving it.
+
+    ``reach`` (:func:`missionplan.reach.analyse_reach`) says where a class's points may stand:
+    in its water, outside the obstacles inflated by the safety margin, in free water its
+    vehicles reach; the water they must cover leaves out what no such point can cover.
+    """
+    from ..reach import analyse_reach
+
     serving = {c.serves: c for c in scenario.vehicle_classes}
     if "all" in serving:
         wanted = ["all"]
     else:
         wanted = [vc for vc in ("high", "low") if regions.water_of(vc).area > MIN_WATER_AREA]
-    open_water = scenario.water
-    margin = scenario.planner.safety_margin_nmi
-    inner = open_water.buffer(-margin) if margin > 0 else open_water
-    out = []
     for vc in wanted:
         if vc not in serving:
             raise ScenarioError(
@@ -60,11 +63,16 @@ def class_domains(scenario: Scenario, regions: ValueRegions) -> list[ClassDomain
                 f"(set serves = \"{vc}\" on a class)",
                 file=scenario.source, key="vehicle_classes",
             )
-        water = regions.water_of(vc)
-        place = water.intersection(inner) if margin > 0 else water
-        if place.is_empty or place.area < 1e-3 * water.area:
-            place = water  # a sliver narrower than twice the margin: stand in it anyway
-        out.append(ClassDomain(vc, serving[vc].detection_radius_nmi, water, place))
+    reach = analyse_reach(scenario, regions) if reach is None else reach
+    out = []
+    for vc in wanted:
+        try:
+            r = reach.of(vc)
+        except KeyError:
+            continue
+        if r.water.is_empty or r.water.area <= MIN_WATER_AREA:
+            continue
+        out.append(ClassDomain(vc, serving[vc].detection_radius_nmi, r.water, r.place))
     return out
 
 

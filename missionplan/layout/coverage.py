@@ -12,7 +12,10 @@ a detection point of that class.  Two independent checks:
   area is left, the discs cover the water; a sample grid can miss a sliver between
   its nodes, this cannot.
 
-``verified`` is true when both agree that everything is covered.
+``verified`` is true when both agree that everything is covered.  Water no vehicle can
+search (``left_out``, see :mod:`missionplan.reach`) is left out of that claim: its samples
+still count in ``fraction`` (as uncovered, unless a disc reaches them), and its area is
+reported as ``left_out_nmi2``.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ class CoverageReport:
     samples: int
     per_class: Mapping[str, float] = field(default_factory=FrozenMap)
     uncovered_area: float = 0.0  # nmi^2 left by the exact check (0 when verified)
+    left_out_nmi2: float = 0.0  # water no vehicle can search, left out of the claim
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "per_class", FrozenMap(self.per_class))
@@ -50,6 +54,8 @@ class CoverageReport:
     def __str__(self) -> str:
         parts = ", ".join(f"{k} {100 * v:.2f}%" for k, v in sorted(self.per_class.items()))
         state = "verified complete" if self.verified else f"{self.uncovered_area:.3g} nmi^2 uncovered"
+        if self.left_out_nmi2 > 0:
+            state += f" except {self.left_out_nmi2:.3g} nmi^2 no vehicle can search (left out)"
         return f"coverage {100 * self.fraction:.2f}% of {self.samples} samples ({parts}); {state}"
 
 
@@ -118,12 +124,14 @@ def significant_pieces(residual, water_area: float) -> list:
 
 
 def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.25,
-                   exact: bool = True) -> CoverageReport:
+                   exact: bool = True, left_out: dict | None = None) -> CoverageReport:
     """Checks that every value class's water is covered by the points that serve it.
 
     ``regions`` is a :class:`missionplan.regions.ValueRegions`; ``points`` (n, 2),
-    ``value_class`` (n,) of "high"/"low"/"all", ``radius`` (n,) per point.
+    ``value_class`` (n,) of "high"/"low"/"all", ``radius`` (n,) per point.  ``left_out``
+    (value class -> geometry): water no vehicle can search, outside the claim of ``verified``.
     """
+    left_out = {vc: g for vc, g in (left_out or {}).items() if g is not None and not g.is_empty}
     if not 0 < grid_nmi <= 0.25:
         raise UserInputError(f"the coverage grid must be in (0, 0.25] nmi, got {grid_nmi!r}", key="grid_nmi")
     points = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -131,8 +139,8 @@ def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(points),))
     served = sorted(set(classes.tolist())) or ["all"]
     per_class: dict[str, float] = {}
-    total = covered = 0
-    residual_area = 0.0
+    total = covered = missed_claim = 0
+    residual_area = left_area = 0.0
     for vc in served:
         water = regions.water_of(vc)
         if water.is_empty:
@@ -144,8 +152,16 @@ def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.
         per_class[vc] = float(ok.mean()) if len(ok) else 1.0
         total += len(ok)
         covered += int(ok.sum())
+        claim = water
+        if vc in left_out:
+            out = shapely.intersects_xy(left_out[vc], samples[:, 0], samples[:, 1]) if len(samples) else ok
+            missed_claim += int((~ok & ~out).sum())
+            claim = shapely.difference(water, left_out[vc])
+            left_area += float(left_out[vc].area)
+        else:
+            missed_claim += int((~ok).sum())
         if exact:
-            pieces = significant_pieces(uncovered_geometry(water, points[sel], r), water.area)
+            pieces = significant_pieces(uncovered_geometry(claim, points[sel], r), water.area)
             residual_area += sum(p.area for p in pieces)
     # Water of a value class that no point serves counts as uncovered.
     for vc in ("high", "low"):
@@ -156,7 +172,8 @@ def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.
             n = len(coverage_samples(water, grid_nmi))
             per_class[vc] = 0.0
             total += n
+            missed_claim += n
             residual_area += water.area
     fraction = covered / total if total else 1.0
-    verified = covered == total and (not exact or residual_area == 0.0)
-    return CoverageReport(fraction, verified, total, per_class, residual_area)
+    verified = missed_claim == 0 and (not exact or residual_area == 0.0)
+    return CoverageReport(fraction, verified, total, per_class, residual_area, left_area)

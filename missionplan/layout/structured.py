@@ -384,7 +384,11 @@ def structured_class_layout(domain: ClassDomain, spacing: float, grid_nmi: float
     for piece in pieces:
         place = domain.place.intersection(piece.buffer(1e-9)) if len(pieces) > 1 else domain.place
         if place.is_empty or place.area < 1e-3 * piece.area:
-            place = piece
+            # Water with (almost) no room for a point of its own (a channel narrower than twice
+            # the margin): its points stand in the placement water within reach of it.
+            place = domain.place.intersection(piece.buffer(domain.design_radius))
+        if place.is_empty:
+            continue  # cannot happen: the class's water is what its placement water can cover
         # Prepared here, once: the pieces' layouts run in threads and must not prepare a shared geometry
         shapely.prepare([piece, place])
         subs.append(ClassDomain(domain.value_class, domain.radius, piece, place))

@@ -36,6 +36,8 @@ from . import _visibility as V
 # Corners are pushed this far (nmi) off the inflated obstacle so that legs between them
 # touch no obstacle edge; orientation tests stay robust at coordinates of a few hundred nmi.
 CORNER_PUSH_NMI = 1e-6
+# A node this close to an inflated shape counts as inside it (less than the corners' push).
+ON_EDGE_NMI = 1e-7
 # The inflated shape approximates round joins by chords; enlarge it so chords keep the margin.
 QUAD_SEGS = 2
 _CHORD_FACTOR = 1.0 / math.cos(math.pi / (4 * QUAD_SEGS))
@@ -128,6 +130,12 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
     return ObstacleSet(shapes, tuple(edges), tuple(raw_edges), bounds, corners_xy, raw_union, arms_xy)
 
 
+def keep_out(obstacles, area, margin_nmi: float):
+    """Where the router lets no leg go: the obstacles and the outside of ``area``, inflated as
+    the cost matrix inflates them.  ``area`` minus this is the free water routes may use."""
+    return shapely.union_all(list(prepare_obstacles(with_area_outside(obstacles, area, margin_nmi), margin_nmi).shapes))
+
+
 def edge_grid(obs: ObstacleSet, *points: np.ndarray) -> V.EdgeGrid:
     """Every inflated and raw edge of ``obs`` filed in a grid that also spans ``points``."""
     parts = [(e, k, False) for k, e in enumerate(obs.edges)] + [(e, k, True) for k, e in enumerate(obs.raw_edges)]
@@ -159,9 +167,12 @@ def segments_blocked(obs: ObstacleSet, p: np.ndarray, q: np.ndarray, inside_p: n
 
 
 def _inside(obs: ObstacleSet, xy: np.ndarray) -> np.ndarray:
+    """(n, K): node i lies inside inflated shape k, or on its boundary (within rounding: a point
+    snapped onto the margin's edge must not have every leg blocked by the edge it sits on)."""
     if obs.empty:
         return np.zeros((len(xy), 0), dtype=bool)
-    return np.column_stack([shapely.contains_xy(s, xy[:, 0], xy[:, 1]) for s in obs.shapes])
+    pts = shapely.points(xy)
+    return np.column_stack([shapely.dwithin(s, pts, ON_EDGE_NMI) for s in obs.shapes])
 
 
 def _shape_index(inside: np.ndarray) -> np.ndarray:
