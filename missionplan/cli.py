@@ -23,7 +23,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     pre = preflight(scenario)  # every refusal plan would meet before routing, met here
     print(pre.scenario.summary())
-    print("\n".join(pre.lines()))
+    print("
+".join(pre.lines()))
+    from .reach import check_reach, reach_summary
+
+    # the free water's pieces and pockets; water no vehicle can search is an error here unless
+    # planner.min_coverage allows leaving it out
+    for line in reach_summary(pre.scenario, check_reach(pre.scenario)):
+        print(line)
     return 0
 
 

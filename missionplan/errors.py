@@ -170,3 +170,8 @@ def _too_big(size: int, limit: int, what: str, why: str) -> str:
 
 def _mib(n: int) -> str:
     return f"{n / 2**20:.1f} MiB" if n < 2**30 else f"{n / 2**30:.1f} GiB"
+
+
+class ChartError(UserInputError):
+    """A chart or grid file (GeoJSON, KML, Shapefile, GeoPackage, .plan fence, GeoTIFF, NetCDF,
+    CSV) cannot be read or used."""

@@ -29,6 +29,14 @@ The file (every key is checked; unknown keys are refused as typos)::
                                   # optional: return = bool, end_action = "hold" | "return" | "surface"
     [planner]                     # optional: PlannerParams fields (defaults: the paper's Table 2)
 
+From charts (see :mod:`missionplan.charts.tables`; paths relative to this file)::
+
+    [area] file = "area.gpkg"     # a polygon layer (layer = ..., where = {attr = value}) or a .plan geofence
+    [land] file = "land.shp"      # land polygons: the land within the area becomes obstacles
+    [[obstacles]] file = "x.kml"  # chart polygons as obstacles
+    [value_map] file = "v.tif"    # also a georeferenced grid: .tif, .nc, or a .csv with lat, lon columns
+    [bathymetry] file = "g.nc"    # water shallower than a class's depth_m + clearance_m is no-go for it
+
 Limits: everything within 600 nmi of the origin, at most 4 000 000 value-map cells and 254
 vehicles; one class serving "all", or classes serving "high" and "low"; speeds and radii as in
 missionplan/limits.py, whose other limits (points, vertices, memory) missionplan.preflight checks.
@@ -631,6 +639,10 @@ class Scenario:
     planner: PlannerParams = field(default_factory=PlannerParams)
     seed: int = 0
     source: Path | None = None
+    # per vehicle class name: polygons (local nmi) its vehicles keep out of, besides the obstacles
+    # (water too shallow for the class, from [bathymetry])
+    class_no_go: Mapping[str, tuple[Polygon, ...]] = field(default_factory=dict)
+    charts: tuple = ()  # missionplan.charts.tables.ChartSource: what the chart tables read
     vehicles: tuple[Vehicle, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -748,6 +760,27 @@ class Scenario:
                 if poly.contains(p):
                     raise ScenarioError(f"the start {at} lies inside obstacle {obs.name!r}", key=key)
         _set(self, "vehicles", tuple(vehicles))
+        self._check_class_no_go(vehicles)
+
+    def _check_class_no_go(self, vehicles) -> None:
+        if not isinstance(self.class_no_go, Mapping):
+            raise ScenarioError("must map vehicle class names to polygons", key="class_no_go")
+        classes = {c.name for c in self.vehicle_classes}
+        no_go = {}
+        for name, polys in self.class_no_go.items():
+            if name not in classes:
+                raise ScenarioError(f"no vehicle class is named {name!r}", key=f"class_no_go.{name}")
+            polys = tuple(polys)
+            if not all(isinstance(p, Polygon) and not p.is_empty for p in polys):
+                raise ScenarioError("must be non-empty shapely Polygons", key=f"class_no_go.{name}")
+            no_go[name] = polys
+        _set(self, "class_no_go", no_go)
+        for v in vehicles:
+            p = shapely.Point(v.start)
+            if any(poly.contains(p) for poly in no_go.get(v.vehicle_class.name, ())):
+                at = f"({v.start[0]:.6g}, {v.start[1]:.6g}) nmi"
+                raise ScenarioError(f"the start of {v.name} {at} lies in water class {v.vehicle_class.name} must keep "
+                                    "out of (too shallow for its depth plus the clearance)", key="bathymetry")
 
     def _check_value_map_covers(self, area: Polygon) -> None:
         ax0, ay0, ax1, ay1 = area.bounds
@@ -794,7 +827,10 @@ class Scenario:
         if starts is None and isinstance(self.starts, Mapping):
             names = {n for c in classes for n in c.vehicle_names()}
             starts = {k: v for k, v in self.starts.items() if k in names}
-        return replace(self, vehicle_classes=classes, starts=self.starts if starts is None else starts)
+        names = {c.name for c in classes}
+        no_go = {k: v for k, v in self.class_no_go.items() if k in names}
+        return replace(self, vehicle_classes=classes, starts=self.starts if starts is None else starts,
+                       class_no_go=no_go)
 
     def summary(self) -> str:
         """A few lines for ``missionplan validate``: area, obstacles, value classes, fleet, starts."""
@@ -836,6 +872,7 @@ class Scenario:
                 f"endurance {endurance}, dwell {c.dwell_s:g} s, serves {c.serves}, "
                 f"{c.firmware}/{c.vehicle_type}: {', '.join(c.vehicle_names())}"
             )
+        lines.extend(c.line() for c in self.charts)
         ending = f"{'return to start' if self.return_to_start else 'open paths'}, then {self.end_action}"
         if isinstance(self.starts, Mapping):
             lines.append(f"  starts: one per vehicle; {ending}")
@@ -1022,7 +1059,8 @@ def _shape(reader: _Reader, frame: LocalFrame, allow_circle: bool) -> tuple[list
     return pts, None, reader._k(kind)
 
 
-def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMap:
+def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int, frame: LocalFrame | None = None,
+                    charts: list | None = None) -> ValueMap:
     bounds = tuple(area.polygon.bounds)
     cell = r.number("cell_size", None)
     origin = r.point("origin", None)
@@ -1053,6 +1091,17 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
             for j, v in enumerate(row):
                 grid[i, j] = _number(v, r, f"values[{i}][{j}]")
         vm = _value_map(grid, cell, x0, y0, r, "values")
+    elif kind == "file" and frame is not None and _is_grid_file(r.table["file"], base):
+        from .charts.tables import value_map_from_grid
+
+        name = r.take("file", str)
+        variable = r.take("variable", str, None)
+        value_range = r.point("value_range", None)
+        if value_range is not None and not value_range[1] > value_range[0]:
+            raise r.err("value_range", f"expected [low, high] with high > low, got {list(value_range)}")
+        vm, read = value_map_from_grid(r.file, name, variable, cell, x0, y0, area, frame, value_range)
+        if charts is not None:
+            charts.append(read)
     elif kind == "file":
         vm = _value_map(_read_value_file(r, base), cell, x0, y0, r, "file")
     else:
@@ -1083,6 +1132,14 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int) -> ValueMa
         vm = ValueMap.gaussian_hotspots(span, gcell, spots, background, noise, gseed)
     r.done()
     return vm
+
+
+def _is_grid_file(name: object, base: Path) -> bool:
+    if not isinstance(name, str):
+        return False
+    from .charts.tables import is_grid_file
+
+    return is_grid_file(name, base)
 
 
 def _read_value_file(r: _Reader, base: Path) -> np.ndarray:
@@ -1250,17 +1307,38 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     origin = GeoPoint(lat, lon)
     frame = LocalFrame(origin)
 
-    a = r.sub("area", _AREA_KEYS)
-    pts, circle, akey = _shape(a, frame, allow_circle=True)
-    a.done()
-    try:
-        area = SeaArea.from_circle(circle.center, circle.radius) if circle else SeaArea.from_vertices(pts, akey)
-    except ScenarioError as exc:
-        raise ScenarioError(exc.problem, file=file, key=exc.key) from None
-
+    charts: list = []  # what the chart tables read (missionplan.charts.tables)
     obstacles = []
+    if isinstance(r.table.get("area"), Mapping) and "file" in r.table["area"]:
+        from .charts.tables import area_from_table
+
+        area, chart_obstacles, read = area_from_table(r.take("area", dict), file, frame)
+        obstacles += chart_obstacles
+        charts += read
+    else:
+        a = r.sub("area")
+        pts, circle, akey = _shape(a, frame, allow_circle=True)
+        a.done()
+        try:
+            area = SeaArea.from_circle(circle.center, circle.radius) if circle else SeaArea.from_vertices(pts, akey)
+        except ScenarioError as exc:
+            raise ScenarioError(exc.problem, file=file, key=exc.key) from None
+    if r.has("land"):
+        from .charts.tables import land_from_table
+
+        land, read = land_from_table(r.take("land", dict), file, frame, area)
+        obstacles += land
+        charts += read
+
     for i, raw in enumerate(r.take("obstacles", list, [], what="an array of tables ([[obstacles]])")):
-        orr = _Reader(raw, f"obstacles[{i}]", file, _OBSTACLE_KEYS)
+        if isinstance(raw, Mapping) and "file" in raw:
+            from .charts.tables import obstacles_from_table
+
+            found, read = obstacles_from_table(raw, i, file, frame, area)
+            obstacles += found
+            charts += read
+            continue
+        orr = _Reader(raw, f"obstacles[{i}]", file)
         oname = orr.take("name", str, f"obstacle{i + 1}")
         opts, _, okey = _shape(orr, frame, allow_circle=False)
         orr.done()
@@ -1274,7 +1352,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     if vm_reader is None:
         value_map = ValueMap.uniform(tuple(area.polygon.bounds), 1.0, 1.0)
     else:
-        value_map = _load_value_map(vm_reader, area, file.parent, seed)
+        value_map = _load_value_map(vm_reader, area, file.parent, seed, frame, charts)
 
     sub = r.sub("subregions", _SUBREGION_KEYS, None)
     subregions = (4, 4)
@@ -1312,7 +1390,14 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
             vr.done()
         st.done()
 
-    planner = _load_planner(r.sub("planner", tuple(_PLANNER_KINDS), None), file)
+    class_no_go: dict = {}
+    if r.has("bathymetry"):
+        from .charts.tables import bathymetry_from_table
+
+        class_no_go, read = bathymetry_from_table(r.take("bathymetry", dict), file, frame, area, classes, obstacles)
+        charts += read
+
+    planner = _load_planner(r.sub("planner", None), file)
     r.done()
     try:
         return Scenario(
@@ -1329,6 +1414,8 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
             planner=planner,
             seed=seed,
             source=file,
+            class_no_go=class_no_go,
+            charts=tuple(charts),
         )
     except ScenarioError as exc:
         if exc.key == "start.position" and start_key != "start.position":
