@@ -151,7 +151,7 @@ def _class_place(scenario, regions, vehicle_class, value_class: str, margin: flo
 
 def analyse_reach(scenario, regions, *, grid_nmi: float | None = None) -> Reach:
     """Where each value class's points may stand and what they can cover (see the module doc)."""
-    from .layout.coverage import DESIGN_RADIUS_FACTOR, coverage_samples
+    from .layout.coverage import DESIGN_RADIUS_FACTOR, coverage_samples, in_left_out
 
     planner = scenario.planner
     margin = planner.safety_margin_nmi
@@ -177,7 +177,7 @@ def analyse_reach(scenario, regions, *, grid_nmi: float | None = None) -> Reach:
         if left_parts:
             samples = coverage_samples(water, grid)
             if len(samples):
-                share = float(shapely.intersects_xy(left, samples[:, 0], samples[:, 1]).mean())
+                share = float(in_left_out(left, samples).mean())
         pockets = _pockets(scenario, regions, cls, vc, left_parts, margin, rd)
         out.append(ClassReach(vc, cls.name, cls.detection_radius_nmi, place, coverable, left, pockets,
                               len(free_pieces), len(unreached), float(sum(g.area for g in unreached)), share))

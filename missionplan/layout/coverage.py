@@ -99,6 +99,18 @@ def coverage_samples(geom, spacing: float) -> np.ndarray:
     return np.concatenate([grid_samples(geom, spacing), boundary_samples(geom, spacing / 2.0)])
 
 
+# A sample this close to left-out water counts as in it: boundary samples of a pocket's coast lie
+# on its edge, where a point-in-polygon test goes either way.
+LEFT_OUT_EDGE_NMI = 1e-9
+
+
+def in_left_out(left_out, samples: np.ndarray) -> np.ndarray:
+    """Which samples lie in (or on the edge of) water left out of the coverage claim."""
+    if left_out is None or left_out.is_empty or len(samples) == 0:
+        return np.zeros(len(samples), dtype=bool)
+    return shapely.dwithin(left_out, shapely.points(samples), LEFT_OUT_EDGE_NMI)
+
+
 def covered_mask(samples: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
     if len(samples) == 0:
         return np.ones(0, dtype=bool)
@@ -154,7 +166,7 @@ def check_coverage(regions, points, value_class, radius, *, grid_nmi: float = 0.
         covered += int(ok.sum())
         claim = water
         if vc in left_out:
-            out = shapely.intersects_xy(left_out[vc], samples[:, 0], samples[:, 1]) if len(samples) else ok
+            out = in_left_out(left_out[vc], samples)
             missed_claim += int((~ok & ~out).sum())
             claim = shapely.difference(water, left_out[vc])
             left_area += float(left_out[vc].area)
