@@ -23,8 +23,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     pre = preflight(scenario)  # every refusal plan would meet before routing, met here
     print(pre.scenario.summary())
-    print("
-".join(pre.lines()))
+    print("\n".join(pre.lines()))
     from .reach import check_reach, reach_summary
 
     # the free water's pieces and pockets; water no vehicle can search is an error here unless

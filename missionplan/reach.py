@@ -36,8 +36,8 @@ from .geometry import polygon_parts
 LEFT_OUT_TOLERANCE = 1e-9
 # The opening margin is found on a ladder of margins, then refined by bisection to this share
 # of the margin.
-LADDER_STEPS = 8
-REFINE_ROUNDS = 4
+LADDER_STEPS = 4
+REFINE_ROUNDS = 3
 MAX_POCKETS_NAMED = 3
 
 
@@ -135,11 +135,17 @@ def reached_pieces(pieces: list, starts, land) -> list[int]:
     return sorted(reached)
 
 
-def _class_place(scenario, regions, vehicle_class, value_class: str, margin: float):
-    """(place, free pieces, reached pieces) of one value class at ``margin``."""
+def _class_place(scenario, regions, vehicle_class, value_class: str, margin: float, cache: dict | None = None):
+    """(place, free pieces, reached pieces) of one value class at ``margin``.  ``cache`` keeps the
+    free water per (class no-go, margin): classes without no-go of their own share it."""
     obstacles = class_obstacles(scenario, vehicle_class)
     area = scenario.area.polygon
-    free = free_water(area, obstacles, margin)
+    key = (vehicle_class.name if scenario.class_no_go.get(vehicle_class.name) else None, round(margin, 12))
+    free = cache.get(key) if cache is not None else None
+    if free is None:
+        free = free_water(area, obstacles, margin)
+        if cache is not None:
+            cache[key] = free
     land = shapely.union_all(list(obstacles)) if obstacles else None
     starts = [v.start for v in scenario.vehicles if v.vehicle_class is vehicle_class]
     pieces = polygon_parts(free)
@@ -159,13 +165,14 @@ def analyse_reach(scenario, regions, *, grid_nmi: float | None = None) -> Reach:
     serving = {c.serves: c for c in scenario.vehicle_classes}
     wanted = ["all"] if "all" in serving else [vc for vc in ("high", "low") if vc in serving]
     out = []
+    cache: dict = {}
     for vc in wanted:
         cls = serving[vc]
         water = regions.water_of(vc)
         if water.is_empty or water.area <= 1e-6:
             continue
         rd = cls.detection_radius_nmi * DESIGN_RADIUS_FACTOR
-        place, free_pieces, reached = _class_place(scenario, regions, cls, vc, margin)
+        place, free_pieces, reached = _class_place(scenario, regions, cls, vc, margin, cache)
         unreached = [g for k, g in enumerate(free_pieces) if k not in set(reached)]
         reachable = shapely.buffer(place, rd * (1 - 1e-6), quad_segs=16) if not place.is_empty else shapely.Polygon()
         left = shapely.difference(water, reachable) if not reachable.is_empty else water
@@ -178,20 +185,20 @@ def analyse_reach(scenario, regions, *, grid_nmi: float | None = None) -> Reach:
             samples = coverage_samples(water, grid)
             if len(samples):
                 share = float(in_left_out(left, samples).mean())
-        pockets = _pockets(scenario, regions, cls, vc, left_parts, margin, rd)
+        pockets = _pockets(scenario, regions, cls, vc, left_parts, margin, rd, cache)
         out.append(ClassReach(vc, cls.name, cls.detection_radius_nmi, place, coverable, left, pockets,
                               len(free_pieces), len(unreached), float(sum(g.area for g in unreached)), share))
     return Reach(tuple(out))
 
 
-def _pockets(scenario, regions, cls, vc, parts, margin: float, rd: float) -> tuple[Pocket, ...]:
+def _pockets(scenario, regions, cls, vc, parts, margin: float, rd: float, cache: dict) -> tuple[Pocket, ...]:
     """Each left-out piece with the largest margin at which a point could cover it."""
     if not parts:
         return ()
     reps = np.array([[p.representative_point().x, p.representative_point().y] for p in parts])
 
     def opened(m: float, which: np.ndarray) -> np.ndarray:
-        place, _, _ = _class_place(scenario, regions, cls, vc, m)
+        place, _, _ = _class_place(scenario, regions, cls, vc, m, cache)
         if place.is_empty:
             return np.zeros(len(which), dtype=bool)
         return shapely.distance(place, shapely.points(reps[which])) <= rd

@@ -122,12 +122,79 @@ def covered_mask(samples: np.ndarray, points: np.ndarray, radius: float) -> np.n
     return dist <= bound
 
 
+def unique_points(points: np.ndarray) -> np.ndarray:
+    """The points without repeats (Voronoi cells of coincident points are undefined)."""
+    _, first = np.unique(np.round(points, 9), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def clipped_cells(points: np.ndarray, water, grow: float = 0.0) -> np.ndarray:
+    """Each point's Voronoi cell (grown by ``grow``) clipped to the water, in point order.
+    ``points`` must be distinct."""
+    x0, y0, x1, y1 = water.bounds
+    pad = 1.0 + 0.1 * max(x1 - x0, y1 - y0)  # the cells need only tile the water's box
+    env = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+    cells = shapely.get_parts(shapely.voronoi_polygons(shapely.multipoints(points), extend_to=env, ordered=True))
+    # Points in a straight line (snapped onto one coast) can leave a degenerate cell
+    bad = ~shapely.is_valid(cells)
+    if bad.any():
+        cells[bad] = shapely.make_valid(cells[bad])
+    if grow > 0:
+        cells = shapely.buffer(cells, grow, quad_segs=1, join_style="mitre")
+    shapely.prepare(water)
+    # Cells wholly in the water (most of them) need no clipping
+    edge = ~shapely.contains_properly(water, cells)
+    cells[edge] = shapely.intersection(cells[edge], water)
+    return cells
+
+
+def cell_radii(points: np.ndarray, cells) -> np.ndarray:
+    """Distance from each point to the farthest vertex of its clipped cell (0 for an empty cell)."""
+    xy, idx = shapely.get_coordinates(cells, return_index=True)
+    rad = np.zeros(len(points))
+    if len(xy):
+        np.maximum.at(rad, idx, np.hypot(*(xy - points[idx]).T))
+    return rad
+
+
+# Below this many points the discs' union is cheap enough to take whole.
+VORONOI_MIN_POINTS = 32
+# Voronoi cells are grown by this much (nmi) before clipping, so that rounding leaves no gap between them.
+CELL_GROW_NMI = 1e-7
+
+
 def uncovered_geometry(geom, points: np.ndarray, radius: float):
-    """``geom`` minus the union of polygons inscribed in the discs (empty if covered)."""
+    """``geom`` minus the union of polygons inscribed in the discs (empty if covered).
+
+    Taken cell by cell: every point of ``geom`` lies in the Voronoi cell of its nearest
+    centre, so a cell whose vertices all lie within the inscribed polygon's inner radius of its
+    own centre is covered, and only the other cells (few, in a layout near completion) are
+    differenced with the discs that reach them.  This equals the difference with the union of
+    every disc, without building that union (thousands of 256-gons on a real coast).
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(points) == 0:
         return geom
-    discs = shapely.buffer(shapely.points(points), radius, quad_segs=DISC_QUAD_SEGS)
-    return shapely.difference(geom, shapely.union_all(discs))
+    pts = unique_points(points)
+    discs = shapely.buffer(shapely.points(pts), radius, quad_segs=DISC_QUAD_SEGS)
+    if len(pts) < VORONOI_MIN_POINTS:
+        return shapely.difference(geom, shapely.union_all(discs))
+    cells = clipped_cells(pts, geom, grow=CELL_GROW_NMI)
+    inner = radius * np.cos(np.pi / (4 * DISC_QUAD_SEGS))
+    todo = np.flatnonzero(cell_radii(pts, cells) > inner * (1.0 - 1e-12))
+    if not len(todo):
+        return shapely.Polygon()
+    tree = shapely.STRtree(discs)
+    out = []
+    for i in todo:
+        cell = cells[i]
+        if cell.is_empty:
+            continue
+        near = tree.query(cell)
+        rest = shapely.difference(cell, shapely.union_all(discs[near])) if len(near) else cell
+        if not rest.is_empty:
+            out.append(rest)
+    return shapely.union_all(out) if out else shapely.Polygon()
 
 
 def significant_pieces(residual, water_area: float) -> list:

@@ -24,6 +24,7 @@ import numpy as np
 import shapely
 
 from .common import snap_into
+from .coverage import cell_radii, clipped_cells, unique_points
 
 TIGHTEN_ITERATIONS = 200  # a clipped lattice's edge gaps close in about 40; a point fewer can take 180
 OVER_RELAXATION = 1.8  # each point moves this many times the way to its cell's centre
@@ -47,34 +48,7 @@ class Work:
 
 def _unique(points: np.ndarray) -> np.ndarray:
     # Voronoi cells of coincident points are undefined (two points snapped onto one coast point)
-    _, first = np.unique(np.round(points, 9), axis=0, return_index=True)
-    return points[np.sort(first)]
-
-
-def clipped_cells(points: np.ndarray, water) -> np.ndarray:
-    """Each point's Voronoi cell clipped to the water (array of geometries, in point order)."""
-    x0, y0, x1, y1 = water.bounds
-    pad = 1.0 + 0.1 * max(x1 - x0, y1 - y0)  # the cells need only tile the water's box
-    env = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-    cells = shapely.get_parts(shapely.voronoi_polygons(shapely.multipoints(points), extend_to=env, ordered=True))
-    # Points in a straight line (snapped onto one coast) can leave a degenerate cell
-    bad = ~shapely.is_valid(cells)
-    if bad.any():
-        cells[bad] = shapely.make_valid(cells[bad])
-    shapely.prepare(water)
-    # Cells wholly in the water (most of them) need no clipping
-    edge = ~shapely.contains_properly(water, cells)
-    cells[edge] = shapely.intersection(cells[edge], water)
-    return cells
-
-
-def cell_radii(points: np.ndarray, cells) -> np.ndarray:
-    """Distance from each point to the farthest vertex of its clipped cell (0 for an empty cell)."""
-    xy, idx = shapely.get_coordinates(cells, return_index=True)
-    rad = np.zeros(len(points))
-    if len(xy):
-        np.maximum.at(rad, idx, np.hypot(*(xy - points[idx]).T))
-    return rad
+    return unique_points(points)
 
 
 def tighten(points: np.ndarray, water, place, radius: float,

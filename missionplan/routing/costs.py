@@ -91,7 +91,7 @@ def _ring_corners(ring, obstacle_on_left: bool) -> tuple[np.ndarray, np.ndarray]
     return (v + CORNER_PUSH_NMI * out)[convex], np.column_stack([a, b])[convex]
 
 
-def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
+def _polygons(obstacles) -> list:
     polys = []
     for i, g in enumerate(obstacles):
         geom = getattr(g, "polygon", g)  # accept scenario Obstacles as well as shapely polygons
@@ -99,15 +99,23 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
             raise UserInputError(f"obstacle {i} is not a polygon", key=f"obstacles[{i}]")
         geom = shapely.make_valid(geom)
         polys.extend(polygon_parts(geom))
+    return polys
+
+
+def _inflated(polys: list, raw_union, margin_nmi: float):
+    """The polygons grown by the margin (chords kept outside the true margin), merged."""
+    if margin_nmi <= 0:
+        return shapely.union_all(polys) if raw_union is None else raw_union
+    return shapely.union_all(shapely.buffer(np.asarray(polys, dtype=object), margin_nmi * _CHORD_FACTOR,
+                                            quad_segs=QUAD_SEGS))
+
+
+def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
+    polys = _polygons(obstacles)
     if not polys:
         return ObstacleSet((), (), (), np.zeros((0, 4)), np.zeros((0, 2)), shapely.Polygon(), np.zeros((0, 4)))
     raw_union = shapely.union_all(polys)
-    if margin_nmi > 0:
-        inflated = shapely.union_all(
-            [p.buffer(margin_nmi * _CHORD_FACTOR, quad_segs=QUAD_SEGS) for p in polys]
-        )
-    else:
-        inflated = raw_union
+    inflated = _inflated(polys, raw_union, margin_nmi)
     shapes = tuple(shapely.normalize(p) for p in polygon_parts(inflated))
     edges, raw_edges, corners, arms = [], [], [], []
     for shape in shapes:
@@ -133,7 +141,7 @@ def prepare_obstacles(obstacles, margin_nmi: float) -> ObstacleSet:
 def keep_out(obstacles, area, margin_nmi: float):
     """Where the router lets no leg go: the obstacles and the outside of ``area``, inflated as
     the cost matrix inflates them.  ``area`` minus this is the free water routes may use."""
-    return shapely.union_all(list(prepare_obstacles(with_area_outside(obstacles, area, margin_nmi), margin_nmi).shapes))
+    return _inflated(_polygons(with_area_outside(obstacles, area, margin_nmi)), None, margin_nmi)
 
 
 def edge_grid(obs: ObstacleSet, *points: np.ndarray) -> V.EdgeGrid:

@@ -24,9 +24,8 @@ class RouteVehicle:
     """One vehicle as the router sees it.
 
     ``allowed`` (point indices) restricts the vehicle to those points; None lets it visit any.
-    ``lead_nmi``: travel the vehicle must still make before its route begins (a vehicle already
-    under way, re-planned from the waypoint it is heading for); it counts into the route's
-    time and length, and needs open routes.
+    ``obstacles``: polygons this vehicle keeps clear of besides the problem's (water too shallow
+    for it); vehicles that share allowed points must share these too.
     """
 
     name: str
@@ -35,7 +34,7 @@ class RouteVehicle:
     dwell_s: float = 0.0
     endurance_nmi: float = math.inf
     allowed: np.ndarray | None = None
-    lead_nmi: float = 0.0
+    obstacles: tuple = ()
 
     def __post_init__(self) -> None:
         key = f"vehicles.{self.name}"
@@ -51,6 +50,7 @@ class RouteVehicle:
             raise UserInputError(f"dwell_s must be >= 0, got {self.dwell_s!r}", key=f"{key}.dwell_s")
         if not self.endurance_nmi > 0:
             raise UserInputError(f"endurance_nmi must be > 0, got {self.endurance_nmi!r}", key=f"{key}.endurance_nmi")
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
         if self.allowed is not None:
             a = np.unique(np.asarray(self.allowed, dtype=np.int64).ravel())
             a.setflags(write=False)

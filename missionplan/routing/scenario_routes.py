@@ -29,7 +29,8 @@ def problem_for_scenario(scenario: Scenario, layout) -> RoutingProblem:
             raise ScenarioError(f"the layout has no {cls.serves}-value points for class {cls.name!r}",
                                 key=f"vehicle_classes.{cls.name}")
         vehicles.append(RouteVehicle(v.name, v.start, speed_kn=cls.speed_kn, dwell_s=cls.dwell_s,
-                                     endurance_nmi=cls.endurance_nmi, allowed=allowed))
+                                     endurance_nmi=cls.endurance_nmi, allowed=allowed,
+                                     obstacles=scenario.class_no_go.get(cls.name, ())))
     planner = scenario.planner
     paper = planner.routing == "paper"
     return RoutingProblem(

@@ -287,44 +287,100 @@ def _sub_problems(problem: RoutingProblem) -> list[SubProblem]:
     return subs
 
 
-def _decompose(sub: SubProblem, cm: CostMatrix, start_node: np.ndarray, lead: np.ndarray, rng) -> list[SubProblem]:
+@dataclass(frozen=True, eq=False)
+class _Costs:
+    """A cost matrix over some of the nodes, read by global node ids (points, then starts)."""
+
+    cm: CostMatrix
+    local: np.ndarray  # global node id -> row of cm, -1 where absent
+
+    def rows(self, nodes) -> np.ndarray:
+        return self.local[np.asarray(nodes, dtype=np.int64)]
+
+    def cost(self, a, b) -> np.ndarray:
+        return self.cm.cost[np.ix_(self.rows(a), self.rows(b))]
+
+    def straight(self, a, b) -> np.ndarray:
+        return self.cm.straight[np.ix_(self.rows(a), self.rows(b))]
+
+    def xy(self, nodes) -> np.ndarray:
+        return self.cm.xy[self.rows(nodes)]
+
+    def pair(self, i: int, j: int) -> float:
+        return float(self.cm.cost[self.local[i], self.local[j]])
+
+    def leg(self, i: int, j: int) -> np.ndarray:
+        return self.cm.leg(int(self.local[i]), int(self.local[j]))
+
+
+def _cost_matrices(problem: RoutingProblem, xy: np.ndarray, start_node: np.ndarray) -> list[_Costs]:
+    """One cost matrix per vehicle (shared): over every node when no vehicle has obstacles of its
+    own, else one per set of own obstacles, over the points those vehicles may visit and their starts."""
+    n = problem.n_points
+    groups: dict[tuple, list[int]] = {}
+    for i, v in enumerate(problem.vehicles):
+        groups.setdefault(tuple(id(o) for o in v.obstacles), []).append(i)
+    out: list[_Costs | None] = [None] * len(problem.vehicles)
+    for vids in groups.values():
+        extra = problem.vehicles[vids[0]].obstacles
+        if len(groups) == 1 and not extra:
+            nodes = np.arange(len(xy))
+        else:
+            pts = set()
+            for i in vids:
+                a = problem.vehicles[i].allowed
+                pts.update(range(n) if a is None else a.tolist())
+            nodes = np.array(sorted(pts) + sorted({int(start_node[i]) for i in vids}), dtype=np.int64)
+        n_pts = int((nodes < n).sum())
+        cm = build_cost_matrix(xy[nodes], tuple(problem.obstacles) + tuple(extra), area=problem.area,
+                               margin_nmi=problem.safety_margin_nmi, mode=problem.cost_mode,
+                               alpha=problem.penalty_alpha, n_points=n_pts)
+        local = np.full(len(xy), -1, dtype=np.int64)
+        local[nodes] = np.arange(len(nodes))
+        costs = _Costs(cm, local)
+        for i in vids:
+            out[i] = costs
+    return out  # type: ignore[return-value]
+
+
+def _decompose(sub: SubProblem, costs: _Costs, start_node: np.ndarray, rng) -> list[SubProblem]:
     """Connectivity-constrained k-means: one cluster per vehicle, clusters matched to vehicles
     by the travel cost from each vehicle's start to the cluster's nearest point."""
     m = len(sub.vehicles)
     if m == 1:
         return [sub]
     pts = sub.points
-    labels = connected_kmeans(cm.xy[pts], m, cm.straight[np.ix_(pts, pts)], cm.cost[np.ix_(pts, pts)], rng)
+    labels = connected_kmeans(costs.xy(pts), m, costs.straight(pts, pts), costs.cost(pts, pts), rng)
     cost = np.empty((m, m))
     for a, vid in enumerate(sub.vehicles):
         for c in range(m):
-            cost[a, c] = cm.cost[start_node[vid], pts[labels == c]].min() + lead[vid]
+            cost[a, c] = costs.cost([start_node[vid]], pts[labels == c]).min()
     rows, cols = linear_sum_assignment(cost)
     return [SubProblem(pts[labels == cols[a]], (sub.vehicles[a],)) for a in rows]
 
 
-def _unreachable_check(sub: SubProblem, cm: CostMatrix, start_node, problem: RoutingProblem) -> None:
+def _unreachable_check(sub: SubProblem, costs: list[_Costs], start_node, problem: RoutingProblem) -> None:
     for vid in sub.vehicles:
-        bad = ~np.isfinite(cm.cost[start_node[vid], sub.points])
+        bad = ~np.isfinite(costs[vid].cost([start_node[vid]], sub.points)[0])
         if bad.any():
             raise UserInputError(
                 f"point {int(sub.points[bad][0])} cannot be reached from the start of {problem.vehicles[vid].name} "
                 "without crossing an obstacle", key="points")
 
 
-def _assemble(problem: RoutingProblem, cm: CostMatrix, start_node, vid: int, order: np.ndarray) -> VehicleRoute:
+def _assemble(problem: RoutingProblem, cm: _Costs, start_node, vid: int, order: np.ndarray) -> VehicleRoute:
     v = problem.vehicles[vid]
     s = int(start_node[vid])
     nodes = [s] + [int(p) for p in order] + ([s] if problem.closed else [])
-    xy = [cm.xy[s]]
+    xy = [cm.xy([s])[0]]
     kinds = ["start"]
     cost = float(v.lead_nmi)
     for a, b in zip(nodes[:-1], nodes[1:]):
-        cost += float(cm.cost[a, b])
+        cost += cm.pair(a, b)
         for c in cm.leg(a, b):
             xy.append(c)
             kinds.append("detour")
-        xy.append(cm.xy[b])
+        xy.append(cm.xy([b])[0])
         kinds.append("return" if b == s else "detection")  # a start node is never a point
     path = np.array(xy, dtype=float)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
@@ -372,28 +428,24 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     xy = np.vstack([problem.points, np.array(starts, dtype=float)])
     if progress is not None:
         progress(0, n, "travel costs around the obstacles")
-    cm = build_cost_matrix(xy, problem.obstacles, area=problem.area, margin_nmi=problem.safety_margin_nmi,
-                           mode=problem.cost_mode,
-                           alpha=problem.penalty_alpha, n_points=n)
     subs = _sub_problems(problem)
+    costs = _cost_matrices(problem, xy, start_node)
     for s in subs:
-        _unreachable_check(s, cm, start_node, problem)
+        _unreachable_check(s, costs, start_node, problem)
     decomposition = params.decomposition
     if decomposition == "auto":
         decomposition = "kmeans" if params.routing == "paper" else "joint"
     if decomposition == "kmeans":
-        lead = np.array([v.lead_nmi for v in problem.vehicles])
-        subs = [c for s in subs for c in _decompose(s, cm, start_node, lead, rng)]
+        subs = [c for s in subs for c in _decompose(s, costs[s.vehicles[0]], start_node, rng)]
     total = sum(len(s.points) for s in subs)
     done_pts = 0
     orders: dict[int, np.ndarray] = {}
     hists = []
     for s in subs:
         pts = s.points
-        D = np.ascontiguousarray(cm.cost[np.ix_(pts, pts)])
-        # a vehicle's lead is a constant on its first leg, whichever point that leg goes to
-        lead = np.array([problem.vehicles[v].lead_nmi for v in s.vehicles])
-        Ds = np.ascontiguousarray(cm.cost[np.ix_(start_node[list(s.vehicles)], pts)] + lead[:, None])
+        cm = costs[s.vehicles[0]]
+        D = np.ascontiguousarray(cm.cost(pts, pts))
+        Ds = np.ascontiguousarray(cm.cost(start_node[list(s.vehicles)], pts))
         inv, dwell, endur = _vehicle_arrays(problem, s.vehicles, problem.objective, style == STYLE_DEFAULT)
         sub_deadline = None
         if deadline is not None:
@@ -412,8 +464,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
         for k, vid in enumerate(s.vehicles):
             orders[vid] = pts[seq[bounds[k]:bounds[k + 1]]]
         done_pts += len(pts)
-    routes = tuple(_assemble(problem, cm, start_node, i, orders[i]) for i in range(len(problem.vehicles)))
-    notes = tuple(f"{r.name}: route of {r.length_nmi + r.lead_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
+    routes = tuple(_assemble(problem, costs[i], start_node, i, orders[i]) for i in range(len(problem.vehicles)))
+    notes = tuple(f"{r.name}: route of {r.length_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
                   for r in routes if not r.feasible)
     if progress is not None:
         progress(total, total, "routing done")
@@ -441,5 +493,5 @@ def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed:
     inv, dwell, endur = np.ones(1), np.zeros(1), np.full(1, 1e300)
     deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
     seq, _spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, False, params, STYLE_BASELINE, rng, deadline)
-    route = _assemble(problem, cm, np.array([n]), 0, seq.astype(np.int64))
+    route = _assemble(problem, _Costs(cm, np.arange(n + 1)), np.array([n]), 0, seq.astype(np.int64))
     return RoutingResult((route,), GAHistory(hb, hm, hw, "nmi"), time.perf_counter() - t0, "distance")
