@@ -33,7 +33,7 @@ Choices made here (see docs/firmware-notes.md §1, §5):
   point, so a boat or rover keeps station instead of drifting or stopping
   wherever its firmware's mission-end behaviour says.
 - Geofence: the sea area is the inclusion fence, every obstacle an exclusion
-  polygon.  A circular area goes out as one inclusion *circle*: exact, one
+  polygon, and so is the water too shallow for the vehicle's class ([bathymetry]).  A circular area goes out as one inclusion *circle*: exact, one
   fence item instead of 256 vertices (ArduPilot's fence storage is small),
   and QGC, ArduPilot (AC_PolyFence_loader) and PX4 all support circles.
   Polygons are written clockwise (the winding QGC documents), their long
@@ -102,7 +102,7 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
     items += route_items(lonlat, kinds, cls, scenario.end_action)
 
     start_lon, start_lat = lonlat[0]
-    polygons, circles = mission_fence(scenario) if fence is None else fence
+    polygons, circles = mission_fence(scenario, cls) if fence is None else fence
     return Mission(
         items=tuple(items),
         home=(float(start_lat), float(start_lon), 0.0),
@@ -161,8 +161,9 @@ def _waypoint(lat: float, lon: float, z: float, hold_s: float) -> MissionItem:
                        param1=hold_s, param4=math.nan, x=float(lat), y=float(lon), z=z)
 
 
-def mission_fence(scenario: Scenario) -> tuple[tuple[FencePolygon, ...], tuple[FenceCircle, ...]]:
-    """The scenario's geofence: sea area included (a circle if it is one), obstacles excluded."""
+def mission_fence(scenario: Scenario, vehicle_class=None) -> tuple[tuple[FencePolygon, ...], tuple[FenceCircle, ...]]:
+    """The scenario's geofence: sea area included (a circle if it is one), obstacles excluded, and
+    the water ``vehicle_class`` must keep out of (too shallow for it) excluded too."""
     frame = scenario.frame
     polygons: list[FencePolygon] = []
     circles: list[FenceCircle] = []
@@ -174,6 +175,9 @@ def mission_fence(scenario: Scenario) -> tuple[tuple[FencePolygon, ...], tuple[F
         polygons.append(FencePolygon(True, clockwise_latlon(scenario.area.polygon, frame)))
     for obstacle in scenario.obstacles:
         polygons.append(FencePolygon(False, clockwise_latlon(obstacle.polygon, frame)))
+    if vehicle_class is not None:
+        for poly in scenario.class_no_go.get(vehicle_class.name, ()):
+            polygons.append(FencePolygon(False, clockwise_latlon(poly, frame)))
     return tuple(polygons), tuple(circles)
 
 

@@ -242,7 +242,8 @@ def describe_pocket(scenario, p: Pocket) -> str:
     """One pocket in words: where, how large, what would open it."""
     text = f"{p.area_nmi2:.3g} nmi^2 at {_where(scenario, p.centre)}"
     if p.opens_at_margin_nmi is None:
-        return text + " (cut off by land or the area's edge: no margin opens it)"
+        shallow = f", water too shallow for class {p.vehicle_class}" if scenario.class_no_go.get(p.vehicle_class) else ""
+        return text + f" (cut off by land{shallow} or the area's edge: no margin opens it)"
     return (text + f" (the narrowest channel on the way is about {p.channel_nmi:.2g} nmi wide: a safety margin of "
             f"{p.opens_at_margin_nmi:.3g} nmi or less opens it)")
 

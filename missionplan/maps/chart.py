@@ -40,6 +40,8 @@ CLASS_LABELS = {"high": "high-value water", "low": "low-value water", "all": "wa
 LAND_FILL, LAND_EDGE = "#cdbb8f", "#6f5f3c"
 SEA_FILL = "#ffffff"
 FENCE_COLOURS = {True: "#1a9850", False: "#d73027"}  # inclusion, exclusion
+# Zones: water too shallow for a class (its own no-go), and water no vehicle can search (left out)
+ZONE_STYLE = {"no_go": ("#8c6d31", "#8c6d31"), "left_out": ("#e7298a", "#b3005c")}  # (fill, edge)
 
 
 def route_style(index: int) -> tuple[str, str]:

@@ -87,6 +87,8 @@ def scene_payload(scene) -> dict:
                       "rings": [_rings(geom, chart) for _, geom in scene.obstacles]},
         "fences": [{"inclusion": f.inclusion, "ring": _flat(chart.xy(f.ring)), "radius_m": f.radius_m,
                     "items": f.vertices} for f in scene.fences],
+        "zones": [{"kind": z.kind, "label": z.label, "rings": _rings(z.geometry, chart),
+                   "fill": C.ZONE_STYLE[z.kind][0], "stroke": C.ZONE_STYLE[z.kind][1]} for z in scene.zones],
         "classes": [{"name": vc, "label": C.CLASS_LABELS.get(vc, vc), "colour": C.CLASS_COLOURS.get(vc, "#2e8b57"),
                      "fill": C.REGION_FILL.get(vc)} for vc in class_names],
         "points": {"xy": _flat(pts), "rx": np.round(rx, DECIMALS).tolist(), "ry": np.round(ry, DECIMALS).tolist(),

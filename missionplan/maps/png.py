@@ -40,6 +40,7 @@ PAD_SHARE = 0.03  # room around the sea area
 VEHICLE_ROW_IN = 0.165  # one legend line at the vehicle legend's font size
 DISC_VERTICES = 40
 SCALE_BAR_SPACE_IN = 0.95
+ZONE_HATCHES = ("////", "\\\\\\\\", "xxx", "...")
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,6 +189,16 @@ def draw_chart(scene, *, discs: bool = True, dpi: int = DPI) -> ChartFigure:
         k = len(scene.obstacles)
         map_handles.append(Patch(facecolor=C.LAND_FILL, edgecolor=C.LAND_EDGE,
                                  label=f"island / obstacle ({k})" if k == 1 else f"islands / obstacles ({k})"))
+
+    for k, zone in enumerate(scene.zones):
+        p = _rings_path(chart.geometry(zone.geometry))
+        if p is None:
+            continue
+        fill, edge = C.ZONE_STYLE[zone.kind]
+        hatch = ZONE_HATCHES[k % len(ZONE_HATCHES)]  # each class's no-go its own hatch where they overlap
+        ax.add_artist(PathPatch(p, facecolor=fill, alpha=0.2, edgecolor="none", zorder=0.45))
+        ax.add_artist(PathPatch(p, facecolor="none", edgecolor=edge, hatch=hatch, linewidth=0.6, zorder=0.46))
+        map_handles.append(Patch(facecolor=fill, alpha=0.4, edgecolor=edge, hatch=hatch, label=zone.label))
 
     dot = _marker_size(n, lay["map_w"])
     if not tracks and n:

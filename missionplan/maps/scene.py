@@ -65,6 +65,16 @@ class Fence:
 
 
 @dataclass(frozen=True, eq=False)
+class Zone:
+    """Water drawn apart: ``no_go`` (too shallow for a vehicle class, from [bathymetry]) or
+    ``left_out`` (no vehicle can search it: pockets behind channels the margin closes)."""
+
+    kind: str
+    label: str
+    geometry: object  # shapely, (lon, lat)
+
+
+@dataclass(frozen=True, eq=False)
 class MapScene:
     """Everything a map shows, in WGS84 degrees; geometries are shapely objects in (lon, lat)."""
 
@@ -82,6 +92,7 @@ class MapScene:
     starts: tuple[tuple[tuple[str, ...], np.ndarray], ...]  # (vehicle names, (lon, lat)) per distinct start
     tracks: tuple[VehicleTrack, ...] = ()
     fences: tuple[Fence, ...] = ()
+    zones: tuple[Zone, ...] = ()
 
 
 def _lonlat_geometry(geom, frame, segment: float):
@@ -108,7 +119,20 @@ def _base(scenario, layout, segment: float) -> dict:
                 regions[vc] = _lonlat_geometry(shapely.MultiPolygon(parts), frame, segment)
     n = len(layout.points)
     points = frame.xy_to_lonlat_array(layout.points) if n else np.empty((0, 2))
+    zones = []
+    for name, polys in scenario.class_no_go.items():
+        geom = shapely.union_all(list(polys))
+        if not geom.is_empty:
+            zones.append(Zone("no_go", f"too shallow for class {name} ({geom.area:.1f} nmi²)",
+                              _lonlat_geometry(geom, frame, segment)))
+    reach = getattr(layout, "reach", None)
+    if reach is not None and reach.left_out_nmi2 > 0:
+        geom = shapely.union_all([c.left_out for c in reach.classes if not c.left_out.is_empty])
+        k = len(reach.pockets)
+        zones.append(Zone("left_out", f"not searchable: {k} pocket{'s' if k != 1 else ''}, {geom.area:.3g} nmi²",
+                          _lonlat_geometry(geom, frame, segment)))
     return dict(
+        zones=tuple(zones),
         name=scenario.name,
         origin=(scenario.origin.lat, scenario.origin.lon),
         area=_lonlat_geometry(scenario.area.polygon, frame, segment),

@@ -149,6 +149,11 @@
     svgEl("path", Object.assign({ d: S.obstacles.rings.map(ringsD).join(""), fill: S.style.land,
       stroke: S.style.land_edge, "stroke-width": 0.8, "fill-rule": "evenodd" }, NSS), g);
   }
+  (S.zones || []).forEach((z, k) => {  // too shallow for a class; water no vehicle can search
+    const g = layer("zone" + k, z.label, true);
+    svgEl("path", Object.assign({ d: ringsD(z.rings), fill: z.fill, "fill-opacity": 0.3, stroke: z.stroke,
+      "stroke-width": 0.9, "stroke-dasharray": "2 2", "fill-rule": "evenodd", "data-zone": z.kind }, NSS), g);
+  });
   if (S.fences.length) {
     const g = layer("fences", "fences (as in the .plan files)", true);
     const inc = S.fences.filter(f => f.inclusion).map(f => f.ring);
@@ -502,6 +507,7 @@
 
   // ---- what was drawn, for tests and curious users
   const report = { vehicles: {}, discs: 0, obstacles: nObstacles, fences: S.fences.length, points: nPoints,
+    zones: (S.zones || []).map(z => z.kind),
     graticule_labels: gGrid.querySelectorAll("text").length };
   S.vehicles.forEach((v, k) => {
     const route = vehicleGroups[k].querySelector("path.route");

@@ -136,7 +136,7 @@ def archipelago_plan(scenario: Scenario | None = None, **kw) -> Plan:
     layout = Layout(points, tuple(classes), radius, regions, coverage, "synthetic grid", 0.0, scenario.seed, 1.0)
     # Every vehicle gets the same fence; build_mission would densify its 83 rings once per vehicle.
     fence = missions.mission_fence(scenario)
-    with mock.patch.object(missions, "mission_fence", lambda _scenario: fence):
+    with mock.patch.object(missions, "mission_fence", lambda _scenario, _cls=None: fence):
         vehicles, routes = _routes(scenario, points, classes)
     g = np.arange(1, 501)
     best = max(r.time_h for r in routes) * (1 + 3.0 * np.exp(-g / 40.0))
