@@ -57,6 +57,8 @@ class Place:
 PLACES = (
     Place("antiparos", "the strait between Paros and Antiparos, Cyclades, Greece", 37.02, 25.10, 12.0,
           ROOT / "tests" / "data" / "charts", extras=True),
+    Place("boothbay", "the mainland coast at Boothbay and Pemaquid, Maine, USA", 43.84, -69.60, 10.0,
+          ROOT / "tests" / "data" / "charts"),
     Place("mergui", "the Mergui Archipelago, Andaman Sea, Myanmar", 12.20, 98.05, 60.0, ROOT / "examples" / "charts"),
     Place("paros", "Paros and Antiparos, Cyclades, Greece", 37.05, 25.15, 30.0, ROOT / "examples" / "charts"),
     Place("maine", "Muscongus Bay and the Pemaquid coast, Maine, USA", 43.90, -69.30, 30.0,

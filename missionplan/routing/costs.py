@@ -39,8 +39,10 @@ CORNER_PUSH_NMI = 1e-6
 # A node this close to an inflated shape counts as inside it (less than the corners' push).
 ON_EDGE_NMI = 1e-7
 # The inflated shape approximates round joins by chords; enlarge it so chords keep the margin.
-QUAD_SEGS = 2
-_CHORD_FACTOR = 1.0 / math.cos(math.pi / (4 * QUAD_SEGS))
+# GEOS splits an arc into round(angle / quantum) equal chords (quantum = 90 deg / QUAD_SEGS), so
+# a chord spans up to 1.5 quanta and its midpoint lies at cos(0.75 quantum) of the radius.
+QUAD_SEGS = 3
+_CHORD_FACTOR = 1.0 / math.cos(0.75 * (math.pi / 2) / QUAD_SEGS)
 
 
 @dataclass(frozen=True, eq=False)

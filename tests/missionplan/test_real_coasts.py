@@ -1,0 +1,163 @@
+"""Plans on real coastlines (tests/data/charts: the Paros-Antiparos strait, the mainland coast at
+Boothbay, Maine), checked from the outside: the points against the land with shapely, coverage on
+a sample grid of our own, the routes leg by leg, and what mock vehicles received."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from scipy.spatial import cKDTree
+
+from missionplan import load_scenario, plan, scenario_from_dict
+from missionplan.geometry import polygon_parts
+from missionplan.layout import make_layout
+
+DATA = Path(__file__).resolve().parents[1] / "data" / "charts"
+
+
+@pytest.fixture(scope="module")
+def antiparos_plan():
+    sc = load_scenario(DATA / "antiparos.toml")
+    return sc, plan(sc, quiet=True)
+
+
+def reached_free_water(sc, margin: float):
+    """The water at least ``margin`` from land and the area's edge (shapely's own buffer), in the
+    pieces that hold or touch a start: where a vehicle may stand."""
+    land = shapely.union_all([o.polygon for o in sc.obstacles])
+    free = sc.area.polygon.buffer(-margin).difference(land.buffer(margin))
+    starts = [shapely.Point(v.start) for v in sc.vehicles]
+    return [p for p in polygon_parts(free) if any(p.distance(s) <= 1.2 * margin for s in starts)], land
+
+
+@pytest.mark.parametrize("name", ["antiparos", "boothbay"])
+def test_no_point_in_the_margin_or_in_water_no_vehicle_reaches(name, antiparos_plan):
+    if name == "antiparos":
+        sc, result = antiparos_plan
+        layout = result.layout
+    else:
+        sc = load_scenario(DATA / f"{name}.toml")
+        layout = make_layout(sc)
+    margin = sc.planner.safety_margin_nmi
+    pieces, land = reached_free_water(sc, margin)
+    pts = shapely.points(layout.points)
+    assert np.all(shapely.distance(land, pts) >= margin - 1e-6)
+    assert np.all(shapely.distance(sc.area.polygon.exterior, pts) >= margin - 1e-6)
+    reached = shapely.union_all(pieces).buffer(1e-6)
+    assert shapely.covers(reached, pts).all()
+
+
+def test_routes_keep_off_the_land_and_inside_the_area(antiparos_plan):
+    sc, result = antiparos_plan
+    land = shapely.union_all([o.polygon for o in sc.obstacles])
+    for v in result.vehicles:
+        path = v.route.path_xy
+        for a, b in zip(path[:-1], path[1:]):
+            leg = shapely.LineString([a, b])
+            assert leg.intersection(land).length <= 1e-9, v.name
+            assert sc.area.polygon.buffer(1e-9).covers(leg)
+
+
+@pytest.mark.parametrize("radius", [1.0, 2.0, 5.0])
+@pytest.mark.parametrize("name", ["antiparos", "boothbay"])
+def test_coverage_is_complete_on_real_coasts_at_every_radius(name, radius):
+    """Every sample of a 0.04-nmi grid (ours, finer than the planner's check) of the water is within
+    the radius of a detection point, except the water the plan says no vehicle can search."""
+    data = tomllib.loads((DATA / f"{name}.toml").read_text())
+    data["vehicle_classes"][0]["detection_radius_nmi"] = radius
+    sc = scenario_from_dict(data, DATA / f"{name}.toml")
+    layout = make_layout(sc)
+    assert layout.coverage.verified
+    left_out = shapely.union_all([c.left_out for c in layout.reach.classes])
+    water = sc.water
+    x0, y0, x1, y1 = water.bounds
+    gx, gy = np.meshgrid(np.arange(x0, x1, 0.04), np.arange(y0, y1, 0.04))
+    s = np.column_stack([gx.ravel(), gy.ravel()])
+    s = s[shapely.contains_xy(water, s[:, 0], s[:, 1])]
+    if not left_out.is_empty:
+        s = s[~shapely.dwithin(left_out, shapely.points(s), 1e-9)]
+    dist, _ = cKDTree(layout.points).query(s)
+    assert dist.max() <= radius
+    # what is left out is honest: no point of the plan could cover it
+    if not left_out.is_empty:
+        rep = [p.representative_point() for p in polygon_parts(left_out)]
+        assert np.all(shapely.distance(shapely.points(layout.points)[:, None], np.array(rep)[None, :]).min(axis=0)
+                      > radius * 0.999)
+
+
+def test_pocket_left_out_is_reported_in_the_summary_and_the_map(antiparos_plan, tmp_path):
+    sc, result = antiparos_plan
+    assert result.layout.reach.pockets and result.layout.coverage.left_out_nmi2 > 0
+    out = result.write(tmp_path / "out")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["coverage"]["verified"] and summary["coverage"]["fraction"] >= sc.planner.min_coverage
+    from missionplan.maps import scene_from_plan
+
+    zones = scene_from_plan(result).zones
+    assert [z.kind for z in zones] == ["left_out"]
+
+
+def test_shallow_water_is_no_go_for_the_deep_class(tmp_path):
+    """Bathymetry: the deep class's points, routes and fences keep out of water too shallow for it."""
+    pytest.importorskip("h5netcdf")
+    data = tomllib.loads((DATA / "antiparos.toml").read_text())
+    data["vehicle_classes"] = [
+        {"name": "deep", "count": 1, "detection_radius_nmi": 1.0, "depth_m": 10.0, "serves": "low"},
+        {"name": "shallow", "count": 1, "detection_radius_nmi": 1.5, "depth_m": 2.0, "serves": "high",
+         "firmware": "px4"},
+    ]
+    data["bathymetry"] = {"file": "antiparos_bathymetry.nc", "clearance_m": 2.0}
+    data["start"] = {"latlon": [36.935, 25.0]}
+    data["planner"]["min_coverage"] = 0.98
+    sc = scenario_from_dict(data, DATA / "antiparos.toml")
+    result = plan(sc, quiet=True)
+    no_go = shapely.union_all(list(sc.class_no_go["deep"]))
+    deep = result.vehicle("deep1")
+    pts = result.layout.points[list(deep.route.order)]
+    assert not shapely.intersects_xy(no_go, pts[:, 0], pts[:, 1]).any()
+    path = deep.route.path_xy
+    for a, b in zip(path[:-1], path[1:]):
+        assert shapely.LineString([a, b]).intersection(no_go).length <= 1e-9
+    shallow = result.vehicle("shallow1")
+    assert len(deep.mission.fence_polygons) == len(shallow.mission.fence_polygons) - len(
+        sc.class_no_go.get("shallow", ())) + len(sc.class_no_go["deep"])
+    out = result.write(tmp_path / "out")
+    from missionplan.files import read_plan
+
+    fence = read_plan(out / "deep1.plan").fence_polygons
+    assert sum(not f.inclusion for f in fence) == len(sc.obstacles) + len(sc.class_no_go["deep"])
+
+
+def test_dispatch_demo_from_a_geopackage_uploads_and_verifies(tmp_path, capsys):
+    """validate -> plan -> upload to mock vehicles, from a GeoPackage chart: every vehicle verified,
+    and what the mocks hold is the plan's missions and fences."""
+    pytest.importorskip("pyogrio")
+    import shutil
+
+    from dispatch.cli import main as dispatch_main
+    from missionplan.cli import main as plan_main
+
+    folder = tmp_path / "charts"
+    shutil.copytree(DATA, folder)
+    text = (folder / "antiparos.toml").read_text()
+    text = text.replace('file = "antiparos_area.geojson"', 'file = "antiparos.gpkg"\nlayer = "area"')
+    text = text.replace('file = "antiparos_land.geojson"', 'file = "antiparos.gpkg"\nlayer = "land"')
+    path = folder / "gpkg.toml"
+    path.write_text(text)
+    assert plan_main(["validate", str(path)]) == 0
+    assert "antiparos.gpkg layer land" in capsys.readouterr().out
+    out = tmp_path / "demo"
+    assert dispatch_main(["demo", str(path), "-o", str(out), "--quiet"]) == 0
+    report = json.loads((out / "upload-report.json").read_text())
+    assert report["vehicles"] and all(v["verified"] for v in report["vehicles"])
+    from missionplan.files import read_plan
+
+    for v in report["vehicles"]:
+        mission = read_plan(out / "plan" / f"{v['name']}.plan")
+        assert sum(not f.inclusion for f in mission.fence_polygons) == 4  # the land of the box
