@@ -161,3 +161,64 @@ def test_dispatch_demo_from_a_geopackage_uploads_and_verifies(tmp_path, capsys):
     for v in report["vehicles"]:
         mission = read_plan(out / "plan" / f"{v['name']}.plan")
         assert sum(not f.inclusion for f in mission.fence_polygons) == 4  # the land of the box
+
+
+@pytest.mark.parametrize("name", ["mergui", "mergui-r1", "paros", "maine"])
+def test_real_coast_examples_validate(name, capsys):
+    if name in ("mergui", "mergui-r1", "maine"):
+        pytest.importorskip("pyogrio")
+    from missionplan.cli import main
+
+    path = Path(__file__).resolve().parents[2] / "examples" / f"{name}.toml"
+    assert main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "land: charts/" in out and "reach (" in out
+
+
+def test_keep_out_keeps_the_margin_at_every_corner():
+    """The router's inflated land: every point of its edge (vertices and chord midpoints) at least
+    the margin from the land, measured by shapely."""
+    from missionplan.routing.costs import keep_out
+
+    sc = load_scenario(DATA / "antiparos.toml")
+    land = [o.polygon for o in sc.obstacles]
+    for margin in (0.1, 0.25, 0.5):
+        ko = keep_out(land, sc.area.polygon, margin)
+        rings = [shapely.get_coordinates(g) for g in shapely.get_parts(ko.boundary)]
+        probe = np.vstack([np.vstack([c, 0.5 * (c[:-1] + c[1:])]) for c in rings])
+        probe = probe[shapely.contains_xy(sc.area.polygon.buffer(-margin), probe[:, 0], probe[:, 1])]
+        d = shapely.distance(shapely.union_all(land), shapely.points(probe))
+        assert d.min() >= margin * (1 - 1e-9)
+
+
+def test_costs_on_a_real_coast_equal_an_independent_visibility_graph():
+    """Dijkstra over every pair of nodes (points and the router's corners) whose straight segment
+    shapely finds clear of the inflated land: the cost matrix's costs, on the strait's coast."""
+    from scipy.sparse.csgraph import shortest_path
+
+    from missionplan.routing.costs import build_cost_matrix, prepare_obstacles, with_outside
+
+    sc = load_scenario(DATA / "antiparos.toml")
+    land = [o.polygon for o in sc.obstacles]
+    rng = np.random.default_rng(4)
+    free = sc.water.buffer(-0.3)
+    x0, y0, x1, y1 = free.bounds
+    pts = rng.uniform((x0, y0), (x1, y1), size=(400, 2))
+    pts = pts[shapely.contains_xy(free, pts[:, 0], pts[:, 1])][:30]
+    margin = 0.25
+    cm = build_cost_matrix(pts, land, area=sc.area.polygon, margin_nmi=margin)
+    obs = prepare_obstacles(with_outside(land, sc.area.polygon, margin), margin)
+    nodes = np.vstack([pts, obs.corners])
+    shrunk = shapely.union_all([s.buffer(-1e-5) for s in obs.shapes])
+    shapely.prepare(shrunk)
+    n = len(nodes)
+    iu, ju = np.triu_indices(n, 1)
+    lines = shapely.linestrings(np.stack([nodes[iu], nodes[ju]], axis=1))
+    clear = ~shapely.intersects(shrunk, lines)
+    w = np.zeros((n, n))
+    d = np.linalg.norm(nodes[iu] - nodes[ju], axis=1)
+    w[iu[clear], ju[clear]] = d[clear]
+    w[ju[clear], iu[clear]] = d[clear]
+    ref = shortest_path(w, directed=False)[: len(pts), : len(pts)]
+    assert np.allclose(cm.cost, ref, atol=1e-4)
+    assert (cm.cost > np.linalg.norm(pts[:, None] - pts[None], axis=2) + 1e-6).sum() > 50  # detours exercised
