@@ -8,13 +8,17 @@
 * :mod:`.tables` turns the scenario's ``[area] file``, ``[land]``, ``[[obstacles]] file``,
   ``[value_map] file`` and ``[bathymetry]`` tables into the scenario's pieces.
 
-From Python::
+From Python, the same tables go through :func:`missionplan.scenario_from_dict` (paths relative to
+the ``path`` it is given), or the pieces are read directly::
 
-    from missionplan.charts import read_polygons
+    from missionplan.charts import land_obstacles, read_polygons
     land = read_polygons("land.gpkg", layer="land", where={"kind": "island"})   # lon/lat polygons
+    obstacles, what = land_obstacles(land, frame, area)                       # local Obstacles
 """
 
 from .grids import GeoGrid, read_grid, sample
+from .tables import land_obstacles, to_local
 from .vector import ChartLayer, PlanFence, read_plan_fence, read_polygons
 
-__all__ = ["ChartLayer", "GeoGrid", "PlanFence", "read_grid", "read_plan_fence", "read_polygons", "sample"]
+__all__ = ["ChartLayer", "GeoGrid", "PlanFence", "land_obstacles", "read_grid", "read_plan_fence", "read_polygons",
+           "sample", "to_local"]

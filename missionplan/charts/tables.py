@@ -202,13 +202,11 @@ def _prefix(table: dict, default: str, file: Path, key: str) -> str:
     return prefix
 
 
-def land_from_table(raw: Any, file: Path, frame, area) -> tuple[list, list[ChartSource]]:
-    """Obstacles of a ``[land]`` table: the land within the sea area, one obstacle per piece."""
+def land_obstacles(layer: ChartLayer, frame, area, prefix: str = "land") -> tuple[list, str]:
+    """The land of a chart layer within the sea area (a SeaArea), one Obstacle per piece, largest
+    first, with a line saying what it made.  Lakes inside the land are land too."""
     from ..scenario import Obstacle
 
-    table = _table(raw, file, "land", ("file", "layer", "where", "name"))
-    prefix = _prefix(table, "land", file, "land")
-    layer = _read_layer(table, file, "land")
     polys = to_local(layer.polygons, frame)
     lakes = sum(len(p.interiors) for p in polys)
     land = shapely.union_all([shapely.Polygon(p.exterior) for p in polys])  # lakes are land to a vessel at sea
@@ -221,14 +219,22 @@ def land_from_table(raw: Any, file: Path, frame, area) -> tuple[list, list[Chart
         shell = shapely.normalize(shapely.Polygon(g.exterior))
         obstacles.append(Obstacle(f"{prefix}{k + 1:03d}", shell))
         edge += bool(shell.intersects(ring))
-    text = _layer_text(layer, file)
-    text += (f" -> {len(obstacles)} piece(s) of land in the area ({edge} cut by its edge, "
-             f"{len(obstacles) - edge} islands), {float(inside.area):.1f} nmi^2")
+    text = (f"{len(obstacles)} piece(s) of land in the area ({edge} cut by its edge, "
+            f"{len(obstacles) - edge} islands), {float(inside.area):.1f} nmi^2")
     if lakes:
         text += f"; {lakes} lake(s) inside the land filled"
     if not obstacles:
         text += " (no land inside the area)"
-    return obstacles, [ChartSource("land", layer.path, text)]
+    return obstacles, text
+
+
+def land_from_table(raw: Any, file: Path, frame, area) -> tuple[list, list[ChartSource]]:
+    """Obstacles of a ``[land]`` table: the land within the sea area, one obstacle per piece."""
+    table = _table(raw, file, "land", ("file", "layer", "where", "name"))
+    prefix = _prefix(table, "land", file, "land")
+    layer = _read_layer(table, file, "land")
+    obstacles, made = land_obstacles(layer, frame, area, prefix)
+    return obstacles, [ChartSource("land", layer.path, _layer_text(layer, file) + " -> " + made)]
 
 
 def obstacles_from_table(raw: Any, index: int, file: Path, frame, area) -> tuple[list, list[ChartSource]]:

@@ -286,3 +286,30 @@ def test_pocket_is_an_error_unless_min_coverage_allows(charts):
     assert check_reach(opened).left_out_nmi2 == 0.0
     allowed = check_reach(replace(sc, planner=replace(sc.planner, min_coverage=0.99)))
     assert allowed.pockets and allowed.left_out_nmi2 > 0
+
+
+def test_from_python_land_obstacles_make_the_same_scenario():
+    """read_polygons + land_obstacles in Python give the obstacles the [land] table gives."""
+    from missionplan import GeoPoint, LocalFrame, SeaArea
+    from missionplan.charts import land_obstacles
+
+    sc = load_scenario(SCENARIO)
+    frame = LocalFrame(GeoPoint(37.02, 25.10))
+    box = read_polygons(DATA / "antiparos_area.geojson").polygons[0]
+    area = SeaArea(shapely.normalize(shapely.transform(box, frame.lonlat_to_xy_array)))
+    obstacles, what = land_obstacles(read_polygons(DATA / "antiparos_land.geojson"), frame, area)
+    assert "3 islands" in what
+    assert [o.name for o in obstacles] == [o.name for o in sc.obstacles]
+    assert all(a.polygon.equals_exact(b.polygon, 1e-9) for a, b in zip(obstacles, sc.obstacles))
+
+
+def test_area_from_a_plan_inclusion_circle(charts):
+    """A .plan whose inclusion is a circle: the sea area is that circle (one fence circle again)."""
+    plan = json.loads((charts / "antiparos_fence.plan").read_text())
+    plan["geoFence"]["polygons"] = [p for p in plan["geoFence"]["polygons"] if not p["inclusion"]]
+    plan["geoFence"]["circles"].append({"inclusion": True, "version": 1,
+                                         "circle": {"center": [37.02, 25.10], "radius": 9000.0}})
+    (charts / "circle.plan").write_text(json.dumps(plan))
+    sc = load(charts, area={"file": "circle.plan"}, land=None, value_map=None, start={"latlon": [37.0, 25.08]})
+    assert sc.area.circle is not None
+    assert abs(sc.area.circle.radius - 9000.0 / 1852.0) < 1e-9 and np.hypot(*sc.area.circle.center) < 1e-6
