@@ -127,7 +127,8 @@ class Plan:
             "total_path_nmi": round(self.total_path_nmi, 3),
             "path_std_nmi": round(self.path_std_nmi, 3),
             "longest_mission_time_h": round(self.longest_mission_time_h, 4),
-            "coverage": {"fraction": cov.fraction, "verified": bool(cov.verified), "samples": int(cov.samples)},
+            "coverage": {"fraction": cov.fraction, "verified": bool(cov.verified), "samples": int(cov.samples),
+                         "left_out_nmi2": round(float(getattr(cov, "left_out_nmi2", 0.0)), 6)},
             "seed": self.seed,
             "seconds": {k: round(v, 3) for k, v in self.seconds.items()},
             "notes": list(self.notes),
@@ -256,8 +257,11 @@ def plan(
     with contextlib.nullcontext() if quiet else Heartbeat(lambda s: note(f"laying out detection points: {s:.0f} s")):
         layout = make_layout(scenario, seed=seed)
     seconds["layout"] = time.perf_counter() - t
+    left = layout.coverage.left_out_nmi2
     note(f"layout: {len(layout.points)} detection points ({layout.method}), coverage "
-         f"{100 * layout.coverage.fraction:.2f}% verified in {seconds['layout']:.1f}s", quiet=quiet)
+         f"{100 * layout.coverage.fraction:.2f}% verified"
+         + (f" ({left:.3g} nmi^2 no vehicle can search left out, planner.min_coverage allowing)" if left else "")
+         + f" in {seconds['layout']:.1f}s", quiet=quiet)
 
     t = time.perf_counter()
     kernels.wait()

@@ -30,9 +30,52 @@ def test_the_examples_are_there():
             "paper/rectangular-r5.toml", "paper/irregular-r5.toml"} <= names
 
 
-def _expected_water(doc: dict) -> tuple[float, float, int]:
+def _chart_twin(folder: Path, table: dict, what: str) -> Path:
+    """The GeoJSON that tools/make_coastlines.py wrote beside a chart (same polygons as its GeoPackage)."""
+    path = folder / table["file"]
+    if path.suffix == ".geojson":
+        return path
+    return path.with_name(f"{path.stem}_{what}.geojson")
+
+
+def _geojson_polygons(path: Path, proj) -> list:
+    import json
+
+    out = []
+    for f in json.loads(path.read_text())["features"]:
+        shell, *holes = ([proj(x, y) for x, y in ring] for ring in f["geometry"]["coordinates"])
+        out.append(shapely.Polygon(shell, holes))
+    return out
+
+
+def _expected_chart_water(doc: dict, folder: Path) -> tuple[float, float, int]:
+    """(area, open water, land pieces) of a scenario whose area or land comes from chart files: the
+    GeoJSON twins parsed with json, projected with PROJ's aeqd here, land clipped to the area."""
+    from pyproj import Transformer
+
+    o = doc["origin"]
+    t = Transformer.from_crs("EPSG:4326", f"+proj=aeqd +lat_0={o['lat']!r} +lon_0={o['lon']!r} +datum=WGS84 "
+                             "+units=kmi +no_defs", always_xy=True)
+
+    def proj(lon, lat):
+        return t.transform(lon, lat)
+
+    if "polygon_latlon" in doc["area"]:
+        area = shapely.Polygon([proj(lon, lat) for lat, lon in doc["area"]["polygon_latlon"]])
+    else:
+        area = _geojson_polygons(_chart_twin(folder, doc["area"], "area"), proj)[0]
+    land = shapely.union_all([shapely.Polygon(p.exterior) for p in
+                              _geojson_polygons(_chart_twin(folder, doc["land"], "land"), proj)])
+    inside = [g for g in getattr(land.intersection(area), "geoms", [land.intersection(area)])
+              if g.geom_type == "Polygon" and g.area > 1e-6]
+    return area.area, area.difference(land).area, len(inside)
+
+
+def _expected_water(doc: dict, folder: Path | None = None) -> tuple[float, float, int]:
     """(area, open water, obstacle count) straight from the TOML, assuming local polygons or a circle."""
     area = doc["area"]
+    if "land" in doc:
+        return _expected_chart_water(doc, folder)
     if "circle" in area:
         area_nmi2 = math.pi * area["circle"]["radius"] ** 2
         return area_nmi2, area_nmi2, 0
@@ -49,13 +92,13 @@ def test_every_example_validates(path, capsys):
     assert rc == 0, err
     assert err == ""
     doc = tomllib.loads(path.read_text())
-    area, water, n_obstacles = _expected_water(doc)
+    area, water, n_obstacles = _expected_water(doc, path.parent)
 
     m = re.search(r"area ([\d.]+) nmi\^2 \((circle|polygon)\), (?:(\d+) obstacle\(s\) covering ([\d.]+) nmi\^2|no obstacles), "
                   r"open water ([\d.]+) nmi\^2", out)
     assert m, out
     # A circle is a 256-gon around it: its area is larger by about pi^2 / (3 n^2).
-    rel = 1e-4 if "circle" in doc["area"] else 1e-9
+    rel = 1e-4 if "circle" in doc["area"] or "land" in doc else 1e-9
     assert float(m[1]) == pytest.approx(area, rel=rel, abs=0.06)
     assert float(m[5]) == pytest.approx(water, rel=rel, abs=0.06)
     assert int(m[3] or 0) == n_obstacles
