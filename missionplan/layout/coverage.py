@@ -166,11 +166,11 @@ CELL_GROW_NMI = 1e-7
 def uncovered_geometry(geom, points: np.ndarray, radius: float):
     """``geom`` minus the union of polygons inscribed in the discs (empty if covered).
 
-    Taken cell by cell: every point of ``geom`` lies in the Voronoi cell of its nearest
-    centre, so a cell whose vertices all lie within the inscribed polygon's inner radius of its
-    own centre is covered, and only the other cells (few, in a layout near completion) are
-    differenced with the discs that reach them.  This equals the difference with the union of
-    every disc, without building that union (thousands of 256-gons on a real coast).
+    Taken in two steps, to spare the union of thousands of 256-gons on a real coast: a point's
+    Voronoi cell (clipped to ``geom``) whose vertices all lie within the inscribed polygon's inner
+    radius of the point is inside that polygon, whatever the Voronoi computation got wrong (the
+    disc is convex); ``geom`` minus those certified cells is then differenced with the discs that
+    reach it.  The result is the difference with the union of every disc.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(points) == 0:
@@ -181,19 +181,18 @@ def uncovered_geometry(geom, points: np.ndarray, radius: float):
         return shapely.difference(geom, shapely.union_all(discs))
     cells = clipped_cells(pts, geom, grow=CELL_GROW_NMI)
     inner = radius * np.cos(np.pi / (4 * DISC_QUAD_SEGS))
-    todo = np.flatnonzero(cell_radii(pts, cells) > inner * (1.0 - 1e-12))
-    if not len(todo):
+    certified = (cell_radii(pts, cells) <= inner * (1.0 - 1e-12)) & shapely.is_valid(cells) & ~shapely.is_empty(cells)
+    rest = shapely.difference(geom, shapely.union_all(cells[certified])) if certified.any() else geom
+    parts = [g for g in shapely.get_parts(rest) if g.geom_type in ("Polygon", "MultiPolygon") and not g.is_empty]
+    if not parts:
         return shapely.Polygon()
     tree = shapely.STRtree(discs)
     out = []
-    for i in todo:
-        cell = cells[i]
-        if cell.is_empty:
-            continue
-        near = tree.query(cell)
-        rest = shapely.difference(cell, shapely.union_all(discs[near])) if len(near) else cell
-        if not rest.is_empty:
-            out.append(rest)
+    for part in parts:
+        near = tree.query(part)
+        left = shapely.difference(part, shapely.union_all(discs[near])) if len(near) else part
+        if not left.is_empty:
+            out.append(left)
     return shapely.union_all(out) if out else shapely.Polygon()
 
 
