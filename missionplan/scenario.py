@@ -890,12 +890,12 @@ class Scenario:
 
 # The keys of every table of a scenario file (a table's other keys are refused as typos).
 _TOP_KEYS = ("name", "seed", "origin", "area", "obstacles", "value_map", "subregions", "vehicle_classes", "start",
-             "planner")
+             "planner", "land", "bathymetry")  # land, bathymetry and area/obstacle files: missionplan.charts.tables
 _ORIGIN_KEYS = ("lat", "lon")
 _AREA_KEYS = ("polygon", "polygon_latlon", "circle")
 _CIRCLE_KEYS = ("center", "radius")
 _OBSTACLE_KEYS = ("name", "polygon", "polygon_latlon")
-_VALUE_MAP_KEYS = ("cell_size", "origin", "values", "file", "generator", "uniform")
+_VALUE_MAP_KEYS = ("cell_size", "origin", "values", "file", "generator", "uniform", "variable", "value_range")
 _GENERATOR_KEYS = ("kind", "background", "noise", "seed", "hotspots")
 _HOTSPOT_KEYS = ("center", "sigma", "weight")
 _SUBREGION_KEYS = ("nx", "ny")
@@ -1316,7 +1316,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
         obstacles += chart_obstacles
         charts += read
     else:
-        a = r.sub("area")
+        a = r.sub("area", _AREA_KEYS)
         pts, circle, akey = _shape(a, frame, allow_circle=True)
         a.done()
         try:
@@ -1338,7 +1338,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
             obstacles += found
             charts += read
             continue
-        orr = _Reader(raw, f"obstacles[{i}]", file)
+        orr = _Reader(raw, f"obstacles[{i}]", file, _OBSTACLE_KEYS)
         oname = orr.take("name", str, f"obstacle{i + 1}")
         opts, _, okey = _shape(orr, frame, allow_circle=False)
         orr.done()
@@ -1397,7 +1397,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
         class_no_go, read = bathymetry_from_table(r.take("bathymetry", dict), file, frame, area, classes, obstacles)
         charts += read
 
-    planner = _load_planner(r.sub("planner", None), file)
+    planner = _load_planner(r.sub("planner", tuple(_PLANNER_KINDS), None), file)
     r.done()
     try:
         return Scenario(

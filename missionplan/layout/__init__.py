@@ -45,8 +45,15 @@ class Layout:
     seconds: float
     seed: int
     spacing: float
-    stats: dict = field(default_factory=dict)  # per value class: what each stage added
-    reach: object = None  # missionplan.reach.Reach: where points may stand, water left out
+    stats: Mapping[str, Any] = field(default_factory=FrozenMap)  # per value class: what each stage added
+    reach: Reach | None = None  # where points may stand, and the water left out
+
+    def __post_init__(self) -> None:
+        # Frozen through and through (see missionplan.frozen); compared and hashed by identity.
+        object.__setattr__(self, "points", readonly_array(self.points, float))
+        object.__setattr__(self, "radius", readonly_array(self.radius, float))
+        object.__setattr__(self, "value_class", tuple(self.value_class))
+        object.__setattr__(self, "stats", freeze_mapping(self.stats))
 
     def __len__(self) -> int:
         return len(self.points)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry.base import BaseGeometry
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import shortest_path
 
@@ -54,7 +55,7 @@ class ObstacleSet:
     raw_edges: tuple[np.ndarray, ...]  # per shape: edges of the un-inflated obstacles inside it
     bounds: np.ndarray  # (K, 4)
     corners: np.ndarray  # (V, 2) corners that a shortest path may turn at
-    raw_union: object
+    raw_union: BaseGeometry  # the obstacles as given (not inflated), merged
     corner_arms: np.ndarray = None  # (V, 4) each corner's two ring neighbours (x, y, x, y): its tangents
 
     @property
@@ -222,7 +223,7 @@ class CostMatrix:
             if prev < 0 or prev >= v:  # cannot happen for a finite cost; keep the path honest if it does
                 break
             chain.append(prev)
-        raise RuntimeError(f"broken corner path {i}->{j}")
+        raise InternalError(f"broken corner path {i}->{j}")
 
 
 def with_area_outside(obstacles, area, margin_nmi: float) -> tuple:

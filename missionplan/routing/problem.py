@@ -24,6 +24,9 @@ class RouteVehicle:
     """One vehicle as the router sees it.
 
     ``allowed`` (point indices) restricts the vehicle to those points; None lets it visit any.
+    ``lead_nmi``: travel the vehicle must still make before its route begins (a vehicle already
+    under way, re-planned from the waypoint it is heading for); it counts into the route's
+    time and length, and needs open routes.
     ``obstacles``: polygons this vehicle keeps clear of besides the problem's (water too shallow
     for it); vehicles that share allowed points must share these too.
     """
@@ -34,6 +37,7 @@ class RouteVehicle:
     dwell_s: float = 0.0
     endurance_nmi: float = math.inf
     allowed: np.ndarray | None = None
+    lead_nmi: float = 0.0
     obstacles: tuple = ()
 
     def __post_init__(self) -> None:

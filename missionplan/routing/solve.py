@@ -343,7 +343,7 @@ def _cost_matrices(problem: RoutingProblem, xy: np.ndarray, start_node: np.ndarr
     return out  # type: ignore[return-value]
 
 
-def _decompose(sub: SubProblem, costs: _Costs, start_node: np.ndarray, rng) -> list[SubProblem]:
+def _decompose(sub: SubProblem, costs: _Costs, start_node: np.ndarray, lead: np.ndarray, rng) -> list[SubProblem]:
     """Connectivity-constrained k-means: one cluster per vehicle, clusters matched to vehicles
     by the travel cost from each vehicle's start to the cluster's nearest point."""
     m = len(sub.vehicles)
@@ -354,7 +354,7 @@ def _decompose(sub: SubProblem, costs: _Costs, start_node: np.ndarray, rng) -> l
     cost = np.empty((m, m))
     for a, vid in enumerate(sub.vehicles):
         for c in range(m):
-            cost[a, c] = costs.cost([start_node[vid]], pts[labels == c]).min()
+            cost[a, c] = costs.cost([start_node[vid]], pts[labels == c]).min() + lead[vid]
     rows, cols = linear_sum_assignment(cost)
     return [SubProblem(pts[labels == cols[a]], (sub.vehicles[a],)) for a in rows]
 
@@ -436,7 +436,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     if decomposition == "auto":
         decomposition = "kmeans" if params.routing == "paper" else "joint"
     if decomposition == "kmeans":
-        subs = [c for s in subs for c in _decompose(s, costs[s.vehicles[0]], start_node, rng)]
+        lead = np.array([v.lead_nmi for v in problem.vehicles])
+        subs = [c for s in subs for c in _decompose(s, costs[s.vehicles[0]], start_node, lead, rng)]
     total = sum(len(s.points) for s in subs)
     done_pts = 0
     orders: dict[int, np.ndarray] = {}
@@ -445,7 +446,9 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
         pts = s.points
         cm = costs[s.vehicles[0]]
         D = np.ascontiguousarray(cm.cost(pts, pts))
-        Ds = np.ascontiguousarray(cm.cost(start_node[list(s.vehicles)], pts))
+        # a vehicle's lead is a constant on its first leg, whichever point that leg goes to
+        lead = np.array([problem.vehicles[v].lead_nmi for v in s.vehicles])
+        Ds = np.ascontiguousarray(cm.cost(start_node[list(s.vehicles)], pts) + lead[:, None])
         inv, dwell, endur = _vehicle_arrays(problem, s.vehicles, problem.objective, style == STYLE_DEFAULT)
         sub_deadline = None
         if deadline is not None:
@@ -465,7 +468,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
             orders[vid] = pts[seq[bounds[k]:bounds[k + 1]]]
         done_pts += len(pts)
     routes = tuple(_assemble(problem, costs[i], start_node, i, orders[i]) for i in range(len(problem.vehicles)))
-    notes = tuple(f"{r.name}: route of {r.length_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
+    notes = tuple(f"{r.name}: route of {r.length_nmi + r.lead_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
                   for r in routes if not r.feasible)
     if progress is not None:
         progress(total, total, "routing done")
