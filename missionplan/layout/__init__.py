@@ -20,7 +20,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import CoverageError, ScenarioError
-from ..reach import check_reach
+from ..frozen import FrozenMap, freeze_mapping, readonly_array
+from ..reach import Reach, check_reach
 from ..regions import ValueRegions, classify_regions
 from ..scenario import LAYOUT_METHODS, Scenario
 from .baseline import baseline_class_layout
