@@ -641,8 +641,9 @@ class Scenario:
     source: Path | None = None
     # per vehicle class name: polygons (local nmi) its vehicles keep out of, besides the obstacles
     # (water too shallow for the class, from [bathymetry])
-    class_no_go: Mapping[str, tuple[Polygon, ...]] = field(default_factory=dict)
-    charts: tuple = ()  # missionplan.charts.tables.ChartSource: what the chart tables read
+    class_no_go: Mapping[str, tuple[Polygon, ...]] = field(default_factory=FrozenMap)
+    # missionplan.charts.tables.ChartSource: what the chart tables read (a note, not content)
+    charts: tuple = field(default=(), compare=False)
     vehicles: tuple[Vehicle, ...] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -774,7 +775,7 @@ class Scenario:
             if not all(isinstance(p, Polygon) and not p.is_empty for p in polys):
                 raise ScenarioError("must be non-empty shapely Polygons", key=f"class_no_go.{name}")
             no_go[name] = polys
-        _set(self, "class_no_go", no_go)
+        _set(self, "class_no_go", FrozenMap(no_go))
         for v in vehicles:
             p = shapely.Point(v.start)
             if any(poly.contains(p) for poly in no_go.get(v.vehicle_class.name, ())):
