@@ -39,6 +39,12 @@ from . import _visibility as V
 CORNER_PUSH_NMI = 1e-6
 # A node this close to an inflated shape counts as inside it (less than the corners' push).
 ON_EDGE_NMI = 1e-7
+# The visibility graph holds a (V, V) table of corner pairs and an (N, V) one of node-corner legs:
+# more corners than this is a coastline drawn too finely for routing (simplify the chart).
+MAX_CORNERS = 20_000
+# Dijkstra from every node keeps (N, V + N) distances (float64) and predecessors (int32): 12 bytes
+# a pair, so this many node-corner pairs is about 2.4 GB.
+MAX_NODE_CORNER_PAIRS = 200_000_000
 # The inflated shape approximates round joins by chords; enlarge it so chords keep the margin.
 # GEOS splits an arc into round(angle / quantum) equal chords (quantum = 90 deg / QUAD_SEGS), so
 # a chord spans up to 1.5 quanta and its midpoint lies at cos(0.75 quantum) of the radius.
@@ -269,6 +275,11 @@ def build_cost_matrix(
         raise UserInputError(f"{what} at ({xy[i, 0]:g}, {xy[i, 1]:g}) lies inside an obstacle", key="points")
     shape = _shape_index(_inside(obs, xy))
     corners = obs.corners
+    if len(corners) > MAX_CORNERS or len(corners) * n > MAX_NODE_CORNER_PAIRS:
+        raise UserInputError(f"the obstacles, inflated by the {margin_nmi:g}-nmi margin, have {len(corners)} corners "
+                             f"for {n} nodes: more than the router takes ({MAX_CORNERS} corners, "
+                             f"{MAX_NODE_CORNER_PAIRS:.0e} node-corner pairs); simplify the coastline (fewer "
+                             "vertices) or split the area", key="obstacles")
     grid = edge_grid(obs, xy, corners)
     args = grid.args()
     blocked = V.pairs_blocked(xy[:, 0].copy(), xy[:, 1].copy(), shape, *args)
