@@ -25,18 +25,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import boolean, float64, int32, int64, void
+from numba.types import Tuple, UniTuple
+
+from .jit import KernelSet, prepare_kernels
 
 # Edges are filed in every cell their bounding box, grown by this share of a cell, touches:
 # a segment that passes within rounding of a cell corner then still meets them.
 _FILE_SLACK = 1e-6
 TARGET_EDGES_PER_CELL = 2.0
 
+# The kernels, each compiled once for its one signature (see .jit); about_s as
+# benchmarks/first_run.py measures the set's compile.
+KERNELS = KernelSet("visibility", about_s=15)
+i8, f8, b1 = int64, float64, boolean
+I1, F1, F2, B1 = int64[::1], float64[::1], float64[:, ::1], boolean[::1]
+B2, J2 = boolean[:, ::1], int32[:, ::1]
+# The grid's arguments, as EdgeGrid.args() gives them.
+GRID = (F1, F1, F1, F1, I1, B1, f8, f8, f8, i8, i8, I1, I1)
+
 
 class EdgeGrid:
     """Edges (E, 4) with their shape id and raw flag, filed in a uniform grid of square cells."""
 
     def __init__(self, edges: np.ndarray, shape_id: np.ndarray, raw: np.ndarray, extent: tuple[float, float, float, float]):
+        prepare_kernels((KERNELS,))  # silently, when nobody prepared them (with progress) before
         edges = np.ascontiguousarray(edges, dtype=np.float64).reshape(-1, 4)
         self.edges = edges
         self.shape_id = np.ascontiguousarray(shape_id, dtype=np.int64)
@@ -74,7 +87,7 @@ class EdgeGrid:
                 self.x0, self.y0, self.cell, self.nx, self.ny, self.cell_start, self.cell_items)
 
 
-@njit(cache=True)
+@KERNELS.kernel(UniTuple(I1, 2)(I1, I1, I1, I1, i8, i8))
 def _file_edges(cx0, cx1, cy0, cy1, nx, ny):
     counts = np.zeros(nx * ny + 1, dtype=np.int64)
     for e in range(len(cx0)):
@@ -93,12 +106,12 @@ def _file_edges(cx0, cx1, cy0, cy1, nx, ny):
     return start, items
 
 
-@njit(cache=True, inline="always")
+@KERNELS.kernel(f8(f8, f8, f8, f8, f8, f8), inline="always")
 def _orient(px, py, qx, qy, rx, ry):
     return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
 
-@njit(cache=True)
+@KERNELS.kernel(b1(f8, f8, f8, f8, i8, i8, *GRID))
 def segment_blocked(px, py, qx, qy, kp, kq, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell, nx, ny, cstart, citems):
     """Does segment p-q properly cross an edge it must respect?  kp, kq: the shape each end lies
     inside (-1: none)."""
@@ -162,7 +175,7 @@ def segment_blocked(px, py, qx, qy, kp, kq, ex0, ey0, ex1, ey1, eshape, eraw, gx
     return False
 
 
-@njit(cache=True)
+@KERNELS.kernel(B2(F1, F1, I1, *GRID))
 def pairs_blocked(x, y, shape, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell, nx, ny, cstart, citems):
     """(n, n) bool: the straight leg between nodes i and j is blocked (symmetric, diagonal False)."""
     n = len(x)
@@ -176,13 +189,13 @@ def pairs_blocked(x, y, shape, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell,
     return out
 
 
-@njit(cache=True, inline="always")
+@KERNELS.kernel(b1(f8, f8, f8, f8, f8, f8, f8, f8), inline="always")
 def _tangent(px, py, cx, cy, ax, ay, bx, by):
     """Is the line p-c tangent to the obstacle at corner c (its neighbours a, b on one side)?"""
     return _orient(px, py, cx, cy, ax, ay) * _orient(px, py, cx, cy, bx, by) >= 0.0
 
 
-@njit(cache=True)
+@KERNELS.kernel(Tuple((I1, I1, F1))(F1, F1, I1, F1, F1, F2, *GRID))
 def node_corner_visibility(x, y, shape, cx, cy, arms, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell, nx, ny,
                            cstart, citems):
     """CSR lists of the corners each node sees along a leg tangent at the corner:
@@ -212,7 +225,7 @@ def node_corner_visibility(x, y, shape, cx, cy, arms, ex0, ey0, ex1, ey1, eshape
     return indptr, idx, dist
 
 
-@njit(cache=True)
+@KERNELS.kernel(Tuple((I1, I1, F1))(F1, F1, F2, *GRID))
 def corner_pairs(cx, cy, arms, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell, nx, ny, cstart, citems):
     """The legs (u, w, length), u < w, between corners that see each other along a leg tangent at both."""
     v = len(cx)
@@ -240,7 +253,7 @@ def corner_pairs(cx, cy, arms, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell,
     return a, b, d
 
 
-@njit(cache=True)
+@KERNELS.kernel(void(I1, I1, F2, J2, i8, I1, I1, F1, F2, J2))
 def detour_costs(bi, bj, reach, pred, v, indptr, idx, dist, cost, last):
     """For each blocked pair (i, j): the cheapest path i -> corners -> j, written both ways into
     ``cost``; ``last[i, j]`` is the corner before j, ``last[j, i]`` the first corner after i

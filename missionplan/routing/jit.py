@@ -49,15 +49,16 @@ class KernelSet:
         self.cached = True  # False when numba found no writable cache folder
         self.ready = False
 
-    def kernel(self, signature):
-        """Decorator: ``@KERNELS.kernel(f8(I1, i8))`` makes a numba kernel compiled for that signature only."""
+    def kernel(self, signature, **options):
+        """Decorator: ``@KERNELS.kernel(f8(I1, i8))`` makes a numba kernel compiled for that signature
+        only; ``options`` go to numba's njit (``inline="always"`` for a small helper)."""
 
         def decorate(py_func):
             try:
-                dispatcher = njit(cache=True)(py_func)
+                dispatcher = njit(cache=True, **options)(py_func)
             except RuntimeError:  # numba: "cannot cache function ...: no locator available"
                 self.cached = False
-                dispatcher = njit(py_func)
+                dispatcher = njit(**options)(py_func)
             self.kernels.append((dispatcher, signature))
             return dispatcher
 

@@ -27,6 +27,7 @@ from ..errors import UserInputError
 from ..scenario import PlannerParams
 from . import _kernels as K
 from . import _search_kernels as S
+from . import _visibility as V
 from .costs import CostMatrix, build_cost_matrix
 from .decompose import connected_kmeans
 from .jit import CompileStats, KernelPreparation, KernelSet, Report, prepare_kernels
@@ -67,21 +68,24 @@ class _SubResult:
     worst: np.ndarray
 
 
-def kernel_sets(params: PlannerParams) -> tuple[KernelSet, ...]:
-    """The compiled kernels a run with ``params`` uses: the GA's always, the local search's only
-    for the default method with local search (the paper's method and the baseline never compile them)."""
+def kernel_sets(params: PlannerParams, *, obstacles: bool = True) -> tuple[KernelSet, ...]:
+    """The compiled kernels a run with ``params`` uses: the visibility graph's when there are
+    ``obstacles`` to route around, the GA's always, the local search's only for the default method
+    with local search (the paper's method and the baseline never compile them)."""
+    sets = (V.KERNELS,) if obstacles else ()
     if params.routing == "default" and params.local_search:
-        return (K.KERNELS, S.KERNELS)
-    return (K.KERNELS,)
+        return sets + (K.KERNELS, S.KERNELS)
+    return sets + (K.KERNELS,)
 
 
 def prepare_routing(params: PlannerParams | None = None, report: Report = None, *,
-                    background: bool = False) -> CompileStats | KernelPreparation:
+                    background: bool = False, obstacles: bool = True) -> CompileStats | KernelPreparation:
     """Compiles (once after an install; numba caches them) or loads the kernels a run with
-    ``params`` uses.  ``report(line)`` receives the progress lines.  ``background=True`` returns
-    at once a :class:`KernelPreparation` whose ``wait()`` the caller calls before routing, so the
-    compile overlaps other work.  The router calls this itself (silently) when nobody did."""
-    sets = kernel_sets(params or PlannerParams())
+    ``params`` uses (``obstacles``: the run routes around some).  ``report(line)`` receives the
+    progress lines.  ``background=True`` returns at once a :class:`KernelPreparation` whose
+    ``wait()`` the caller calls before routing, so the compile overlaps other work.  The router
+    calls this itself (silently) when nobody did."""
+    sets = kernel_sets(params or PlannerParams(), obstacles=obstacles)
     if background:
         return KernelPreparation(sets, report)
     return prepare_kernels(sets, report)
@@ -413,7 +417,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     """Plans one route per vehicle that together visit every point once, minimising the longest
     route (mission time or path length, per ``problem.objective``)."""
     params = params or PlannerParams()
-    prepare_routing(params)
+    prepare_routing(params, obstacles=problem.area is not None or bool(problem.obstacles)
+                    or any(v.obstacles for v in problem.vehicles))
     t0 = time.perf_counter()
     deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
     rng = np.random.default_rng(seed)

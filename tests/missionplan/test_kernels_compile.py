@@ -9,6 +9,7 @@ import threading
 import numba
 import numpy as np
 import pytest
+import shapely
 from numba.core import caching
 from numba.misc.quicksort import make_py_quicksort
 from numba.np.numpy_support import lt_floats
@@ -18,6 +19,7 @@ from missionplan.progress import HEARTBEAT_S, Heartbeat
 from missionplan.routing import RouteVehicle, RoutingProblem, solve_routes, solve_tsp_baseline
 from missionplan.routing import _kernels as K
 from missionplan.routing import _search_kernels as S
+from missionplan.routing import _visibility as V
 from missionplan.routing.jit import KernelSet, prepare_kernels
 from missionplan.routing.solve import kernel_sets
 from missionplan.scenario import PlannerParams
@@ -162,9 +164,10 @@ def test_argsort_orders_like_numbas_np_argsort_ties_and_nans_included():
 
 
 def test_a_run_compiles_only_its_methods_kernels_each_for_its_one_signature():
-    assert kernel_sets(PlannerParams(routing="paper")) == (K.KERNELS,)
-    assert kernel_sets(PlannerParams(local_search=False)) == (K.KERNELS,)
-    assert kernel_sets(PlannerParams()) == (K.KERNELS, S.KERNELS)
+    assert kernel_sets(PlannerParams(routing="paper"), obstacles=False) == (K.KERNELS,)
+    assert kernel_sets(PlannerParams(local_search=False), obstacles=False) == (K.KERNELS,)
+    assert kernel_sets(PlannerParams(), obstacles=False) == (K.KERNELS, S.KERNELS)
+    assert kernel_sets(PlannerParams()) == (V.KERNELS, K.KERNELS, S.KERNELS)
     rng = np.random.default_rng(0)
     pts = rng.uniform(0, 20, (30, 2))
     fast = dict(population=12, generations=20, elite=2)
@@ -173,7 +176,10 @@ def test_a_run_compiles_only_its_methods_kernels_each_for_its_one_signature():
         for closed in (False, True):
             solve_routes(RoutingProblem(pts, vehicles, closed=closed), PlannerParams(routing=routing, **fast), seed=1)
     solve_tsp_baseline(pts, (0.0, 0.0), PlannerParams(routing="paper", **fast), seed=1)
-    kernels = K.KERNELS.kernels + S.KERNELS.kernels
-    assert len(kernels) >= 35
+    islands = (shapely.box(5, 5, 8, 8), shapely.Point(14, 12).buffer(2.0))  # the visibility graph's kernels too
+    free = pts[~shapely.intersects_xy(shapely.union_all([o.buffer(0.3) for o in islands]), pts[:, 0], pts[:, 1])]
+    solve_routes(RoutingProblem(free, vehicles, obstacles=islands), PlannerParams(**fast), seed=1)
+    kernels = K.KERNELS.kernels + S.KERNELS.kernels + V.KERNELS.kernels
+    assert len(kernels) >= 43
     for dispatcher, signature in kernels:  # after every kind of run, still one compiled variant each
         assert dispatcher.signatures == [signature.args], dispatcher.__name__

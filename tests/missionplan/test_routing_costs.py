@@ -130,17 +130,22 @@ def test_points_within_the_margin_still_route_clear():
 
 def test_build_is_vectorised_on_the_irregular_example(irregular, monkeypatch):
     """What makes the build fast (benchmarks/cost_matrix_scaling.py times it): the segment tests are
-    three array calls, all node pairs, node-corner pairs and corner pairs at once, however many nodes."""
-    from missionplan.routing import costs
+    three compiled calls, all node pairs, corner pairs and node-corner pairs at once, however many nodes."""
+    from missionplan.routing import _visibility as V
 
     calls = []
-    real = costs.segments_blocked
 
-    def counting(obs, p, q, inside_p, inside_q):
-        calls.append(len(p))
-        return real(obs, p, q, inside_p, inside_q)
+    def counting(name):
+        real = getattr(V, name)
 
-    monkeypatch.setattr(costs, "segments_blocked", counting)
+        def call(*args):
+            calls.append((name, len(args[0])))
+            return real(*args)
+
+        monkeypatch.setattr(V, name, call)
+
+    for name in ("pairs_blocked", "corner_pairs", "node_corner_visibility"):
+        counting(name)
     pts = water_points(irregular.water, 400, np.random.default_rng(1))
     polys = [o.polygon for o in irregular.obstacles]
     seen = {}
@@ -148,10 +153,10 @@ def test_build_is_vectorised_on_the_irregular_example(irregular, monkeypatch):
         calls.clear()
         cm = build_cost_matrix(pts[:n], polys, margin_nmi=0.25)
         seen[n] = list(calls)
-        assert len(calls) == 3 and calls[0] == n * (n - 1) // 2  # every node pair in one call
         corners = len(cm.corners)
-        assert calls[1:] == [corners * (corners - 1) // 2, n * corners]  # corner pairs, node-corner pairs
-    assert seen[20][1] == seen[400][1] > 0  # the corner graph does not grow with the nodes
+        assert sorted(calls) == sorted([("pairs_blocked", n), ("corner_pairs", corners),
+                                        ("node_corner_visibility", n)])  # each once, over all of them
+    assert dict(seen[20])["corner_pairs"] == dict(seen[400])["corner_pairs"] > 0  # the corner graph does not grow
 
 
 def test_detours_stay_inside_the_sea_area():
