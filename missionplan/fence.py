@@ -13,7 +13,13 @@ The fence is the sea area as inclusion and every obstacle as exclusion
   vehicles' starts, or their routes once they are known);
 - a small obstacle may become one exclusion circle, when the circle stays within the tolerance;
 - the smallest tolerance that fits is found by bisection, so the fence moves no more than it
-  must.
+  must;
+- when even the whole margin leaves too many items (an archipelago of 80 islands against
+  ArduPilot's 84 fence items), the fence keeps the inclusion and as many exclusions as fit,
+  moved by the whole margin: nearest to the routes (or the starts) first, the largest first
+  among those as near, and :meth:`FittedFence.note` names the obstacles left unfenced.  The
+  routes keep the safety margin from those too; only the firmware's backstop is missing there.
+  Only a fence whose inclusion alone cannot fit is refused.
 
 :func:`check_routes_inside` then proves each route against the fitted fence: inside the
 inclusion, outside every exclusion.
@@ -22,7 +28,8 @@ inclusion, outside every exclusion.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import re
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -58,6 +65,7 @@ class FittedFence:
     tolerance_nmi: float  # 0: as the scenario says
     original_items: int
     capacity: Capacity
+    unfenced: tuple[str, ...] = ()  # obstacles left out of the fence for want of room, by name
 
     @property
     def simplified(self) -> bool:
@@ -69,18 +77,49 @@ class FittedFence:
             return f"no geofence: {cap.source} takes none"
         if not self.simplified:
             return None
-        return (f"geofence simplified from {self.original_items} to {self.items} items ({cap.describe_fence()}): "
+        note = (f"geofence simplified from {self.original_items} to {self.items} items ({cap.describe_fence()}): "
                 f"inclusion shrunk, exclusions grown, by at most {self.tolerance_nmi:.3g} nmi")
+        if self.unfenced:
+            fenced = len(self.exclusions)
+            note += (f"; {fenced} of {fenced + len(self.unfenced)} obstacles fenced (nearest to the routes, or the starts, first), "
+                     f"{len(self.unfenced)} not fenced for want of room (the routes keep the safety margin from "
+                     f"them, the firmware's fence does not guard them): {_name_runs(self.unfenced)}")
+        return note
 
 
-def fit_fence(scenario, capacity: Capacity, keep_inside=None, *, who: str = "", key: str | None = None) -> FittedFence:
+def _name_runs(names) -> str:
+    """``land001..land011, land013`` for names that number on in runs; other names as they are."""
+    out: list[list] = []  # [prefix, width, first, last, first name, last name]
+    for name in sorted(names):
+        m = re.fullmatch(r"(.*?)(\d+)", name)
+        if m and out and out[-1][0] == m.group(1) and out[-1][1] == len(m.group(2)) and out[-1][3] + 1 == int(m.group(2)):
+            out[-1][3], out[-1][5] = int(m.group(2)), name
+        elif m:
+            out.append([m.group(1), len(m.group(2)), int(m.group(2)), int(m.group(2)), name, name])
+        else:
+            out.append([None, 0, 0, 0, name, name])
+    def run(r) -> str:
+        if r[4] == r[5]:
+            return r[4]
+        return f"{r[4]}, {r[5]}" if r[3] == r[2] + 1 else f"{r[4]}..{r[5]}"
+
+    return ", ".join(run(r) for r in out)
+
+
+def fit_fence(scenario, capacity: Capacity, keep_inside=None, *, who: str = "", key: str | None = None,
+              extra_exclusions=()) -> FittedFence:
     """The scenario's fence fitted into ``capacity``; ``keep_inside`` (shapely geometry: starts or
-    routes) must stay inside the inclusion and outside the exclusions.  Raises ScenarioError when
-    even a fence moved by the whole safety margin does not fit (``who``: the vehicles, for the
+    routes) must stay inside the inclusion and outside the exclusions.  ``extra_exclusions``:
+    (name, local polygon) pairs the vehicles keep out of besides the obstacles (water too shallow
+    for their class).  When not every exclusion fits, the nearest to ``keep_inside`` (then the
+    largest) are fenced and the rest named in ``unfenced``.  Raises ScenarioError when even the
+    inclusion alone, moved by the whole safety margin, does not fit (``who``: the vehicles, for the
     message; ``key``: the scenario key it names)."""
     frame = scenario.frame
     circle = scenario.area.circle
-    obstacles = [o.polygon for o in scenario.obstacles]
+    named = [(o.name, o.polygon) for o in scenario.obstacles] + [(n, p) for n, p in extra_exclusions]
+    names = [n for n, _ in named]
+    obstacles = [p for _, p in named]
     area = scenario.area.polygon
     keep = keep_inside if keep_inside is not None and not keep_inside.is_empty else None
 
@@ -97,31 +136,49 @@ def fit_fence(scenario, capacity: Capacity, keep_inside=None, *, who: str = "", 
         first = unsimplified(key, original)
         return (fitted, mine) if len(mine) < len(first) else (original, first)
 
-    def build(tolerance: float) -> FittedFence:
-        polys: list[FencePolygon] = []
-        circles: list[FenceCircle] = []
-        exclusions = []
-        inclusion = None
-        inclusion_circle = None
-        if circle is not None:
-            lat, lon = frame.to_latlon(circle.center[0], circle.center[1])
-            circles.append(FenceCircle(True, (float(lat), float(lon)), float(circle.radius) * METERS_PER_NMI))
-            inclusion_circle = (tuple(circle.center), float(circle.radius))
-        else:
-            inclusion, latlon = fewer("area", area, *_shrunk(area, tolerance, keep))
-            polys.append(FencePolygon(True, latlon))
-        for i, obs in enumerate(obstacles):
+    parts: dict = {}  # (obstacle or "area", tolerance) -> its fence part, built once
+
+    def inclusion_part(tolerance: float):
+        if ("area", tolerance) not in parts:
+            if circle is not None:
+                lat, lon = frame.to_latlon(circle.center[0], circle.center[1])
+                parts["area", tolerance] = (None, FenceCircle(True, (float(lat), float(lon)),
+                                                              float(circle.radius) * METERS_PER_NMI), None)
+            else:
+                inclusion, latlon = fewer("area", area, *_shrunk(area, tolerance, keep))
+                parts["area", tolerance] = (inclusion, None, FencePolygon(True, latlon))
+        return parts["area", tolerance]
+
+    def exclusion_part(i: int, tolerance: float):
+        if (i, tolerance) not in parts:
+            obs = obstacles[i]
             grown, as_circle, drawn_m = _grown(obs, _allowed(obs.exterior, tolerance, keep), frame)
             if as_circle is not None:
-                exclusions.append(grown)
-                circles.append(as_circle)
+                parts[i, tolerance] = (grown, as_circle, None)
             else:
                 grown, latlon = fewer(i, obs, grown, drawn_m)
-                exclusions.append(grown)
-                polys.append(FencePolygon(False, latlon))
+                parts[i, tolerance] = (grown, None, FencePolygon(False, latlon))
+        return parts[i, tolerance]
+
+    def build(tolerance: float, chosen=None) -> FittedFence:
+        chosen = range(len(obstacles)) if chosen is None else chosen
+        inclusion, inclusion_circle_item, inclusion_poly = inclusion_part(tolerance)
+        polys = [inclusion_poly] if inclusion_poly is not None else []
+        circles = [inclusion_circle_item] if inclusion_circle_item is not None else []
+        inclusion_circle = (tuple(circle.center), float(circle.radius)) if circle is not None else None
+        exclusions = []
+        for i in chosen:
+            grown, as_circle, poly = exclusion_part(i, tolerance)
+            exclusions.append(grown)
+            if as_circle is not None:
+                circles.append(as_circle)
+            else:
+                polys.append(poly)
         items, size = capacity.fence_use([len(p.vertices) for p in polys], len(circles))
+        taken = set(chosen)
+        unfenced = tuple(names[i] for i in range(len(obstacles)) if i not in taken)
         return FittedFence(tuple(polys), tuple(circles), inclusion, inclusion_circle, tuple(exclusions), items, size,
-                           tolerance, 0, capacity)
+                           tolerance, 0, capacity, unfenced)
 
     def fits(f: FittedFence) -> bool:
         return capacity.fence_fits([len(p.vertices) for p in f.polygons], len(f.circles))
@@ -135,11 +192,8 @@ def fit_fence(scenario, capacity: Capacity, keep_inside=None, *, who: str = "", 
     margin = float(scenario.planner.safety_margin_nmi)
     widest = build(margin) if margin > 0 else exact
     if not fits(widest):
-        raise ScenarioError(
-            f"{who + ': ' if who else ''}the geofence needs {widest.items} items{_bytes(widest)} even moved by the "
-            f"whole safety margin ({margin:g} nmi; {original} as drawn), but {capacity.describe_fence()}: raise "
-            "planner.safety_margin_nmi, set max_fence_vertices if the vehicle holds more, or 0 for no geofence",
-            file=scenario.source, key=key or ("obstacles" if obstacles else "area"))
+        return _with_original(_fence_what_fits(build, fits, widest, obstacles, keep, margin, who, original,
+                                               capacity, scenario, key), original)
     low, high = 0.0, margin
     best = widest
     for _ in range(BISECTION_ROUNDS):
@@ -152,9 +206,37 @@ def fit_fence(scenario, capacity: Capacity, keep_inside=None, *, who: str = "", 
     return _with_original(best, original)
 
 
+def _fence_what_fits(build, fits, widest: FittedFence, obstacles, keep, margin: float, who: str, original: int,
+                     capacity: Capacity, scenario, key) -> FittedFence:
+    """The inclusion and, moved by the whole margin, the exclusions that fit: nearest to ``keep``
+    first (in steps of twice the margin: everything the routes pass as close counts as near), the
+    largest first among those as near; an exclusion too big for the room left is skipped, and
+    smaller ones after it still tried."""
+    alone = build(margin, ())
+    if not fits(alone):
+        raise ScenarioError(
+            f"{who + ': ' if who else ''}the geofence's inclusion alone needs {alone.items} items{_bytes(alone)} even "
+            f"moved by the whole safety margin ({margin:g} nmi; {original} items with every obstacle as drawn), but "
+            f"{capacity.describe_fence()}: simplify the area, raise planner.safety_margin_nmi, set max_fence_vertices "
+            "if the vehicle holds more, or 0 for no geofence",
+            file=scenario.source, key=key or "area")
+    step = max(2.0 * margin, 1e-9)
+    near = [math.inf if keep is None else float(shapely.distance(o, keep)) for o in obstacles]
+    order = sorted(range(len(obstacles)),
+                   key=lambda i: (math.ceil(near[i] / step) if math.isfinite(near[i]) else math.inf,
+                                  -obstacles[i].area, i))
+    chosen: list[int] = []
+    best = alone
+    for i in order:
+        f = build(margin, sorted(chosen + [i]))
+        if fits(f):
+            chosen.append(i)
+            best = f
+    return best
+
+
 def _with_original(f: FittedFence, original: int) -> FittedFence:
-    return FittedFence(f.polygons, f.circles, f.inclusion, f.inclusion_circle, f.exclusions, f.items, f.size,
-                       f.tolerance_nmi, original, f.capacity)
+    return replace(f, original_items=original)
 
 
 def _bytes(f: FittedFence) -> str:

@@ -390,13 +390,18 @@ def fit_fences(scenario: Scenario, routes) -> tuple[tuple, list[str]]:
 
     groups: dict = {}
     for v in scenario.vehicles:
-        groups.setdefault(capacity_of(v.vehicle_class), []).append(v)
+        cls = v.vehicle_class
+        own = cls.name if scenario.class_no_go.get(cls.name) else None  # its shallow water is fenced too
+        groups.setdefault((capacity_of(cls), own), []).append(v)
     out, notes = [], []
-    for cap, vehicles in groups.items():
+    for (cap, own), vehicles in groups.items():
         names = tuple(v.name for v in vehicles)
         keep = keep_geometry([routes[v.name] if routes else np.asarray(v.start) for v in vehicles])
         cls = vehicles[0].vehicle_class
-        fence = fit_fence(scenario, cap, keep, who=", ".join(names), key=f"vehicle_classes.{cls.name}")
+        shallow = scenario.class_no_go.get(own, ()) if own else ()
+        extra = [(f"shallow{k + 1:03d}", poly) for k, poly in enumerate(shallow)]
+        fence = fit_fence(scenario, cap, keep, who=", ".join(names), key=f"vehicle_classes.{cls.name}",
+                          extra_exclusions=extra)
         out.append((names, fence))
         note = fence.note()
         if note:

@@ -489,20 +489,71 @@ def test_a_fence_too_big_for_ardupilot_is_fitted_conservatively_and_uploads(tmp_
     assert vr.ok and vr.verified and vr.fence == "verified", vr.line()
 
 
-def test_a_fence_that_cannot_fit_is_refused_at_validate(tmp_path, capsys):
-    many = [{"name": f"reef{i}", "polygon": [[2.0 + 1.6 * (i % 10), 2.0 + 1.6 * (i // 10)],
-                                             [2.9 + 1.6 * (i % 10), 2.0 + 1.6 * (i // 10)],
-                                             [2.0 + 1.6 * (i % 10), 2.9 + 1.6 * (i // 10)]]} for i in range(60)]
-    toml = write_toml(tmp_path / "s.toml", scenario(obstacles=many, **{"start.position": [0.5, 0.5]}))
+def _reefs(n: int = 60) -> list:
+    return [{"name": f"reef{i:02d}", "polygon": [[2.0 + 1.6 * (i % 10), 2.0 + 1.6 * (i // 10)],
+                                                  [2.9 + 1.6 * (i % 10), 2.0 + 1.6 * (i // 10)],
+                                                  [2.0 + 1.6 * (i % 10), 2.9 + 1.6 * (i // 10)]]} for i in range(n)]
+
+
+def test_an_archipelago_too_big_for_the_fence_fences_the_nearest_islands_and_names_the_rest(tmp_path, capsys):
+    """60 reefs need 184 fence items even simplified: the fence keeps the inclusion and the reefs
+    that fit, nearest to the routes first, the plan names the others, and ArduPilot takes it."""
+    from dispatch import Fleet, VehicleLink, upload_fleet
+    from sitl_mocks import MockFleet
+
+    d = scenario(obstacles=_reefs(), **{"start.position": [0.5, 0.5]})
+    toml = write_toml(tmp_path / "s.toml", d)
+    rc, out, _ = run(capsys, ["validate", toml])
+    assert rc == 0 and "of 60 obstacles fenced" in out and "not fenced for want of room" in out, out
+    rc, _, err = run(capsys, ["plan", toml, "-o", tmp_path / "out", "--quiet", "--no-plots"])
+    assert rc == 0, err
+    (note,) = [n for n in json.loads((tmp_path / "out" / "summary.json").read_text())["notes"] if "not fenced" in n]
+    sc = scenario_from_dict(d, toml)
+    margin = sc.planner.safety_margin_nmi
+    polygons, circles, route = _fence_of(tmp_path / "out" / "uuv1.plan", LocalFrame(GeoPoint(20.0, 115.0)))
+    items = sum(len(p.exterior.coords) - 1 for _, p in polygons) + len(circles)
+    size = 4 + sum(2 + 8 * (len(p.exterior.coords) - 1) for _, p in polygons) + 13 * len(circles) + 1
+    assert items <= 84 and size <= 672  # what AC_PolyFence_loader stores, counted from the file
+    (incl,) = [p for inclusion, p in polygons if inclusion]
+    line = shapely.LineString(route)
+    assert incl.buffer(1e-6).covers(line) and not circles
+    exclusions = [p for inclusion, p in polygons if not inclusion]
+    fenced, unfenced = [], []
+    for obs in sc.obstacles:
+        mine = [p for p in exclusions if p.buffer(1e-6).covers(obs.polygon)]
+        assert len(mine) <= 1, obs.name
+        if mine:
+            assert obs.polygon.buffer(margin + 1e-6).covers(mine[0])  # grown by at most the margin
+            fenced.append(obs)
+        else:
+            unfenced.append(obs)
+    assert len(fenced) == len(exclusions) >= 15 and unfenced  # every exclusion is one reef's
+    assert not any(line.intersects(p.buffer(-1e-6)) for p in exclusions)
+    assert f"; {len(fenced)} of 60 obstacles fenced" in note and f"{len(unfenced)} not fenced" in note, note
+    # nearest first: no unfenced reef lies nearer the route than a fenced one, by more than the
+    # steps (twice the margin) in which the fence counts nearness
+    dist = {o.name: line.distance(o.polygon) for o in sc.obstacles}
+    assert max(dist[o.name] for o in fenced) <= min(dist[o.name] for o in unfenced) + 2 * margin
+    with MockFleet(n=1, base_port=0, flavour="ardupilot") as mocks:
+        v = mocks[0]
+        report = upload_fleet(tmp_path / "out", Fleet((VehicleLink("uuv1", v.connection, v.system_id),)), timeout=0.5)
+    (vr,) = report.vehicles
+    assert vr.ok and vr.verified and vr.fence == "verified", vr.line()
+
+
+def test_a_fence_whose_inclusion_cannot_fit_is_refused_at_validate(tmp_path, capsys):
+    teeth = _ring(240, 9.5, wiggle=-2.0)  # 120 teeth 2 nmi deep: the 0.25-nmi margin cannot smooth them
+    toml = write_toml(tmp_path / "s.toml", scenario(**{"area.polygon": teeth, "start.position": [10.0, 10.0]}))
     rc, _, err = run(capsys, ["validate", toml])
-    one_line_error(rc, err, "vehicle_classes.uuv", "uuv1: the geofence needs", "ArduPilot holds 84 fence items",
-                   "max_fence_vertices")
+    one_line_error(rc, err, "vehicle_classes.uuv", "uuv1: the geofence's inclusion alone needs",
+                   "ArduPilot holds 84 fence items", "max_fence_vertices")
     # the override: a vehicle with its fence on an SD card, or none at all
     for n, words in ((2000, "of 2000 items"), (0, "no geofence")):
-        toml = write_toml(tmp_path / f"s{n}.toml", scenario(obstacles=many, **{
-            "start.position": [0.5, 0.5], "vehicle_classes.0.max_fence_vertices": n}))
-        rc, out, err = run(capsys, ["validate", toml])
-        assert rc == 0 and words in out, err
+        for edits in ({"area.polygon": teeth, "start.position": [10.0, 10.0]},
+                      {"obstacles": _reefs(), "start.position": [0.5, 0.5]}):
+            toml = write_toml(tmp_path / f"s{n}.toml", scenario(**edits, **{"vehicle_classes.0.max_fence_vertices": n}))
+            rc, out, err = run(capsys, ["validate", toml])
+            assert rc == 0 and words in out and "not fenced" not in out, err
 
 
 def test_a_mission_too_long_for_the_vehicle_is_refused_naming_vehicle_count_and_limit(tmp_path, capsys):
