@@ -7,10 +7,12 @@ peak resident memory is that plan's) after one warm-up plan that loads numba's c
 kernels from their cache (compiling them is a one-off, excluded as the issue asks).  Per plan
 it prints the wall time of each stage and the process's CPU time and peak RSS:
 
+* preflight: the checks and estimates `validate` prints, the starts' fences fitted (missionplan.preflight);
 * reach: the free water's pieces, pockets and the margins that open them (missionplan.reach);
 * layout: the default structured layout and its coverage proof (reach excluded);
 * costs: the obstacle-avoiding cost matrices (visibility graph) of the router;
 * GA: the rest of routing (the genetic algorithm and local search);
+* fence: each vehicle's geofence fitted to its firmware around its route, and proven;
 * missions, write (files and maps).
 
     python benchmarks/real_coasts.py [--scenarios mergui mergui-r1 paros maine] [--no-plots]
@@ -45,7 +47,9 @@ def run_one(path: str, out: str, plots: bool) -> dict:
     from missionplan import reach as reach_mod
     from missionplan.layout import make_layout
     from missionplan.missions import build_mission
+    from missionplan.fence import check_routes_inside
     from missionplan.pipeline import Plan, VehiclePlan
+    from missionplan.preflight import fit_fences, preflight
     from missionplan.regions import classify_regions
     from missionplan.routing import route_scenario, solve
 
@@ -56,6 +60,9 @@ def run_one(path: str, out: str, plots: bool) -> dict:
     t0 = time.perf_counter()
     sc = load_scenario(path)
     sec["load"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    sc = preflight(sc).scenario
+    sec["preflight"] = time.perf_counter() - t
     # the reach analysis, timed on its own, is then handed to make_layout as done
     t = time.perf_counter()
     regions = classify_regions(sc)
@@ -90,10 +97,18 @@ def run_one(path: str, out: str, plots: bool) -> dict:
     peak["routing"] = rss_mb()
     t = time.perf_counter()
     by_name = {r.name: r for r in routing.routes}
-    vehicles = tuple(VehiclePlan(v, by_name[v.name], build_mission(sc, v, by_name[v.name].path_xy,
-                                                                     by_name[v.name].kinds)) for v in sc.vehicles)
+    fences, notes = fit_fences(sc, {name: r.path_xy for name, r in by_name.items()})
+    fence_of = {name: f for names, f in fences for name in names}
+    for v in sc.vehicles:
+        check_routes_inside(fence_of[v.name], [(v.name, by_name[v.name].path_xy)])
+    sec["fence"] = time.perf_counter() - t
+    peak["fence"] = rss_mb()
+    t = time.perf_counter()
+    vehicles = tuple(VehiclePlan(v, by_name[v.name], build_mission(
+        sc, v, by_name[v.name].path_xy, by_name[v.name].kinds,
+        fence=(fence_of[v.name].polygons, fence_of[v.name].circles))) for v in sc.vehicles)
     sec["missions"] = time.perf_counter() - t
-    result = Plan(sc, layout, routing, vehicles, sc.seed)
+    result = Plan(sc, layout, routing, vehicles, sc.seed, notes=tuple(notes))
     t = time.perf_counter()
     result.write(out, plots=plots)
     sec["write"] = time.perf_counter() - t
@@ -107,6 +122,7 @@ def run_one(path: str, out: str, plots: bool) -> dict:
         "coverage": layout.coverage.fraction, "verified": layout.coverage.verified,
         "left_out_nmi2": layout.coverage.left_out_nmi2, "pockets": len(reach.pockets),
         "longest_nmi": result.longest_path_nmi, "max_items": max(items), "fence_items": max(fence),
+        "unfenced": max(len(f.unfenced) for _, f in fences),
     }
 
 
@@ -134,9 +150,9 @@ def main(argv=None) -> int:
           file=sys.stderr)
     load = os.getloadavg()[0]
     print(f"load average at start {load:.1f} on {os.cpu_count()} cores\n")
-    stages = ("reach", "layout", "costs", "GA", "missions", "write")
+    stages = ("preflight", "reach", "layout", "costs", "GA", "fence", "missions", "write")
     print("| scenario | land | points | vehicles | " + " | ".join(stages) + " | whole plan (wall) | CPU | peak RSS "
-          "| coverage | left out | max items | fence items |")
+          "| coverage | left out | max items | fence items (islands unfenced) |")
     print("|" + "---|" * (len(stages) + 12))
     for name in args.scenarios:
         r = child(SCENARIOS[name], plots=not args.no_plots)
@@ -146,7 +162,7 @@ def main(argv=None) -> int:
         print(f"| {name} | {r['islands']} | {r['points']} | {r['vehicles']} | "
               + " | ".join(f"{s[k]:.1f} s" for k in stages)
               + f" | {r['wall']:.1f} s | {r['cpu']:.1f} s | {max(r['peak_mb'].values()):.0f} MB | {cov} | {left} | "
-                f"{r['max_items']} | {r['fence_items']} |")
+                f"{r['max_items']} | {r['fence_items']} ({r['unfenced']}) |")
         print(f"    peak RSS after each stage (MB): " + ", ".join(f"{k} {v:.0f}" for k, v in r["peak_mb"].items()),
               file=sys.stderr)
     print(f"\nload average at end {os.getloadavg()[0]:.1f}")

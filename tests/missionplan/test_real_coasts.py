@@ -124,14 +124,28 @@ def test_shallow_water_is_no_go_for_the_deep_class(tmp_path):
     path = deep.route.path_xy
     for a, b in zip(path[:-1], path[1:]):
         assert shapely.LineString([a, b]).intersection(no_go).length <= 1e-9
-    shallow = result.vehicle("shallow1")
-    assert len(deep.mission.fence_polygons) == len(shallow.mission.fence_polygons) - len(
-        sc.class_no_go.get("shallow", ())) + len(sc.class_no_go["deep"])
     out = result.write(tmp_path / "out")
     from missionplan.files import read_plan
 
-    fence = read_plan(out / "deep1.plan").fence_polygons
-    assert sum(not f.inclusion for f in fence) == len(sc.obstacles) + len(sc.class_no_go["deep"])
+    # the deep vehicle's fence, read back from its file: fitted into ArduPilot's 84 items, each
+    # exclusion around land or the deep class's shallow water, grown by at most the margin,
+    # and the route outside them all; what did not fit is named in the plan's note
+    margin = sc.planner.safety_margin_nmi
+    read = read_plan(out / "deep1.plan")
+    fence = read.fence_polygons
+    assert sum(len(f.vertices) for f in fence) + len(read.fence_circles) <= 84
+    keep_out = [o.polygon for o in sc.obstacles] + list(sc.class_no_go["deep"])
+    shallow_fenced = 0
+    for f in (f for f in fence if not f.inclusion):
+        poly = shapely.Polygon(sc.frame.lonlat_to_xy_array(np.array([[lon, lat] for lat, lon in f.vertices])))
+        inside = [k for k, o in enumerate(keep_out) if poly.buffer(1e-6).covers(o)]  # (and small ones it grew over)
+        assert inside and shapely.union_all([keep_out[k] for k in inside]).buffer(margin + 1e-6).covers(poly)
+        assert shapely.LineString(path).intersection(poly.buffer(-1e-6)).is_empty
+        shallow_fenced += any(k >= len(sc.obstacles) for k in inside)
+    assert shallow_fenced > 0
+    fenced = sum(not f.inclusion for f in fence) + sum(not c.inclusion for c in read.fence_circles)
+    (note,) = [n for n in result.notes if n.startswith("deep1:")]
+    assert fenced == len(keep_out) or f"{fenced} of {len(keep_out)} obstacles fenced" in note, note
 
 
 def test_dispatch_demo_from_a_geopackage_uploads_and_verifies(tmp_path, capsys):
@@ -196,7 +210,7 @@ def test_costs_on_a_real_coast_equal_an_independent_visibility_graph():
     shapely finds clear of the inflated land: the cost matrix's costs, on the strait's coast."""
     from scipy.sparse.csgraph import shortest_path
 
-    from missionplan.routing.costs import build_cost_matrix, prepare_obstacles, with_outside
+    from missionplan.routing.costs import build_cost_matrix, prepare_obstacles, with_area_outside
 
     sc = load_scenario(DATA / "antiparos.toml")
     land = [o.polygon for o in sc.obstacles]
@@ -207,7 +221,7 @@ def test_costs_on_a_real_coast_equal_an_independent_visibility_graph():
     pts = pts[shapely.contains_xy(free, pts[:, 0], pts[:, 1])][:30]
     margin = 0.25
     cm = build_cost_matrix(pts, land, area=sc.area.polygon, margin_nmi=margin)
-    obs = prepare_obstacles(with_outside(land, sc.area.polygon, margin), margin)
+    obs = prepare_obstacles(with_area_outside(land, sc.area.polygon, margin), margin)
     nodes = np.vstack([pts, obs.corners])
     shrunk = shapely.union_all([s.buffer(-1e-5) for s in obs.shapes])
     shapely.prepare(shrunk)
