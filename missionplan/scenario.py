@@ -1100,7 +1100,9 @@ def _load_value_map(r: _Reader, area: SeaArea, base: Path, seed: int, frame: Loc
         value_range = r.point("value_range", None)
         if value_range is not None and not value_range[1] > value_range[0]:
             raise r.err("value_range", f"expected [low, high] with high > low, got {list(value_range)}")
-        vm, read = value_map_from_grid(r.file, name, variable, cell, x0, y0, area, frame, value_range)
+        values, read = value_map_from_grid(r.file, name, variable, cell, x0, y0, _grid_shape(span, cell), area,
+                                           frame, value_range)
+        vm = ValueMap(values, cell, x0, y0)
         if charts is not None:
             charts.append(read)
     elif kind == "file":
@@ -1313,8 +1315,9 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
     if isinstance(r.table.get("area"), Mapping) and "file" in r.table["area"]:
         from .charts.tables import area_from_table
 
-        area, chart_obstacles, read = area_from_table(r.take("area", dict), file, frame)
-        obstacles += chart_obstacles
+        shape, chart_obstacles, read = area_from_table(r.take("area", dict), file, frame)
+        area = SeaArea(shape) if isinstance(shape, Polygon) else SeaArea.from_circle(*shape)
+        obstacles += [Obstacle(n, p) for n, p in chart_obstacles]
         charts += read
     else:
         a = r.sub("area", _AREA_KEYS)
@@ -1328,7 +1331,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
         from .charts.tables import land_from_table
 
         land, read = land_from_table(r.take("land", dict), file, frame, area)
-        obstacles += land
+        obstacles += [Obstacle(n, p) for n, p in land]
         charts += read
 
     for i, raw in enumerate(r.take("obstacles", list, [], what="an array of tables ([[obstacles]])")):
@@ -1336,7 +1339,7 @@ def _scenario_from_dict(data: Mapping[str, Any], file: Path) -> Scenario:
             from .charts.tables import obstacles_from_table
 
             found, read = obstacles_from_table(raw, i, file, frame, area)
-            obstacles += found
+            obstacles += [Obstacle(n, p) for n, p in found]
             charts += read
             continue
         orr = _Reader(raw, f"obstacles[{i}]", file, _OBSTACLE_KEYS)

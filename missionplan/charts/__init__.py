@@ -13,7 +13,7 @@ the ``path`` it is given), or the pieces are read directly::
 
     from missionplan.charts import land_obstacles, read_polygons
     land = read_polygons("land.gpkg", layer="land", where={"kind": "island"})   # lon/lat polygons
-    obstacles, what = land_obstacles(land, frame, area)                       # local Obstacles
+    obstacles, what = land_obstacles(land, frame, area)              # (name, local polygon) pairs
 """
 
 from .grids import GeoGrid, read_grid, sample

@@ -118,8 +118,9 @@ def _layer_text(layer: ChartLayer, file: Path) -> str:
 
 
 def area_from_table(raw: Any, file: Path, frame):
-    """(SeaArea, obstacles, sources) of an ``[area]`` table with ``file``."""
-    from ..scenario import Obstacle, SeaArea
+    """(area, obstacles, sources) of an ``[area]`` table with ``file``: the area a local Polygon or
+    a circle ``((x, y), radius)``, the obstacles (name, local Polygon) pairs (the scenario makes
+    them its SeaArea and Obstacles)."""
 
     table = _table(raw, file, "area", ("file", "layer", "where"))
     path = _path(table, file.parent)
@@ -138,9 +139,9 @@ def area_from_table(raw: Any, file: Path, frame):
                             key="area.file")
     poly = shapely.normalize(parts[0])
     holes = [shapely.Polygon(r) for r in poly.interiors]
-    area = SeaArea(shapely.Polygon(poly.exterior))
-    obstacles = [Obstacle(f"area_hole{k + 1}", shapely.normalize(h)) for k, h in enumerate(holes) if h.area > MIN_PART_NMI2]
-    text = _layer_text(layer, file) + f" -> the sea area, {area.polygon.area:.1f} nmi^2"
+    area = shapely.Polygon(poly.exterior)
+    obstacles = [(f"area_hole{k + 1}", shapely.normalize(h)) for k, h in enumerate(holes) if h.area > MIN_PART_NMI2]
+    text = _layer_text(layer, file) + f" -> the sea area, {area.area:.1f} nmi^2"
     if obstacles:
         text += f" ({len(obstacles)} hole(s) made obstacles)"
     return area, obstacles, [ChartSource("area", path, text)]
@@ -158,7 +159,6 @@ def _circle_polygon(lon: float, lat: float, radius_m: float, frame):
 
 
 def _area_from_plan(path: Path, file: Path, frame):
-    from ..scenario import Obstacle, SeaArea
     from ..units import METERS_PER_NMI
 
     try:
@@ -174,19 +174,21 @@ def _area_from_plan(path: Path, file: Path, frame):
         if len(polys) != 1:
             raise ScenarioError(f"{path.name}: the inclusion polygon is not one simple polygon", file=file,
                                 key="area.file")
-        area = SeaArea(shapely.normalize(polys[0]))
+        area = shapely.normalize(polys[0])
+        water = area.area
         what = f"inclusion polygon of {len(shapely.get_coordinates(fence.inclusion[0])) - 1} vertices"
     else:
         lon, lat, radius_m = fence.inclusion_circles[0]
         x, y = frame.lonlat_to_xy_array([(lon, lat)])[0]
-        area = SeaArea.from_circle((float(x), float(y)), radius_m / METERS_PER_NMI)
+        area = ((float(x), float(y)), radius_m / METERS_PER_NMI)
+        water = math.pi * area[1] ** 2
         what = f"inclusion circle of {radius_m:g} m"
     obstacles = []
     for k, poly in enumerate(to_local(fence.exclusion, frame)):
-        obstacles.append(Obstacle(f"fence_exclusion{k + 1}", shapely.normalize(poly)))
+        obstacles.append((f"fence_exclusion{k + 1}", shapely.normalize(poly)))
     for k, (lon, lat, radius_m) in enumerate(fence.exclusion_circles):
-        obstacles.append(Obstacle(f"fence_circle{k + 1}", _circle_polygon(lon, lat, radius_m, frame)))
-    text = (f"{path.name}: geofence {what} -> the sea area ({area.polygon.area:.1f} nmi^2), "
+        obstacles.append((f"fence_circle{k + 1}", _circle_polygon(lon, lat, radius_m, frame)))
+    text = (f"{path.name}: geofence {what} -> the sea area ({water:.1f} nmi^2), "
             f"{len(fence.exclusion)} exclusion polygon(s) and {len(fence.exclusion_circles)} circle(s) -> obstacles")
     return area, obstacles, [ChartSource("area", path, text)]
 
@@ -203,10 +205,8 @@ def _prefix(table: dict, default: str, file: Path, key: str) -> str:
 
 
 def land_obstacles(layer: ChartLayer, frame, area, prefix: str = "land") -> tuple[list, str]:
-    """The land of a chart layer within the sea area (a SeaArea), one Obstacle per piece, largest
-    first, with a line saying what it made.  Lakes inside the land are land too."""
-    from ..scenario import Obstacle
-
+    """The land of a chart layer within the sea area (a SeaArea), one (name, local Polygon) per
+    piece, largest first, with a line saying what it made.  Lakes inside the land are land too."""
     polys = to_local(layer.polygons, frame)
     lakes = sum(len(p.interiors) for p in polys)
     land = shapely.union_all([shapely.Polygon(p.exterior) for p in polys])  # lakes are land to a vessel at sea
@@ -217,7 +217,7 @@ def land_obstacles(layer: ChartLayer, frame, area, prefix: str = "land") -> tupl
     ring = area.polygon.exterior
     for k, g in enumerate(parts):
         shell = shapely.normalize(shapely.Polygon(g.exterior))
-        obstacles.append(Obstacle(f"{prefix}{k + 1:03d}", shell))
+        obstacles.append((f"{prefix}{k + 1:03d}", shell))
         edge += bool(shell.intersects(ring))
     text = (f"{len(obstacles)} piece(s) of land in the area ({edge} cut by its edge, "
             f"{len(obstacles) - edge} islands), {float(inside.area):.1f} nmi^2")
@@ -229,7 +229,7 @@ def land_obstacles(layer: ChartLayer, frame, area, prefix: str = "land") -> tupl
 
 
 def land_from_table(raw: Any, file: Path, frame, area) -> tuple[list, list[ChartSource]]:
-    """Obstacles of a ``[land]`` table: the land within the sea area, one obstacle per piece."""
+    """Obstacles (name, local Polygon) of a ``[land]`` table: the land within the sea area, one per piece."""
     table = _table(raw, file, "land", ("file", "layer", "where", "name"))
     prefix = _prefix(table, "land", file, "land")
     layer = _read_layer(table, file, "land")
@@ -238,8 +238,7 @@ def land_from_table(raw: Any, file: Path, frame, area) -> tuple[list, list[Chart
 
 
 def obstacles_from_table(raw: Any, index: int, file: Path, frame, area) -> tuple[list, list[ChartSource]]:
-    """Obstacles of an ``[[obstacles]]`` entry with ``file``: each polygon clipped to the area."""
-    from ..scenario import Obstacle
+    """Obstacles (name, local Polygon) of an ``[[obstacles]]`` entry with ``file``: each polygon clipped to the area."""
 
     key = f"obstacles[{index}]"
     table = _table(raw, file, key, ("file", "layer", "where", "name"))
@@ -251,7 +250,7 @@ def obstacles_from_table(raw: Any, index: int, file: Path, frame, area) -> tuple
         if not clipped:
             outside += 1
         for g in clipped:
-            obstacles.append(Obstacle(f"{prefix}{len(obstacles) + 1:03d}", shapely.normalize(g)))
+            obstacles.append((f"{prefix}{len(obstacles) + 1:03d}", shapely.normalize(g)))
     text = _layer_text(layer, file) + f" -> {len(obstacles)} obstacle(s)"
     if outside:
         text += f" ({outside} polygon(s) outside the area left out)"
@@ -289,18 +288,16 @@ def _area_lonlat_bounds(area, frame) -> tuple[float, float, float, float]:
     return float(lon.min()), float(ll[:, 1].min()), float(lon.max()), float(ll[:, 1].max())
 
 
-def value_map_from_grid(file: Path, name: str, variable: str | None, cell: float, x0: float, y0: float, area,
-                        frame, value_range=None):
-    """A ValueMap over the area's bounds from a georeferenced grid, sampled at the cell centres."""
-    from ..scenario import ValueMap, _grid_shape
-
+def value_map_from_grid(file: Path, name: str, variable: str | None, cell: float, x0: float, y0: float,
+                        shape: tuple[int, int], area, frame, value_range=None):
+    """The values in [0, 1] of a (rows, cols) = ``shape`` grid of ``cell`` cells from (x0, y0),
+    from a georeferenced grid sampled at the cell centres (the scenario makes it its ValueMap)."""
     path = file.parent / name
     try:
         grid = read_grid(path, variable=variable, bounds_lonlat=_area_lonlat_bounds(area, frame))
     except ChartError as exc:
         raise _err(file, "value_map.file", exc) from None
-    bx0, by0, bx1, by1 = area.polygon.bounds
-    rows, cols = _grid_shape((x0, y0, max(bx1, x0), max(by1, y0)), cell)
+    rows, cols = shape
     xs = x0 + (np.arange(cols) + 0.5) * cell
     ys = y0 + (np.arange(rows) + 0.5) * cell
     gx, gy = np.meshgrid(xs, ys)
@@ -317,11 +314,11 @@ def value_map_from_grid(file: Path, name: str, variable: str | None, cell: float
     if lo_v < -1e-9 or hi_v > 1 + 1e-9:
         raise ScenarioError(f"{path.name}: values span {lo_v:.4g}..{hi_v:.4g}, not [0, 1]; give value_range = "
                             "[low, high] to scale them", file=file, key="value_map.file")
-    vm = ValueMap(np.clip(values, 0.0, 1.0), cell, x0, y0)
+    values = np.clip(values, 0.0, 1.0)
     text = f"{grid.describe()} -> {rows} x {cols} cells of {cell:g} nmi"
     if got.outside:
         text += f" ({got.outside} cell centres beyond the grid's data took the nearest value)"
-    return vm, ChartSource("value_map", path, text)
+    return values, ChartSource("value_map", path, text)
 
 
 def bathymetry_from_table(raw: Any, file: Path, frame, area, classes, obstacles) -> tuple[dict, list]:

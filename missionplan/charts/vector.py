@@ -211,8 +211,13 @@ def _geojson_features(path: Path) -> tuple[list, str]:
     from ..errors import read_user_text
 
     text = read_user_text(path, ChartError, "GeoJSON file")
+    def no_constant(token: str):  # Python's json reads NaN and Infinity, which JSON does not have
+        raise ChartError(f"not valid JSON: {token} is not a JSON number", file=path)
+
     try:
-        data = json.loads(text, parse_constant=_no_constant)
+        data = json.loads(text, parse_constant=no_constant)
+    except ChartError:
+        raise
     except (json.JSONDecodeError, ValueError) as exc:
         where = f"line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else None
         raise ChartError(f"not valid JSON: {getattr(exc, 'msg', exc)}", file=path, key=where) from None
@@ -245,10 +250,6 @@ def _geojson_features(path: Path) -> tuple[list, str]:
         out.append((props, None if geom is None else _geojson_geometry(geom, path, f"{key}.geometry".lstrip("."),
                                                                        budget, 0)))
     return out, crs
-
-
-def _no_constant(token: str):
-    raise ValueError(f"{token} is not a JSON number")
 
 
 def _geojson_crs(data: dict, path: Path) -> str:

@@ -81,7 +81,7 @@ class CompileStats:
 def _cache_dir(sets: Sequence[KernelSet]) -> str | None:
     for s in sets:
         for dispatcher, _sig in s.kernels:
-            path = dispatcher.stats.cache_path
+            path = getattr(getattr(dispatcher, "stats", None), "cache_path", None)  # none under NUMBA_DISABLE_JIT
             if path:
                 return str(path)
     return None
@@ -111,6 +111,9 @@ def prepare_kernels(sets: Sequence[KernelSet], report: Report = None, *, heartbe
                 stack.enter_context(Heartbeat(progress.beat, heartbeat_s))
             for s in todo:
                 for dispatcher, signature in s.kernels:
+                    if not hasattr(dispatcher, "compile"):  # NUMBA_DISABLE_JIT: plain Python functions
+                        progress.done += 1
+                        continue
                     misses = sum(dispatcher.stats.cache_misses.values())
                     dispatcher.compile(signature)
                     dispatcher.disable_compile()  # no variant for whatever types a call brings

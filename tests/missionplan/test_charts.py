@@ -299,8 +299,8 @@ def test_from_python_land_obstacles_make_the_same_scenario():
     area = SeaArea(shapely.normalize(shapely.transform(box, frame.lonlat_to_xy_array)))
     obstacles, what = land_obstacles(read_polygons(DATA / "antiparos_land.geojson"), frame, area)
     assert "3 islands" in what
-    assert [o.name for o in obstacles] == [o.name for o in sc.obstacles]
-    assert all(a.polygon.equals_exact(b.polygon, 1e-9) for a, b in zip(obstacles, sc.obstacles))
+    assert [name for name, _ in obstacles] == [o.name for o in sc.obstacles]
+    assert all(a.equals_exact(b.polygon, 1e-9) for (_, a), b in zip(obstacles, sc.obstacles))
 
 
 def test_area_from_a_plan_inclusion_circle(charts):

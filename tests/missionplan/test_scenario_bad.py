@@ -50,8 +50,8 @@ CASES = [
     ("typo-origin", irregular("lon = 114.5", "lon = 114.5\nlong = 114.5"), "origin.long", "unknown key"),
     ("typo-planner", irregular("population = 120", "populaton = 120"), "planner.populaton",
      "unknown key (did you mean population? allowed: coverage_grid_nmi, crossover_probability, decomposition, "),
-    ("typo-gibberish", irregular("seed = 1", "seed = 1\nzzz = 1"), "zzz", "unknown key (allowed: area, name, "
-     "obstacles, origin, planner, seed, start, subregions, value_map, vehicle_classes)"),
+    ("typo-gibberish", irregular("seed = 1", "seed = 1\nzzz = 1"), "zzz", "unknown key (allowed: area, bathymetry, "
+     "land, name, obstacles, origin, planner, seed, start, subregions, value_map, vehicle_classes)"),
     # a misspelled required key is missing, and the message names the near miss
     ("typo-required", irregular("detection_radius_nmi = 5.0", "detection_radius_nm = 5.0"), "vehicle_classes.fine",
      "missing key detection_radius_nmi (found detection_radius_nm: a typo?)"),
