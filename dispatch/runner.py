@@ -303,7 +303,10 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
             first = 1 if mission.has_home_item else 0
             try:
                 yield from vehicle.set_current(first)
-                yield from vehicle.start(first, max(first, len(items) - 1))
+                if hb.autopilot == Autopilot.ARDUPILOT:
+                    yield from vehicle.start(0, 0)  # "from the current item": ArduPilot denies an item range
+                else:
+                    yield from vehicle.start(first, max(first, len(items) - 1))
             except TransferError as exc:
                 raise _Failed(f"start: {exc.reason}") from None
             acc.started = True

@@ -7,7 +7,9 @@ message by its source system id to the :class:`Channel` of the vehicle that
 has that id on that link: straight into the vehicle's job when the loop runs
 the jobs (:func:`dispatch.jobs.run_jobs`), else into a queue for a vehicle
 thread.  The hub sends the ground-station HEARTBEAT once a second on every
-link, so a vehicle behind ``udpout`` learns where we are.
+link, so a vehicle behind ``udpout`` learns where we are; once a second of the
+*vehicle's* clock when that runs faster (a SITL at ``--speedup 10`` judges its
+GCS-heartbeat failsafe, 5 s on ArduSub, in simulated time).
 
 pymavlink's ``mavutil`` connections are not used because a ``udpin``
 connection replies to whoever spoke last; here each system id's address is
@@ -44,6 +46,8 @@ def signing_clock() -> int:
     return int((time.time() - 1420070400) * 100_000)
 CLASH_WINDOW_S = 3.0
 REBOOT_THRESHOLD_S = 1.0  # two addresses heard within this window for one sysid = two vehicles
+CLOCK_RATE_WINDOW_S = 2.0  # the vehicle's clock rate is measured over this much of ours
+MAX_CLOCK_RATE = 50.0  # a faster clock (or a hostile one) does not make us send more than 50 heartbeats a second
 
 
 @dataclass
@@ -59,6 +63,9 @@ class SeenSystem:
     addresses: dict = field(default_factory=dict)  # address -> last heartbeat time
     booted_at: float | None = None  # our clock when the vehicle booted, from its telemetry's time_boot_ms
     reboots: int = 0  # times that moved later: the vehicle restarted
+    clock_rate: float = 1.0  # the vehicle's seconds per second of ours (a SITL's --speedup)
+    _clock_ref: tuple[float, float] | None = None
+    _clock_measured: bool = False
 
     def note_boot_clock(self, booted_at: float) -> None:
         # A delayed or reordered message makes the estimate a little later; a restart makes it
@@ -68,6 +75,20 @@ class SeenSystem:
         elif booted_at > self.booted_at + REBOOT_THRESHOLD_S:
             self.reboots += 1
             self.booted_at = booted_at
+
+    def note_clock(self, now: float, boot_s: float) -> None:
+        """Measures how fast the vehicle's clock runs against ours, over ``CLOCK_RATE_WINDOW_S``."""
+        ref = self._clock_ref
+        if ref is None or boot_s < ref[1]:  # the first sample, or a restart
+            self._clock_ref = (now, boot_s)
+            return
+        # a first estimate after a quarter of the window: a vehicle at ten times real time judges
+        # our silence before the window is over
+        window = CLOCK_RATE_WINDOW_S if self._clock_measured else 0.25 * CLOCK_RATE_WINDOW_S
+        if now - ref[0] >= window:
+            self.clock_rate = min(MAX_CLOCK_RATE, max(1.0, (boot_s - ref[1]) / (now - ref[0])))
+            self._clock_ref = (now, boot_s)
+            self._clock_measured = True
 
     def clash_addresses(self, now: float) -> list:
         return [a for a, t in self.addresses.items() if now - t <= CLASH_WINDOW_S]
@@ -231,6 +252,7 @@ class Link:
                 self._note_heartbeat(msg, address, now)
             elif mtype in BOOT_CLOCK_TYPES and sysid in self.seen:
                 self.seen[sysid].note_boot_clock(now - msg.time_boot_ms / 1000.0)
+                self.seen[sysid].note_clock(now, msg.time_boot_ms / 1000.0)
             elif sysid in self.seen and self.seen[sysid].address is None:
                 self.seen[sysid].address = address
             channel = self.channels.get(sysid)
@@ -424,9 +446,15 @@ class Hub:
         self.poke_heartbeat(link)
         return ch
 
+    def heartbeat_period(self, link: Link) -> float:
+        """``heartbeat_interval`` of the fastest vehicle clock heard on the link (a vehicle that runs
+        ten times faster than real time hears from us ten times a second)."""
+        rate = max((seen.clock_rate for seen in link.seen.values()), default=1.0)
+        return self.heartbeat_interval / rate
+
     def poke_heartbeat(self, link: Link, *, force: bool = False) -> None:
         now = time.monotonic()
-        if force or now - self._last_beat.get(link.endpoint, -1e9) >= self.heartbeat_interval:
+        if force or now - self._last_beat.get(link.endpoint, -1e9) >= self.heartbeat_period(link):
             self._last_beat[link.endpoint] = now
             if link.error is None:
                 with link.lock:

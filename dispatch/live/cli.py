@@ -17,7 +17,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     op = FleetOperation(args.plan_dir, args.fleet, arm=args.arm, log=args.log, resume=args.resume,
                         timeout=args.timeout, retries=args.retries, adaptive=args.adaptive,
-                        heartbeat_timeout=args.heartbeat_timeout, max_seconds=args.max_time, seed=args.seed,
+                        heartbeat_timeout=args.heartbeat_timeout, boot_wait=args.boot_wait,
+                        max_seconds=args.max_time, seed=args.seed,
                         view=None if args.quiet else LiveView(sys.stderr))
     if not args.arm and not args.resume and not args.quiet:
         print("dispatch: without --arm the vehicles are not started: start them by hand; this run follows them",
@@ -50,6 +51,9 @@ def add_run_parser(sub, positive, count) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the re-plans (default 0)")
     p.add_argument("--heartbeat-timeout", type=positive, default=5.0, metavar="S",
                    help="how long to wait for each vehicle's heartbeat before an upload (default 5)")
+    p.add_argument("--boot-wait", type=count, default=60, metavar="S",
+                   help="how long to retry a just-booted vehicle that is not ready: NO_SPACE at upload, "
+                        "MISSION_START refused while armed (ArduSub: 'AUTO requires position') (default 60)")
     p.add_argument("--timeout", type=positive, default=1.5, metavar="S", help="per-item timeout (default 1.5)")
     p.add_argument("--retries", type=count, default=5, metavar="N", help="retries per item (default 5)")
     p.add_argument("--adaptive", action="store_true", help="derive the timeout from measured round trips")

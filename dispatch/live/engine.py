@@ -133,7 +133,9 @@ class FleetOperation:
     :func:`missionplan.replan.replan_remaining`).  ``arm``: arm and start every vehicle (else wait
     for them to be started by hand).  ``log``: the JSONL run log; ``resume``: a log to carry on
     from (the vehicles already hold their missions; nothing is uploaded again unless a re-plan
-    needs it).  ``max_seconds``: stop following after this long.
+    needs it).  ``boot_wait``: how long a just-booted vehicle may stay not ready, retried: NO_SPACE
+    at upload, a MISSION_START refused while armed (ArduSub before it has a position).
+    ``max_seconds``: stop following after this long.
 
         op = FleetOperation("out/plan", "fleet.toml", arm=True, log="run.jsonl")
         for event in op:          # or: async for event in op.events(); or: report = op.run()
@@ -144,8 +146,8 @@ class FleetOperation:
     def __init__(self, plan_dir: str | Path, fleet: Fleet | str | Path, *, settings: OperationSettings | None = None,
                  policy: Policy | None = None, arm: bool = False, log: str | Path | None = None,
                  resume: str | Path | None = None, timeout: float = 1.5, retries: int = 5, adaptive: bool = False,
-                 heartbeat_timeout: float = 5.0, max_seconds: float | None = None, seed: int = 0,
-                 view=None, clock: Callable[[], float] = time.time):
+                 heartbeat_timeout: float = 5.0, boot_wait: float = 0.0, max_seconds: float | None = None,
+                 seed: int = 0, view=None, clock: Callable[[], float] = time.time):
         self.plan_dir = Path(plan_dir)
         self.search: SearchPlan = load_search_plan(self.plan_dir)
         self.missions: dict[str, Mission] = load_plan_dir(self.plan_dir)
@@ -164,6 +166,7 @@ class FleetOperation:
         self.arm = arm
         self.opts = dict(timeout=timeout, retries=retries, adaptive=adaptive)
         self.heartbeat_timeout = heartbeat_timeout
+        self.boot_wait = boot_wait
         self.max_seconds = max_seconds
         self.seed = seed
         self.view = view
@@ -344,7 +347,8 @@ class FleetOperation:
                     craft.accepted = done
 
         self._job(craft, "upload", lambda: _upload_one(craft.vehicle, craft.link, mission, verify=True, start=False,
-                                                       heartbeat_timeout=self.heartbeat_timeout, progress=progress),
+                                                       heartbeat_timeout=self.heartbeat_timeout, progress=progress,
+                                                       boot_wait=self.boot_wait),
                   lambda result: self._uploaded(craft, number, replan, result))
 
     def _uploaded(self, craft: _Craft, number: int, replan: int | None, result) -> None:
@@ -381,7 +385,11 @@ class FleetOperation:
             if not ok:
                 self._lose(craft, f"not started: {reason}", "refused")
 
-        self._job(craft, "start", lambda: start_job(craft.vehicle, craft.tel, first, last), done)
+        def waiting(reason: str) -> None:
+            self._emit(StatusChanged(self.clock(), craft.name, self.ledger.books[craft.name].status, reason))
+
+        self._job(craft, "start", lambda: start_job(craft.vehicle, craft.tel, first, last, self.boot_wait, waiting),
+                  done)
 
     def _switch(self, craft: _Craft, version: MissionVersion, run: _Replan | None) -> None:
         """The new mission is verified on the vehicle: make it fly on from the right item."""
@@ -484,10 +492,18 @@ class FleetOperation:
             return up
         return self.ledger.held(craft.name)
 
+    @staticmethod
+    def _disarmed(craft: _Craft) -> bool:
+        """A disarmed vehicle does not move, yet ArduSub in AUTO runs its mission through in place,
+        reporting each item reached: nothing it reports then is searched."""
+        return craft.tel.heartbeat_at is not None and not craft.tel.armed
+
     def on_reached(self, name: str, seq: int, now: float) -> None:
         craft = self._crafts[name]
         if craft.job == "sync":
             return  # which mission it holds is being read back; its MISSION_CURRENT tells the rest after
+        if self._disarmed(craft):
+            return
         version = self._version_for(craft, seq)
         if version is None:
             return
@@ -521,7 +537,8 @@ class FleetOperation:
         """Items before ``end`` that it went past without our hearing MISSION_ITEM_REACHED (a lost
         message, or a ground station that was down): reached, as its missions run item by item.
         Not while a new mission is on its way or it is being sent to another item."""
-        if craft.uploading is not None or craft.job in ("switch", "sync") or craft.await_current is not None:
+        if (craft.uploading is not None or craft.job in ("switch", "sync") or craft.await_current is not None
+                or self._disarmed(craft)):
             return
         book = self.ledger.books[craft.name]
         for j in range(max(0, book.cursor), min(end, len(version.mission.items))):
@@ -545,7 +562,8 @@ class FleetOperation:
         craft.out_of_mode_since = None if (in_mode or not running) else (craft.out_of_mode_since or now)
         self._watch_progress(craft, now)
         reason = loss_reason(tel, self.settings, now, running=running and craft.job is None, progress=craft.progress,
-                             out_of_mode_since=craft.out_of_mode_since, heard_at=tel.last_heard or self._t0)
+                             out_of_mode_since=craft.out_of_mode_since, heard_at=tel.last_heard or self._t0,
+                             started=running)
         if reason is not None:
             if "silence_s" in reason:
                 kind = "silence"

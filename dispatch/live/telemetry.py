@@ -63,6 +63,7 @@ class VehicleTelemetry:
         self.name = name
         self.component_id = component_id
         self.last_heard: float | None = None
+        self.heartbeat_at: float | None = None  # when its autopilot's last HEARTBEAT came
         self.autopilot: int | None = None
         self.mav_type = 0
         self.base_mode = 0
@@ -87,6 +88,7 @@ class VehicleTelemetry:
                 return
             self.autopilot, self.mav_type = msg.autopilot, msg.type
             self.base_mode, self.custom_mode, self.system_status = msg.base_mode, msg.custom_mode, msg.system_status
+            self.heartbeat_at = now
         elif mtype == "GLOBAL_POSITION_INT":
             self.fix = Fix(now, msg.lat / 1e7, msg.lon / 1e7, -msg.relative_alt / 1000.0)
             self.track.append(self.fix)
@@ -163,14 +165,16 @@ class ProgressWatch:
 
 
 def loss_reason(tel: VehicleTelemetry, settings: OperationSettings, now: float, *, running: bool,
-                progress: ProgressWatch, out_of_mode_since: float | None, heard_at: float) -> str | None:
+                progress: ProgressWatch, out_of_mode_since: float | None, heard_at: float,
+                started: bool = True) -> str | None:
     """Why this vehicle counts as lost now, or None.  ``heard_at``: when it was last heard (or,
-    never heard yet, when we started listening)."""
+    never heard yet, when we started listening).  A failure state counts only once the vehicle is
+    ``started``: ArduSub reports CRITICAL while it boots and while it misses our heartbeat."""
     if now - heard_at > settings.silence_s:
         quiet = "never heard" if tel.last_heard is None else f"silent for {now - heard_at:.1f} s"
         return f"{quiet} (silence_s {settings.silence_s:g})"
     state = tel.failure_state
-    if tel.system_status in settings.failure_codes:
+    if started and tel.system_status in settings.failure_codes:
         return f"reports system status {state}"
     if not running:
         return None
