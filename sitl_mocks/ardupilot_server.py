@@ -103,7 +103,11 @@ class ArduPilotMissionServer(MissionServer):
         src = source(msg)
         upload = self.uploads.get(mission_type)
         if upload is None:
+            # GCS_MAVLINK::handle_mission_item: an item when no upload runs (a ground station's
+            # resend of the last one after the upload ended, or after a reboot) is answered with ERROR
             self.stats["items_without_transfer"] += 1
+            if self.stray_item_errors and self._type_supported(mission_type, addr, src):
+                self._send_ack(addr, src, ERROR, mission_type)
             return
         if msg.seq != upload.next_seq:
             self.stats["invalid_sequence"] += 1
@@ -161,6 +165,10 @@ class ArduPilotMissionServer(MissionServer):
             self.runner.reset()
         return 0
 
+    def _announce_boot_refusal(self) -> None:
+        # the mission library is not ready yet: "0 items" tells a start-up refusal from a full vehicle
+        self.link.statustext(4, "Only 0 items are supported")
+
     def _announce_timeout(self, upload: Upload) -> None:
         self.link.statustext(4, "Mission upload timeout")
         self._send_ack(upload.addr, upload.partner, fl.OPERATION_CANCELLED, upload.mission_type)
@@ -195,8 +203,11 @@ class ArduPilotMissionServer(MissionServer):
             self._send_item(addr, src, self._home_item(), legacy=legacy)  # home can always be read
             return
         if seq >= len(plan):
-            self._send_count(addr, src, len(plan), mission_type, self.opaque[mission_type])
-            self._send_ack(addr, src, ERROR, mission_type)
+            # MissionItemProtocol: INVALID_SEQUENCE, after the count (to educate the ground
+            # station) when asked with MISSION_REQUEST_INT (observed: §4 of the SITL notes)
+            if not legacy:
+                self._send_count(addr, src, len(plan), mission_type, self.opaque[mission_type])
+            self._send_ack(addr, src, INVALID_SEQUENCE, mission_type)
             return
         self._send_item(addr, src, plan[seq], legacy=legacy)
 

@@ -301,8 +301,9 @@ class ArduPilotFlavour(Flavour):
                 p1 = _KINDS["u8"](item["param1"])
             elif command in (5003, 5004):
                 p1 = f32(item["param1"])
-            return ACCEPTED, make_item(item["seq"], F_GLOBAL, command, params=(p1, 0.0, 0.0, 0.0), x=item["x"],
-                                       y=item["y"], z=0.0, mission_type=FENCE)
+            # AC_PolyFence keeps no autocontinue: downloads say 0 (observed)
+            return ACCEPTED, make_item(item["seq"], F_GLOBAL, command, autocontinue=0, params=(p1, 0.0, 0.0, 0.0),
+                                       x=item["x"], y=item["y"], z=0.0, mission_type=FENCE)
         if mission_type == RALLY:
             # RallyLocation: lat, lng and an int16 altitude in metres above home
             if command != RALLY_COMMAND:
@@ -315,8 +316,8 @@ class ArduPilotFlavour(Flavour):
             if not -32768 <= item["z"] <= 32767:
                 return INVALID_PARAM7, None
             alt_m = float(_trunc(item["z"], -32768, 32767))
-            return ACCEPTED, make_item(item["seq"], F_REL, command, x=item["x"], y=item["y"], z=alt_m,
-                                       mission_type=RALLY)
+            return ACCEPTED, make_item(item["seq"], F_REL, command, autocontinue=0, x=item["x"], y=item["y"],
+                                       z=alt_m, mission_type=RALLY)
         return UNSUPPORTED, None
 
 

@@ -51,8 +51,10 @@ class MissionServer:
 
     def __init__(self, link: Link, runner: MissionRunner, flavour: Flavour, *, home: tuple[float, float, float],
                  capacity: dict[int, int], rerequest_s: float, upload_timeout_s: float, supports_fence_rally: bool,
-                 on_item_received: Callable[[int], None], persist: Callable[[], None]) -> None:
+                 on_item_received: Callable[[int], None], persist: Callable[[], None],
+                 stray_item_errors: bool = False) -> None:
         self.link = link
+        self.stray_item_errors = stray_item_errors  # see MockVehicle
         self.stats = link.stats
         self.runner = runner
         self.flavour = flavour
@@ -217,9 +219,13 @@ class MissionServer:
             return True
         if self.link.since_boot() < faults.boot_no_space_s:
             self._send_ack(addr, src, NO_SPACE, mission_type)  # storage not ready yet, as SITL after boot
+            self._announce_boot_refusal()
             self._log_upload(None, mission_type, 0, NO_SPACE, src)
             return True
         return False
+
+    def _announce_boot_refusal(self) -> None:
+        """What the firmware says when it refuses an upload because it has only just booted."""
 
     def _new_upload(self, mission_type: int, src, addr: Address, count: int, **fields: Any) -> Upload:
         now = self.link.now()

@@ -92,6 +92,7 @@ class MockVehicle:
         prearm_failure: str | None = None,
         battery_range_m: float | None = None,
         heartbeat_period_s: float = 1.0,
+        stray_item_errors: bool = False,
         **renamed: Any,
     ) -> None:
         """Flight options (see :mod:`sitl_mocks.autopilot`): ``arming_required`` makes the vehicle move
@@ -102,7 +103,10 @@ class MockVehicle:
         ``prearm_failure``: arming is refused with this reason; ``battery_range_m``: SYS_STATUS reports
         the battery left as the share of this distance not yet travelled (else -1, unknown);
         ``heartbeat_period_s``: HEARTBEAT, SYS_STATUS and MISSION_CURRENT go out this often (1 s, as
-        ArduPilot's and PX4's heartbeat)."""
+        ArduPilot's and PX4's heartbeat).  ``stray_item_errors``: the ArduPilot flavour answers a
+        mission item that comes when no upload runs (a resent last item after the final MISSION_ACK,
+        an item after a reboot) with MISSION_ACK ERROR, as ArduPilot does; off by default until
+        dispatch's mission protocol tells such a stale answer from its transfer's own."""
         refuse_renamed("MockVehicle", renamed)
         if not 1 <= int(system_id) <= 255:
             raise ValueError(f"system_id must be 1..255, got {system_id!r}")
@@ -144,7 +148,7 @@ class MockVehicle:
         self._missions = _mission_server_class(self.flavour)(
             self._link, self.runner, self.flavour, home=self.home, capacity=capacity, rerequest_s=rerequest_s,
             upload_timeout_s=upload_timeout_s, supports_fence_rally=supports_fence_rally,
-            on_item_received=self._on_item_received, persist=self._persist)
+            on_item_received=self._on_item_received, persist=self._persist, stray_item_errors=stray_item_errors)
         if not (math.isfinite(position_noise_m) and position_noise_m >= 0):
             raise ValueError(f"position_noise_m must be >= 0, got {position_noise_m!r}")
         if not (math.isfinite(heartbeat_period_s) and heartbeat_period_s > 0):

@@ -448,3 +448,51 @@ def test_fence_and_rally_limits_are_the_firmwares_storage():
                   "z": 10.0, "mission_type": 2} for i in range(51)]
         assert g.upload(rally, SYS, mission_type=2)[0].type == 4
         assert g.upload(rally[:50], SYS, mission_type=2)[0].type == 0
+
+
+# --- as the real ArduSub SITL answers (observed; ArduPilot's GCS_MAVLINK / MissionItemProtocol) ---------
+
+def test_boot_refusal_says_only_0_items_are_supported():
+    with MockVehicle(system_id=SYS, faults=Faults(boot_no_space_s=0.6)) as v, Gcs(v.port) as g:
+        g.wait_heartbeat()
+        g.send(g.mav.mission_count_encode(SYS, 1, 3, 0))
+        assert g.recv("MISSION_ACK", timeout=1.0).type == 4  # NO_SPACE
+        assert g.recv("STATUSTEXT", timeout=1.0).text == "Only 0 items are supported"
+
+
+def test_a_request_beyond_the_count_is_invalid_sequence_after_the_count(vehicle, gcs):
+    ack, _ = gcs.upload(with_home(waypoints(2)), SYS)
+    assert ack.type == 0
+    gcs.send(gcs.mav.mission_request_int_encode(SYS, 1, 7, 0))
+    count = gcs.recv("MISSION_COUNT", timeout=1.0)
+    assert count.count == 3
+    assert gcs.recv("MISSION_ACK", timeout=1.0).type == 13  # INVALID_SEQUENCE
+    gcs.send(gcs.mav.mission_request_encode(SYS, 1, 7, 0))  # legacy: the ack alone
+    assert gcs.recv({"MISSION_COUNT", "MISSION_ACK"}, timeout=1.0).get_type() == "MISSION_ACK"
+
+
+@pytest.mark.parametrize("strict", [False, True])
+def test_an_item_after_the_upload_ended_is_an_error_when_asked_for(strict):
+    with MockVehicle(system_id=SYS, stray_item_errors=strict) as v, Gcs(v.port) as g:
+        g.wait_heartbeat()
+        items = with_home(waypoints(2))
+        ack, _ = g.upload(items, SYS)
+        assert ack.type == 0
+        g.send(g.item_message(items[-1], SYS, 0))  # the last item again: the upload is over
+        late = g.recv("MISSION_ACK", timeout=0.5)
+        assert (late.type if late is not None else None) == (1 if strict else None)  # MAV_MISSION_ERROR
+        assert len(v.mission_items()) == 3
+
+
+def test_fence_and_rally_come_back_with_autocontinue_0(vehicle, gcs):
+    poly = [(-35.36, 149.16), (-35.36, 149.17), (-35.37, 149.17)]
+    fence = [{"seq": i, "frame": 0, "command": 5001, "current": 0, "autocontinue": 1, "param1": 3.0,
+              "param2": 0.0, "param3": 0.0, "param4": 0.0, "x": int(lat * 1e7), "y": int(lon * 1e7), "z": 0.0,
+              "mission_type": 1} for i, (lat, lon) in enumerate(poly)]
+    rally = [{"seq": 0, "frame": 3, "command": 5100, "current": 0, "autocontinue": 1, "param1": 0.0,
+              "param2": 0.0, "param3": 0.0, "param4": 0.0, "x": -353650000, "y": 1491650000, "z": -2.0,
+              "mission_type": 2}]
+    assert gcs.upload(fence, SYS, mission_type=1)[0].type == 0
+    assert gcs.upload(rally, SYS, mission_type=2)[0].type == 0
+    assert [g["autocontinue"] for g in gcs.download(SYS, mission_type=1)[0]] == [0, 0, 0]
+    assert [g["autocontinue"] for g in gcs.download(SYS, mission_type=2)[0]] == [0]
