@@ -31,6 +31,9 @@ from .report import FleetReport, PingReport, PingResult, VehicleReport
 ProgressFn = Callable[[str, str, int, int], None]  # (vehicle, phase, done, total)
 BACKENDS = ("pymavlink", "mavsdk")
 CLASH_LISTEN_S = 1.2  # a heartbeat period (1 s) and some
+READ_BACK_ATTEMPTS = 3  # downloads answered MISSION_ACK ERROR (see _read_back)
+STALE_ANSWERS_S = 0.3  # then this long for the vehicle's other answers to resent items
+MAV_MISSION_ERROR = 1
 BOOT_RETRY_S = 1.0  # between uploads to a vehicle whose storage is not ready (NO_SPACE after boot)
 JUST_BOOTED_S = 60.0  # a NO_SPACE this soon after boot is storage not yet ready (SITL: several seconds)
 
@@ -126,6 +129,23 @@ class _Failed(Exception):
     pass
 
 
+def _read_back(vehicle, mission_type: int, progress, expected: int | None = None):
+    """Job: the download of what the vehicle holds.  ArduPilot answers an item that arrives after
+    its upload has ended (our resend of the last item, when its final MISSION_ACK was late) with
+    MISSION_ACK ERROR; arriving during the read-back that follows, that answer is not the read-back's
+    own, so a download answered ERROR is tried again (``READ_BACK_ATTEMPTS`` in all)."""
+    for attempt in range(READ_BACK_ATTEMPTS):
+        try:
+            return (yield from vehicle.download(mission_type, progress, expected=expected))
+        except TransferError as exc:
+            if exc.result != MAV_MISSION_ERROR or attempt == READ_BACK_ATTEMPTS - 1:
+                raise
+        # let the other stale answers come (and go) before asking again
+        end = time.monotonic() + STALE_ANSWERS_S
+        while time.monotonic() < end:
+            yield end - time.monotonic()
+
+
 def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int, verify: bool, progress,
                   capacity: VehicleCapacity | None = None) -> str:
     """Fence or rally: returns its status; a vehicle without support is reported, not failed.
@@ -155,7 +175,7 @@ def _upload_extra(vehicle, acc: _Acc, mission: Mission, items, mission_type: int
     if not verify:
         return "uploaded" if items else "cleared"
     try:
-        got = yield from vehicle.download(mission_type, progress, expected=len(items) if items else None)
+        got = yield from _read_back(vehicle, mission_type, progress, expected=len(items) if items else None)
     except TransferError as exc:
         if exc.kind == "mismatch":
             if exc.at_item == 0:  # the count it holds
@@ -280,7 +300,7 @@ def _upload_one(vehicle, link, mission: Mission, *, verify: bool, start: bool, h
                 raise _Failed(exc.reason) from None
         if verify:
             try:
-                got = yield from vehicle.download(MissionType.MISSION, prog, expected=len(items))
+                got = yield from _read_back(vehicle, MissionType.MISSION, prog, expected=len(items))
             except TransferError as exc:
                 if exc.kind == "mismatch":
                     raise _Failed(f"mission verification failed: {exc.reason}") from None

@@ -477,3 +477,17 @@ def test_read_back_keeps_requests_in_flight_on_ardupilot_only():
             assert mock.stats["acks_sent_ERROR"] == 0
             in_flight[flavour] = relay.most_in_flight
     assert in_flight == {"ardupilot": 5, "px4": 1}
+
+
+def test_read_back_outlives_errors_for_items_sent_after_the_upload_ended():
+    """ArduPilot answers an item that comes after its upload ended (every one is duplicated here)
+    with MISSION_ACK ERROR; those answers reach the read-back that follows, which must not take them
+    for its own."""
+    rng = np.random.default_rng(5)
+    mission = make_mission(12, rng, fence=True, rally=1)
+    with MockVehicle(system_id=1, stray_item_errors=True, faults=Faults(duplicate=1.0), seed=3) as mock:
+        report = upload_fleet({"uuv1": mission}, Fleet((VehicleLink("uuv1", mock.connection, 1),)), timeout=0.5)
+        r = report.vehicles[0]
+        assert r.ok and (r.mission, r.fence, r.rally) == ("verified", "verified", "verified"), r.line()
+        assert mock.stats["items_without_transfer"] > 0  # there were such answers
+        assert holds_plan(mock, mission)
