@@ -21,6 +21,7 @@ from missionplan.atomic import atomic_output_dir, check_replaceable_dir
 from missionplan.mission import MissionType, wire_items
 from missionplan.pipeline import is_plan_output_file, plan
 from missionplan.scenario import load_scenario
+from missionplan.units import knots_to_mps
 
 from .fleet import Fleet, VehicleLink
 from .runner import _stderr_progress, upload_fleet
@@ -80,9 +81,11 @@ def demo_fleet(result, out: Path, *, loss: float = 0.0, record: str | None = Non
         for i, vp in enumerate(result.vehicles):
             cls = vp.vehicle.vehicle_class
             lat, lon = vp.mission.home[:2] if vp.mission.home else (0.0, 0.0)
+            # its own cruise speed is the class's: ArduSub drives at WPNAV_SPEED, not at a mission's DO_CHANGE_SPEED
             mock = MockVehicle(system_id=i + 1, port=0, flavour=FLAVOURS[cls.firmware], mav_type=cls.mav_type,
                                faults=faults, seed=result.seed + i, home=(lat, lon, 0.0), loop=loop,
-                               record_dir=tmp / record if record else None, **options)
+                               record_dir=tmp / record if record else None,
+                               cruise_speed_mps=knots_to_mps(cls.speed_kn), **options)
             stack.enter_context(mock)
             mocks[vp.name] = mock
         yield tmp, mocks, Fleet(tuple(VehicleLink(name, m.connection, m.system_id) for name, m in mocks.items()))

@@ -47,6 +47,7 @@ def signing_clock() -> int:
 CLASH_WINDOW_S = 3.0
 REBOOT_THRESHOLD_S = 1.0  # two addresses heard within this window for one sysid = two vehicles
 CLOCK_RATE_WINDOW_S = 2.0  # the vehicle's clock rate is measured over this much of ours
+FAST_HEARTBEAT_S = 5.0  # for this long after a vehicle is first heard, until its clock rate is known
 MAX_CLOCK_RATE = 50.0  # a faster clock (or a hostile one) does not make us send more than 50 heartbeats a second
 
 
@@ -65,7 +66,11 @@ class SeenSystem:
     reboots: int = 0  # times that moved later: the vehicle restarted
     clock_rate: float = 1.0  # the vehicle's seconds per second of ours (a SITL's --speedup)
     _clock_ref: tuple[float, float] | None = None
+    first_heard: float = 0.0
     _clock_measured: bool = False
+
+    def __post_init__(self) -> None:
+        self.first_heard = self.last_heard
 
     def note_boot_clock(self, booted_at: float) -> None:
         # A delayed or reordered message makes the estimate a little later; a restart makes it
@@ -449,6 +454,11 @@ class Hub:
     def heartbeat_period(self, link: Link) -> float:
         """``heartbeat_interval`` of the fastest vehicle clock heard on the link (a vehicle that runs
         ten times faster than real time hears from us ten times a second)."""
+        now = time.monotonic()
+        if any(not seen._clock_measured and now - seen.first_heard < FAST_HEARTBEAT_S for seen in link.seen.values()):
+            # until a vehicle's clock is measured, ten times as often: a SITL at --speedup 10
+            # judges half a second of our silence as five of its seconds
+            return self.heartbeat_interval / 10.0
         rate = max((seen.clock_rate for seen in link.seen.values()), default=1.0)
         return self.heartbeat_interval / rate
 

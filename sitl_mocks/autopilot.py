@@ -2,6 +2,13 @@
 :class:`~sitl_mocks.motion.MissionRunner`), what happens to it on its flight schedule
 (:mod:`sitl_mocks.schedule`), and what it says: HEARTBEAT, SYS_STATUS, AUTOPILOT_VERSION, HOME_POSITION,
 GLOBAL_POSITION_INT, SYSTEM_TIME, MISSION_CURRENT and MISSION_ITEM_REACHED, on request and at 1 Hz / 10 Hz.
+
+The GCS-heartbeat failsafe (``gcs_failsafe_s``, simulated seconds, as ArduSub's FS_GCS_TIMEOUT):
+once it has heard a ground station with system id ``gcs_system_id`` (MAV_GCS_SYSID, 255), a
+silence that long says "MYGCS: 255, heartbeat lost" (again every 30 s), reports system status
+CRITICAL until the heartbeat is back, and disarms an armed vehicle, once per silence (an arming
+during the silence is undone at once).  ``sim_clock``: time_boot_ms runs at the time scale, as a
+SITL's at ``--speedup`` does.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ from .schedule import FlightEvent
 
 CAP_MISSION_FLOAT, CAP_MISSION_INT, CAP_COMMAND_INT = 1, 4, 8
 CAP_MAVLINK2, CAP_MISSION_FENCE, CAP_MISSION_RALLY = 8192, 16384, 32768
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_EMERGENCY = 3, 4, 6
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
+GCS_WARNING_S = 30.0  # ArduSub repeats "heartbeat lost" this often (simulated seconds)
 
 
 class Autopilot:
@@ -28,7 +36,8 @@ class Autopilot:
                  time_scale: float, arming_required: bool = False, schedule: list[FlightEvent] = (),
                  position_noise_m: float = 0.0, rng: np.random.Generator | None = None,
                  recorder: Recorder | None = None, prearm_failure: str | None = None,
-                 battery_range_m: float | None = None) -> None:
+                 battery_range_m: float | None = None, position_after_s: float = 0.0,
+                 gcs_failsafe_s: float | None = None, gcs_system_id: int = 255, sim_clock: bool = False) -> None:
         self.missions = missions
         self.link, self.runner = missions.link, missions.runner  # the flown mission is the one the server holds
         self.flavour, self.home = missions.flavour, missions.home
@@ -49,6 +58,14 @@ class Autopilot:
         self.failed = False
         self._last_sim = 0.0
         self._uploads_seen = 0
+        self.position_after_s = float(position_after_s)
+        self.gcs_failsafe_s = gcs_failsafe_s
+        self.gcs_system_id = int(gcs_system_id)
+        self.sim_clock = sim_clock
+        self._gcs_heard: float | None = None  # link time of the ground station's last heartbeat
+        self._gcs_lost = False
+        self._gcs_acted = False  # the failsafe disarmed it during this silence
+        self._gcs_warned = -math.inf  # simulated time of the last "heartbeat lost"
 
     def start(self) -> None:
         self._last_sim = self.link.boot
@@ -61,6 +78,59 @@ class Autopilot:
     @property
     def may_move(self) -> bool:
         return not self.frozen and (self.armed or not self.arming_required)
+
+    @property
+    def runs_in_place(self) -> bool:
+        """In AUTO, disarmed: ArduSub runs the mission through without moving."""
+        return (not self.frozen and self.auto and self.arming_required and not self.armed
+                and self.flavour.runs_mission_disarmed)
+
+    @property
+    def has_position(self) -> bool:
+        """Whether its navigation has a position yet (AUTO needs one)."""
+        return self.link.since_boot() * self.time_scale >= self.position_after_s
+
+    def start_mission(self, first: int | None = None, last: int | None = None) -> bool:
+        """Into AUTO with the mission from ``first`` (or where it was); False if it holds none."""
+        items = self.missions.plans[MISSION]
+        if not self.runner.start(items, first, last):
+            return False
+        self.auto = True
+        self._after_steps(self.runner.run_commands(items))
+        return True
+
+    # -- the ground station's heartbeat --------------------------------------------------------------
+    def gcs_heartbeat(self, msg) -> None:
+        if msg.get_srcSystem() != self.gcs_system_id:
+            return
+        self._gcs_heard = self.link.now()
+        if self._gcs_lost:
+            self._gcs_lost = self._gcs_acted = False
+            self.link.statustext(6, "GCS Failsafe Cleared")
+
+    def _check_gcs(self, now: float) -> None:
+        if self.gcs_failsafe_s is None or self._gcs_heard is None:
+            return  # never heard a ground station: nothing to miss
+        if (now - self._gcs_heard) * self.time_scale < self.gcs_failsafe_s:
+            return
+        self._gcs_lost = True
+        sim_now = self.link.since_boot() * self.time_scale
+        if sim_now - self._gcs_warned >= GCS_WARNING_S:
+            self._gcs_warned = sim_now
+            self.link.statustext(4, f"MYGCS: {self.gcs_system_id}, heartbeat lost")
+        if self.armed and not self._gcs_acted:
+            self._gcs_acted = True
+            self.disarm()
+
+    def disarm(self) -> None:
+        """Disarmed (by command or failsafe); ArduSub in AUTO starts its mission over, in place."""
+        if self.armed:
+            self.note("disarmed")
+            self.link.statustext(6, "Disarming motors")
+        self.armed = False
+        if self.auto and self.flavour.runs_mission_disarmed and self.arming_required:
+            self.runner.reset()
+            self.start_mission()
 
     def note(self, what: str) -> None:
         """An event for the record (armed, started, lost, ...)."""
@@ -75,7 +145,8 @@ class Autopilot:
         if self.auto:
             base_mode |= 4
         custom = self.flavour.failsafe_mode if self.failed else self.flavour.custom_mode(armed=self.armed, auto=self.auto)
-        status = MAV_STATE_EMERGENCY if self.failed else MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+        status = (MAV_STATE_EMERGENCY if self.failed else MAV_STATE_CRITICAL if self._gcs_lost
+                  else MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY)
         return self.link.mav.heartbeat_encode(self.mav_type, self.flavour.autopilot, base_mode, custom, status, 3)
 
     def sys_status(self):
@@ -117,7 +188,9 @@ class Autopilot:
         seq = self.runner.current
         total = self.missions.mission_total()
         state = self.missions.mission_state()
-        mode = 1 if self.auto else 0
+        if state == COMPLETE and self.flavour.has_home:
+            seq = max(0, min(seq, len(self.missions.plans[MISSION]) - 1))  # ArduPilot: the last item stays current
+        mode = 1 if self.auto and self.flavour.mission_mode_reported else 0
         msg = self.link.mav.mission_current_encode(seq, total, state, mode)
         opaque = self.missions.opaque
         payload = struct.pack("<HHBBIII", seq, total, state, mode, opaque[MISSION], opaque[FENCE], opaque[RALLY])
@@ -127,7 +200,8 @@ class Autopilot:
         return self.link.mav.system_time_encode(int(time.time() * 1e6), self._time_boot_ms())
 
     def _time_boot_ms(self) -> int:
-        return int(max(0.0, self.link.since_boot()) * 1000) & 0xFFFFFFFF
+        scale = self.time_scale if self.sim_clock else 1.0
+        return int(max(0.0, self.link.since_boot()) * scale * 1000) & 0xFFFFFFFF
 
     # -- periodic work -------------------------------------------------------------------------------
     def heartbeat_tick(self) -> None:
@@ -148,8 +222,9 @@ class Autopilot:
         dt = (now - self._last_sim) * self.time_scale
         self._last_sim = now
         self._record_new_missions()
+        self._check_gcs(now)
         if self.mission_clock is None:
-            if self.runner.state != ACTIVE or not self.may_move:
+            if self.runner.state != ACTIVE or not (self.may_move or self.runs_in_place):
                 return
             self.mission_clock = 0.0
             self.note("started")
@@ -179,16 +254,23 @@ class Autopilot:
     def _fly(self, seconds: float) -> None:
         t0 = self.mission_clock
         self.mission_clock += seconds
-        if seconds <= 0 or self.runner.state != ACTIVE or not self.may_move:
+        if seconds <= 0 or self.runner.state != ACTIVE or not (self.may_move or self.runs_in_place):
             return
-        for event in self.runner.step(self.missions.plans[MISSION], seconds):
+        self._after_steps(self.runner.step(self.missions.plans[MISSION], seconds, in_place=not self.may_move), t0)
+
+    def _after_steps(self, events: list[tuple], t0: float | None = None) -> None:
+        """Says what the runner's steps did: items reached, texts."""
+        for event in events:
+            if event[0] == "text":
+                self.link.statustext(4, event[1])
             if event[0] != "reached":
                 continue
             _, seq, (lat, lon, rel_alt), into = event
             self.reached.append(seq)
             self.link.broadcast(self.link.mav.mission_item_reached_encode(seq))
             if self.recorder is not None:
-                self.recorder.position("reached", t0 + into, lat, lon, rel_alt, seq=seq)
+                self.recorder.position("reached", (t0 if t0 is not None else self.mission_clock or 0.0) + into,
+                                       lat, lon, rel_alt, seq=seq, armed=self.armed)
 
     def happen(self, kind: str) -> None:
         """A flight event (sitl_mocks.schedule) happens now."""

@@ -118,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="noise on reported positions, standard deviation in metres (default 0)")
     flight.add_argument("--record", metavar="DIR",
                         help="write each vehicle's flown track and reached items to DIR/vehicle-SYSID.jsonl")
+    flight.add_argument("--gcs-failsafe", type=_non_negative, metavar="S",
+                        help="ArduSub's GCS failsafe: disarm after S simulated seconds without the heartbeat of "
+                             "system 255 (ArduSub: 5; default off)")
+    flight.add_argument("--sim-clock", action="store_true",
+                        help="time_boot_ms runs at --time-scale, as a SITL's at --speedup does")
     return parser
 
 
@@ -176,7 +181,8 @@ def _serve(args: argparse.Namespace) -> int:
                           store_dir=args.store, signing_key=args.signing_key, time_scale=args.time_scale,
                           mavlink_version=1 if args.mavlink1 else 2, gcs_address=args.gcs_address,
                           arming_required=args.arming, schedule=schedule, position_noise_m=args.noise_m,
-                          record_dir=args.record, **flight)
+                          record_dir=args.record, gcs_failsafe_s=args.gcs_failsafe, sim_clock=args.sim_clock,
+                          **flight)
     except OSError as exc:
         if exc.errno == errno.EADDRINUSE:
             print(f"sitl-mocks: a port in {args.base_port}..{args.base_port + args.vehicles - 1} is already in use",

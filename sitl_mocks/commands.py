@@ -13,8 +13,9 @@ from .autopilot import Autopilot
 from .flavours import MISSION
 from .link import Address
 from .mission_server import MissionServer, source
+from .motion import ACTIVE
 
-MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 0, 3, 4
+MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 0, 2, 3, 4
 
 
 class CommandServer:
@@ -27,7 +28,36 @@ class CommandServer:
 
     def handlers(self) -> dict[str, Callable[[Any, Address], None]]:
         return {"MISSION_SET_CURRENT": self._on_set_current, "COMMAND_LONG": self._on_command,
-                "COMMAND_INT": self._on_command, "TIMESYNC": self._on_timesync}
+                "COMMAND_INT": self._on_command, "TIMESYNC": self._on_timesync, "SET_MODE": self._on_set_mode,
+                "HEARTBEAT": lambda msg, addr: self.autopilot.gcs_heartbeat(msg)}
+
+    def _on_set_mode(self, msg, addr: Address) -> None:
+        """The SET_MODE message: the mode changes as with DO_SET_MODE, and no COMMAND_ACK comes (ArduSub)."""
+        self._set_mode(int(msg.custom_mode), 0)
+
+    def _refuses_auto(self) -> bool:
+        """ArduSub: no AUTO before its navigation has a position (says so)."""
+        ap = self.autopilot
+        if ap.failed:
+            self.link.statustext(3, "In failsafe: mode change refused")
+            return True
+        if ap.arming_required and not ap.has_position:
+            self.link.statustext(4, "Mode change failed: AUTO requires position")
+            return True
+        return False
+
+    def _set_mode(self, custom: int, sub: int) -> int:
+        ap = self.autopilot
+        if not ap.flavour.wants_auto(custom, sub):
+            self.runner.pause()
+            ap.auto = False
+            return MAV_RESULT_ACCEPTED
+        if self._refuses_auto():
+            return MAV_RESULT_FAILED
+        if self.runner.state == ACTIVE:
+            ap.auto = True
+            return MAV_RESULT_ACCEPTED
+        return MAV_RESULT_ACCEPTED if ap.start_mission() else MAV_RESULT_FAILED
 
     def _on_timesync(self, msg, addr: Address) -> None:
         """A request (tc1 = 0) is answered at once with our clock in tc1 and theirs echoed in ts1,
@@ -84,33 +114,25 @@ class CommandServer:
         elif command == 300:  # MISSION_START: p1 first item, p2 last item
             first = int(p[0]) if math.isfinite(p[0]) and p[0] > 0 else None
             last = int(p[1]) if math.isfinite(p[1]) and p[1] > 0 else None
-            if ap.failed:
+            if ap.flavour.start_denies_range and (p[0] != 0 or p[1] != 0):
+                result = MAV_RESULT_DENIED  # ArduPilot starts only "from the current item"
+            elif ap.failed:
                 self.link.statustext(3, "In failsafe: mission not started")
                 result = MAV_RESULT_FAILED
             elif ap.arming_required and ap.flavour.start_needs_arming and not ap.armed:
-                self.link.statustext(3, "Arm the vehicle before starting the mission")  # the mock's wording
+                if ap.flavour.says_why_start_refused:
+                    self.link.statustext(3, "Arm the vehicle before starting the mission")  # the mock's wording
+                result = MAV_RESULT_FAILED  # ArduSub says nothing
+            elif self._refuses_auto():
                 result = MAV_RESULT_FAILED
-            elif self.runner.start(self.missions.plans[MISSION], first, last):
-                ap.auto = True
+            elif ap.start_mission(first, last):
                 result, after = MAV_RESULT_ACCEPTED, "mission_current"
             else:
                 self.link.statustext(3, "No mission to start")
                 result = MAV_RESULT_FAILED
         elif command == 176:  # DO_SET_MODE
             custom, sub = int(p[1]) if math.isfinite(p[1]) else 0, int(p[2]) if math.isfinite(p[2]) else 0
-            if ap.flavour.wants_auto(custom, sub):
-                if ap.failed:
-                    self.link.statustext(3, "In failsafe: mode change refused")
-                    result = MAV_RESULT_FAILED
-                elif self.runner.resume(self.missions.plans[MISSION]):
-                    ap.auto = True
-                    result = MAV_RESULT_ACCEPTED
-                else:
-                    result = MAV_RESULT_FAILED
-            else:
-                self.runner.pause()
-                ap.auto = False
-                result = MAV_RESULT_ACCEPTED
+            result = self._set_mode(custom, sub)
         elif command == 193:  # DO_PAUSE_CONTINUE
             if int(p[0]) == 0:
                 self.runner.pause()
@@ -122,10 +144,13 @@ class CommandServer:
             if arm and ap.prearm_failure:
                 self.link.statustext(3, ap.flavour.prearm_prefix + ap.prearm_failure)
                 result = MAV_RESULT_FAILED
+            elif arm:
+                if not ap.armed:
+                    ap.note("armed")
+                ap.armed = True
+                result = MAV_RESULT_ACCEPTED
             else:
-                if arm != ap.armed:
-                    ap.note("armed" if arm else "disarmed")
-                ap.armed = arm
+                ap.disarm()
                 result = MAV_RESULT_ACCEPTED
         elif command == 246:  # PREFLIGHT_REBOOT_SHUTDOWN
             if int(p[0]) == 1:

@@ -160,6 +160,15 @@ class Flavour:
     start_needs_arming: bool = False
     prearm_prefix: str = "PreArm: "  # how a refused arming is explained in STATUSTEXT
     failsafe_mode: int = 0  # the heartbeat's custom_mode once the vehicle is in failsafe
+    # As the ArduSub SITL does it (with arming required): AUTO is refused until its navigation has a
+    # position, this many simulated seconds after boot ("Mode change failed: AUTO requires
+    # position"; about 45 s at sea level); MISSION_START is denied an item range and refused,
+    # without a word, while disarmed; in AUTO while disarmed the mission runs through in place.
+    position_after_s: float = 0.0
+    start_denies_range: bool = False
+    says_why_start_refused: bool = True
+    runs_mission_disarmed: bool = False
+    mission_mode_reported: bool = True  # MISSION_CURRENT.mission_mode (ArduSub sends 0)
 
     def custom_mode(self, *, armed: bool, auto: bool) -> int:
         """The heartbeat's custom_mode."""
@@ -430,6 +439,8 @@ ARDUPILOT = ArduPilotFlavour(
     name="ardupilot", autopilot=3, capacity={MISSION: 655, FENCE: 84, RALLY: 50}, rerequest_s=1.0,
     upload_timeout_s=8.0, has_home=True, flight_sw_version=(4 << 24) | (5 << 16) | (7 << 8) | 255,
     start_needs_arming=True, prearm_prefix="PreArm: ", failsafe_mode=9,  # ArduSub SURFACE
+    position_after_s=45.0, start_denies_range=True, says_why_start_refused=False, runs_mission_disarmed=True,
+    mission_mode_reported=False,
 )
 PX4 = PX4Flavour(
     name="px4", autopilot=12, capacity={MISSION: 2000, FENCE: 63, RALLY: 7}, rerequest_s=0.25,

@@ -5,6 +5,13 @@ cruise speed (DO_CHANGE_SPEED changes it), holds for NAV_WAYPOINT param1 or
 NAV_LOITER_TIME seconds, follows DO_JUMP with its repeat count and waits on
 CONDITION_DELAY / NAV_DELAY.  Good enough for a ground station to watch
 MISSION_CURRENT, MISSION_ITEM_REACHED and GLOBAL_POSITION_INT move.
+
+As ArduSub does it (``ardusub=True``): commands without a position run at once when the mission
+reaches them, so MISSION_CURRENT only ever shows navigation items; DO_CHANGE_SPEED is refused
+("Bad alt frame": ArduSub runs only items whose altitude is relative to home, and this one is
+stored without) and the speed stays the cruise speed (WPNAV_SPEED); an item counts as reached
+when its hold ends.  ``step(..., in_place=True)`` runs the mission through without moving, as
+ArduSub does in AUTO while disarmed.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ class MissionRunner:
     cruise_speed_mps: float
     first_seq: int  # 1 on ArduPilot (seq 0 is home), 0 on PX4
     surface_frames_relative: bool = True
+    ardusub: bool = False  # see the module's docstring
     lat: float = field(init=False)
     lon: float = field(init=False)
     rel_alt: float = field(init=False, default=0.0)
@@ -57,6 +65,18 @@ class MissionRunner:
         self.state = ACTIVE
         self._hold_left = None
         return True
+
+    def run_commands(self, items: list[dict]) -> list[tuple]:
+        """ArduSub: the commands without a position from the current item on run now (events as step's)."""
+        events: list[tuple] = []
+        guard = 0
+        while self.ardusub and self.state == ACTIVE and self.current < len(items) and guard < 1000:
+            guard += 1
+            command = items[self.current]["command"]
+            if command in _NAV_WITH_POSITION or command in (20, 112, 93):
+                break
+            self._do_command(items, events)
+        return events
 
     def pause(self) -> None:
         if self.state == ACTIVE:
@@ -98,9 +118,10 @@ class MissionRunner:
             rel = 0.0
         return lat, lon, rel
 
-    def step(self, items: list[dict], dt: float) -> list[tuple]:
-        """Advance ``dt`` simulated seconds; returns events ("current", seq) and
-        ("reached", seq, (lat, lon, rel_alt), seconds into the step)."""
+    def step(self, items: list[dict], dt: float, in_place: bool = False) -> list[tuple]:
+        """Advance ``dt`` simulated seconds; returns events ("current", seq),
+        ("reached", seq, (lat, lon, rel_alt), seconds into the step) and ("text", statustext).
+        ``in_place``: every position counts as reached where the vehicle is (it does not move)."""
         events: list[tuple] = []
         if self.state != ACTIVE:
             return events
@@ -119,12 +140,13 @@ class MissionRunner:
             if command in _NAV_WITH_POSITION or command == 20:
                 if self._hold_left is None:
                     target = (self.home[0], self.home[1], 0.0) if command == 20 else self._target(item)
-                    budget = self._move_towards(target, budget)
+                    budget = budget if in_place else self._move_towards(target, budget)
                     if budget <= 1e-9:
                         break
-                    events.append(("reached", item["seq"], (self.lat, self.lon, self.rel_alt), dt - budget))
                     hold = float(item["param1"]) if command in (16, 19, 82) else 0.0
-                    if command == 17:  # loiter forever (reached once)
+                    if command == 17 or not self.ardusub:  # a loiter forever is reached once, on arrival
+                        events.append(("reached", item["seq"], (self.lat, self.lon, self.rel_alt), dt - budget))
+                    if command == 17:
                         self.vel_ned = (0.0, 0.0, 0.0)
                         self._hold_left = math.inf
                         break
@@ -134,7 +156,10 @@ class MissionRunner:
                 budget -= spend
                 if self._hold_left > 1e-9:
                     break
+                if self.ardusub:  # ArduSub reports an item reached when its hold ends
+                    events.append(("reached", item["seq"], (self.lat, self.lon, self.rel_alt), dt - budget))
                 self._advance(events)
+                events.extend(self.run_commands(items))
             elif command in (112, 93):  # CONDITION_DELAY, NAV_DELAY
                 if self._hold_left is None:
                     self._hold_left = max(0.0, float(item["param1"]))
@@ -144,23 +169,30 @@ class MissionRunner:
                 if self._hold_left > 1e-9:
                     break
                 self._advance(events)
-            elif command == 177:  # DO_JUMP: param1 target seq, param2 repeats (-1 forever)
-                seq = item["seq"]
-                left = self._jumps_left.get(seq, int(item["param2"]))
-                target = int(item["param1"])
-                if left != 0 and 0 <= target < len(items):
-                    if left > 0:
-                        self._jumps_left[seq] = left - 1
-                    self.current = target
-                    self._hold_left = None
-                    events.append(("current", self.current))
-                else:
-                    self._advance(events)
             else:
-                if command == 178 and float(item["param2"]) > 0:  # DO_CHANGE_SPEED
-                    self.speed = float(item["param2"])
-                self._advance(events)
+                self._do_command(items, events)
         return events
+
+    def _do_command(self, items: list[dict], events: list[tuple]) -> None:
+        """The current item, one without a position or a wait: DO_JUMP, DO_CHANGE_SPEED, others."""
+        item = items[self.current]
+        command = item["command"]
+        if command == 177:  # DO_JUMP: param1 target seq, param2 repeats (-1 forever)
+            seq = item["seq"]
+            left = self._jumps_left.get(seq, int(item["param2"]))
+            target = int(item["param1"])
+            if left != 0 and 0 <= target < len(items):
+                if left > 0:
+                    self._jumps_left[seq] = left - 1
+                self.current = target
+                self._hold_left = None
+                events.append(("current", self.current))
+                return
+        elif command == 178 and self.ardusub:  # DO_CHANGE_SPEED: refused, stored without a relative altitude
+            events.append(("text", "Bad alt frame"))
+        elif command == 178 and float(item["param2"]) > 0:
+            self.speed = float(item["param2"])
+        self._advance(events)
 
     def _advance(self, events: list[tuple[str, int]]) -> None:
         self.current += 1

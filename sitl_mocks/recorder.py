@@ -4,7 +4,8 @@
 the mission first started):
 
 - ``{"kind": "track", "t", "lat", "lon", "depth"}``: where it is, every simulation step (10 a second);
-- ``{"kind": "reached", "t", "seq", "lat", "lon", "depth"}``: a mission item reached, where it was then;
+- ``{"kind": "reached", "t", "seq", "lat", "lon", "depth", "armed"}``: a mission item reached, where it
+  was then, and whether it was armed (ArduSub runs its mission through in place in AUTO while disarmed);
 - ``{"kind": "mission", "t", "count", "items": [[seq, command, lat_e7, lon_e7], ...]}``: a mission it accepted;
 - ``{"kind": "event", "t", "what"}``: lost, back, stalled, failed, armed, disarmed, started.
 

@@ -44,6 +44,14 @@ def _mission_server_class(flavour: fl.Flavour) -> type[MissionServer]:
     return PX4MissionServer if flavour.name == "px4" else ArduPilotMissionServer
 
 
+def _non_negative_or_none(value, name: str):
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be a number of seconds >= 0, got {value!r}")
+    return float(value)
+
+
 # Names spelled one way across the project (the fleet file's system_id): the short forms are refused.
 RENAMED = {"sysid": "system_id", "compid": "component_id", "sysid_base": "system_id_base"}
 
@@ -93,6 +101,10 @@ class MockVehicle:
         battery_range_m: float | None = None,
         heartbeat_period_s: float = 1.0,
         stray_item_errors: bool = False,
+        position_after_s: float | None = None,
+        gcs_failsafe_s: float | None = None,
+        gcs_system_id: int = 255,
+        sim_clock: bool = False,
         **renamed: Any,
     ) -> None:
         """Flight options (see :mod:`sitl_mocks.autopilot`): ``arming_required`` makes the vehicle move
@@ -106,7 +118,15 @@ class MockVehicle:
         ArduPilot's and PX4's heartbeat).  ``stray_item_errors``: the ArduPilot flavour answers a
         mission item that comes when no upload runs (a resent last item after the final MISSION_ACK,
         an item after a reboot) with MISSION_ACK ERROR, as ArduPilot does; off by default until
-        dispatch's mission protocol tells such a stale answer from its transfer's own."""
+        dispatch's mission protocol tells such a stale answer from its transfer's own.
+
+        As the ArduSub SITL (ArduPilot flavour, with ``arming_required``): AUTO (MISSION_START,
+        DO_SET_MODE) is refused until ``position_after_s`` simulated seconds after boot (default:
+        the flavour's, 45 s; 0 without arming); ``gcs_failsafe_s``: the GCS-heartbeat failsafe in
+        simulated seconds (ArduSub: 5; default off, since at thousands of times real time no ground
+        station keeps up), for the heartbeat of system ``gcs_system_id``; ``sim_clock``: time_boot_ms
+        runs at the time scale (see :mod:`sitl_mocks.autopilot`).  A submarine on the ArduPilot
+        flavour runs its mission as ArduSub does (see :mod:`sitl_mocks.motion`)."""
         refuse_renamed("MockVehicle", renamed)
         if not 1 <= int(system_id) <= 255:
             raise ValueError(f"system_id must be 1..255, got {system_id!r}")
@@ -144,7 +164,8 @@ class MockVehicle:
 
         self._loop = loop
         self._own_loop = loop is None
-        self.runner = MissionRunner(self.home, cruise_speed_mps, 1 if self.flavour.has_home else 0)
+        self.runner = MissionRunner(self.home, cruise_speed_mps, 1 if self.flavour.has_home else 0,
+                                    ardusub=self.flavour.name == "ardupilot" and self.mav_type == 12)
         self._missions = _mission_server_class(self.flavour)(
             self._link, self.runner, self.flavour, home=self.home, capacity=capacity, rerequest_s=rerequest_s,
             upload_timeout_s=upload_timeout_s, supports_fence_rally=supports_fence_rally,
@@ -159,12 +180,20 @@ class MockVehicle:
                                     time_scale=time_scale, arming_required=arming_required,
                                     schedule=schedule_for(schedule, self.system_id), position_noise_m=position_noise_m,
                                     rng=np.random.default_rng(rng.integers(2**63)), recorder=self._recorder,
-                                    prearm_failure=prearm_failure, battery_range_m=battery_range_m)
+                                    prearm_failure=prearm_failure, battery_range_m=battery_range_m,
+                                    position_after_s=self._position_after(position_after_s, arming_required),
+                                    gcs_failsafe_s=_non_negative_or_none(gcs_failsafe_s, "gcs_failsafe_s"),
+                                    gcs_system_id=gcs_system_id, sim_clock=sim_clock)
         self._commands = CommandServer(self._autopilot, self._missions, self._reboot)
         self._handlers = self._missions.handlers() | self._commands.handlers()
         self._rebooted = False
         self._timers: list[Timer] = []
         self._started = False
+
+    def _position_after(self, value: float | None, arming_required: bool) -> float:
+        if value is None:
+            return self.flavour.position_after_s if arming_required else 0.0
+        return _non_negative_or_none(value, "position_after_s")
 
     # ------------------------------------------------------------------------------------------------
     # public API

@@ -364,11 +364,16 @@ class FleetOperation:
                 run.pending.discard(craft.name)
             self._lose(craft, f"upload failed: {reason}", "silence" if self._quiet(craft) else "refused")
             return
-        if replan is None:
-            if self.arm and not self.ledger.books[craft.name].started:
-                self._start(craft)
+        version = self.ledger.books[craft.name].versions[number]
+        if self.arm and not self.ledger.books[craft.name].started:
+            # never started (its first start had not come yet, or it came back before it was started):
+            # it starts its new mission from the beginning
+            if replan is not None:
+                self._switched(craft, version, run, version.offset, False)
+            self._start(craft)
             return
-        self._switch(craft, self.ledger.books[craft.name].versions[number], run)
+        if replan is not None:
+            self._switch(craft, version, run)
 
     def _quiet(self, craft: _Craft) -> bool:
         tel = craft.tel

@@ -6,7 +6,7 @@ silence_s = 30            # nothing heard from a vehicle for this long: lost
 stall_s = 600             # running, yet no item reached and no closer to its next one for this long: lost
 stall_distance_m = 10     # "closer" means by at least this much
 mode_s = 10               # out of its mission mode (or disarmed) this long after starting: lost
-failure_states = ["CRITICAL", "EMERGENCY", "FLIGHT_TERMINATION"]  # heartbeat system_status: lost at once
+failure_states = ["CRITICAL", "EMERGENCY", "FLIGHT_TERMINATION"]  # heartbeat system_status for mode_s: lost
 replan = true             # re-plan the remaining search when a vehicle is lost or comes back
 ```
 

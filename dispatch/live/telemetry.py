@@ -69,6 +69,7 @@ class VehicleTelemetry:
         self.base_mode = 0
         self.custom_mode = 0
         self.system_status: int | None = None
+        self.status_since: float | None = None  # since when its heartbeat says that system_status
         self.fix: Fix | None = None
         self.track: deque[Fix] = deque(maxlen=64)  # for the speed over ground
         self.current_seq: int | None = None
@@ -87,6 +88,8 @@ class VehicleTelemetry:
             if msg.type == MAV_TYPE_GCS or (self.component_id and msg.get_srcComponent() != self.component_id):
                 return
             self.autopilot, self.mav_type = msg.autopilot, msg.type
+            if msg.system_status != self.system_status:
+                self.status_since = now
             self.base_mode, self.custom_mode, self.system_status = msg.base_mode, msg.custom_mode, msg.system_status
             self.heartbeat_at = now
         elif mtype == "GLOBAL_POSITION_INT":
@@ -168,14 +171,17 @@ def loss_reason(tel: VehicleTelemetry, settings: OperationSettings, now: float, 
                 progress: ProgressWatch, out_of_mode_since: float | None, heard_at: float,
                 started: bool = True) -> str | None:
     """Why this vehicle counts as lost now, or None.  ``heard_at``: when it was last heard (or,
-    never heard yet, when we started listening).  A failure state counts only once the vehicle is
-    ``started``: ArduSub reports CRITICAL while it boots and while it misses our heartbeat."""
+    never heard yet, when we started listening).  A failure state counts once the vehicle is
+    ``started`` and has reported it for ``mode_s``: ArduSub reports CRITICAL while it boots and
+    while any failsafe is on, our heartbeat missed for a moment included."""
     if now - heard_at > settings.silence_s:
         quiet = "never heard" if tel.last_heard is None else f"silent for {now - heard_at:.1f} s"
         return f"{quiet} (silence_s {settings.silence_s:g})"
     state = tel.failure_state
     if started and tel.system_status in settings.failure_codes:
-        return f"reports system status {state}"
+        lasted = now - (tel.status_since if tel.status_since is not None else now)
+        if lasted >= settings.mode_s:
+            return f"reports system status {state} ({lasted:.1f} s, mode_s {settings.mode_s:g})"
     if not running:
         return None
     if out_of_mode_since is not None and now - out_of_mode_since > settings.mode_s:

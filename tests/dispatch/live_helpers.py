@@ -21,6 +21,7 @@ from dispatch.live import OperationSettings
 from missionplan import plan
 from missionplan.replan import REPLAN_PARAMS, replan_remaining
 from missionplan.scenario import scenario_from_dict
+from missionplan.units import knots_to_mps
 from sitl_mocks import MockVehicle
 from sitl_mocks.loop import EventLoop
 from sitl_mocks.recorder import read_record
@@ -115,9 +116,10 @@ def flying_fleet(plan_dir: Path, record_dir: Path, *, schedule=(), flavour: str 
     try:
         for i, v in enumerate(sp.vehicles):
             lat, lon = sp.frame.to_latlon(*v.start)
+            # the class's speed is the vehicle's own (ArduSub drives at WPNAV_SPEED, not DO_CHANGE_SPEED)
             opts = dict(system_id=i + 1, port=0, flavour=flavour, home=(float(lat), float(lon), 0.0), time_scale=scale,
                         loop=loop, arming_required=True, schedule=schedule, record_dir=record_dir, seed=i,
-                        heartbeat_period_s=HEARTBEAT_S)
+                        heartbeat_period_s=HEARTBEAT_S, cruise_speed_mps=knots_to_mps(v.vehicle_class.speed_kn))
             opts.update((per_vehicle or {}).get(i + 1, {}))
             mocks.append(MockVehicle(**opts).start())
         yield mocks, Fleet(tuple(VehicleLink(f"uuv{m.system_id}", m.connection, m.system_id) for m in mocks))

@@ -41,21 +41,34 @@ def gather(gcs: Gcs, kind: str, seconds: float) -> list:
 
 
 def started(vehicle: MockVehicle, gcs: Gcs, items, *, arm=True):
+    """Upload, arm, first item, MISSION_START: asked again (20 times at most) while the vehicle is
+    armed but has no position yet, as ArduSub after boot."""
     assert gcs.upload(items, SYS)[0].type == 0
     if arm:
         assert gcs.command(SYS, 400, 1).result == 0
     first = 1 if vehicle.flavour.has_home else 0
     assert gcs.command(SYS, 224, first).result == 0
-    return gcs.command(SYS, 300, 0, 0)
+    for _ in range(20):
+        ack = gcs.command(SYS, 300, 0, 0)
+        if ack.result == 0 or not arm:
+            return ack
+        time.sleep(0.05)
+    return ack
+
+
+def texts(gcs: Gcs) -> list[str]:
+    return [m.text for m in gcs.received if m.get_type() == "STATUSTEXT"]
 
 
 def test_ardupilot_starts_only_when_armed(tmp_path):
-    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, time_scale=100.0) as v, Gcs(v.port) as g:
+    with MockVehicle(system_id=SYS, home=HOME, arming_required=True, time_scale=100.0,
+                     position_after_s=0.0) as v, Gcs(v.port) as g:
         g.wait_heartbeat()
         ack = started(v, g, mission(), arm=False)
-        assert ack.result == 4  # MAV_RESULT_FAILED, as ArduSub without arming
+        assert ack.result == 4  # MAV_RESULT_FAILED, as ArduSub without arming, and without a word
         gather(g, None, 0.3)
-        assert any("Arm" in m.text for m in g.received if m.get_type() == "STATUSTEXT")
+        assert not any("Arm" in t for t in texts(g))
+        assert g.command(SYS, 300, 1, 5).result == 2  # DENIED: ArduPilot takes no item range
         assert g.command(SYS, 400, 1).result == 0
         assert g.command(SYS, 300, 0, 0).result == 0
         assert v.wait_for(lambda veh: len(veh.reached) >= 2, timeout=5.0)
