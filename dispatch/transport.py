@@ -49,6 +49,11 @@ REBOOT_THRESHOLD_S = 1.0  # two addresses heard within this window for one sysid
 CLOCK_RATE_WINDOW_S = 2.0  # the vehicle's clock rate is measured over this much of ours
 FAST_HEARTBEAT_S = 5.0  # for this long after a vehicle is first heard, until its clock rate is known
 MAX_CLOCK_RATE = 50.0  # a faster clock (or a hostile one) does not make us send more than 50 heartbeats a second
+# A SITL's clock speeds up and slows down with the machine's load, and our own thread can be held
+# up for a moment: heartbeats go twice as often as the vehicle's clock asks for, and a measured
+# rate lower than the last one is followed only slowly (by this factor a window).
+HEARTBEAT_MARGIN = 2.0
+CLOCK_RATE_DECAY = 0.8
 
 
 @dataclass
@@ -91,7 +96,8 @@ class SeenSystem:
         # our silence before the window is over
         window = CLOCK_RATE_WINDOW_S if self._clock_measured else 0.25 * CLOCK_RATE_WINDOW_S
         if now - ref[0] >= window:
-            self.clock_rate = min(MAX_CLOCK_RATE, max(1.0, (boot_s - ref[1]) / (now - ref[0])))
+            measured = min(MAX_CLOCK_RATE, max(1.0, (boot_s - ref[1]) / (now - ref[0])))
+            self.clock_rate = max(measured, self.clock_rate * CLOCK_RATE_DECAY) if self._clock_measured else measured
             self._clock_ref = (now, boot_s)
             self._clock_measured = True
 
@@ -452,15 +458,17 @@ class Hub:
         return ch
 
     def heartbeat_period(self, link: Link) -> float:
-        """``heartbeat_interval`` of the fastest vehicle clock heard on the link (a vehicle that runs
-        ten times faster than real time hears from us ten times a second)."""
+        """``heartbeat_interval`` of the fastest vehicle clock heard on the link, with a margin of
+        two (a vehicle that runs ten times faster than real time hears from us twenty times a second)."""
         now = time.monotonic()
         if any(not seen._clock_measured and now - seen.first_heard < FAST_HEARTBEAT_S for seen in link.seen.values()):
             # until a vehicle's clock is measured, ten times as often: a SITL at --speedup 10
             # judges half a second of our silence as five of its seconds
             return self.heartbeat_interval / 10.0
         rate = max((seen.clock_rate for seen in link.seen.values()), default=1.0)
-        return self.heartbeat_interval / rate
+        if rate <= 1.0:
+            return self.heartbeat_interval  # a real-time vehicle: once a second, as every ground station
+        return max(self.heartbeat_interval / (HEARTBEAT_MARGIN * rate), 1.0 / MAX_CLOCK_RATE)
 
     def poke_heartbeat(self, link: Link, *, force: bool = False) -> None:
         now = time.monotonic()

@@ -160,14 +160,15 @@ def ardupilot_expectation(mission: Mission, home: tuple[float, float, float]) ->
     for poly in mission.fence_polygons:  # AC_PolyFence: vertices, their count in param1 (a byte)
         command = POLYGON_INCLUSION if poly.inclusion else POLYGON_EXCLUSION
         fence += [item(0, 0, command, (float(c_int(len(poly.vertices), 0, 255)), 0.0, 0.0, 0.0), degE7(lat),
-                       degE7(lon), 0.0, mission_type=FENCE) for lat, lon in poly.vertices]
+                       degE7(lon), 0.0, autocontinue=0, mission_type=FENCE) for lat, lon in poly.vertices]
     for circle in mission.fence_circles:
         command = CIRCLE_INCLUSION if circle.inclusion else CIRCLE_EXCLUSION
         fence.append(item(0, 0, command, (f32(circle.radius_m), 0.0, 0.0, 0.0), degE7(circle.center[0]),
-                          degE7(circle.center[1]), 0.0, mission_type=FENCE))
-    # RallyLocation: lat, lng, altitude above home in whole metres (int16)
+                          degE7(circle.center[1]), 0.0, autocontinue=0, mission_type=FENCE))
+    # RallyLocation: lat, lng, altitude above home in whole metres (int16).  Neither it nor the
+    # fence keeps autocontinue: a download gives 0 (as the ArduSub SITL did)
     rally = [item(0, 3, RALLY_POINT, x=degE7(lat), y=degE7(lon), z=float(c_int(f32(alt), -32768, 32767)),
-                  mission_type=RALLY) for lat, lon, alt in mission.rally_points]
+                  autocontinue=0, mission_type=RALLY) for lat, lon, alt in mission.rally_points]
     return {MISSION: mission_items, FENCE: _numbered(fence), RALLY: _numbered(rally)}
 
 

@@ -220,7 +220,9 @@ def test_a_refused_arming_a_stall_and_a_failsafe_leave_one_vehicle_to_search_eve
     assert op.ended.complete, op.ended.reason
     reasons = {e.vehicle: e.reason for e in events if isinstance(e, StatusChanged) and e.status == "lost"}
     assert set(reasons) == {"uuv1", "uuv2", "uuv4"}
-    assert "no progress" in reasons["uuv2"] and "EMERGENCY" in reasons["uuv4"] and "not started" in reasons["uuv1"]
+    # uuv4: its EMERGENCY counts once it has lasted mode_s, unless a re-plan's start finds it in failsafe first
+    assert "no progress" in reasons["uuv2"] and "not started" in reasons["uuv1"]
+    assert "EMERGENCY" in reasons["uuv4"] or "In failsafe" in reasons["uuv4"], reasons["uuv4"]
     flights, seen, covered = judge(planned, rec)
     assert not flights[1].reached
     assert set(seen) == set(range(sp.n_points)) and covered == 1.0
