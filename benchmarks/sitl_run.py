@@ -81,7 +81,7 @@ class Figures:
     replan_s: list = field(default_factory=list)  # (points, seconds)
     continuation_s: list = field(default_factory=list)  # continuation uploads (read-back included)
     switch_after_s: float | None = None  # from the re-plan's result until every survivor was sent on
-    resume_s: float | None = None  # from the restarted ground station's start to every vehicle matched
+    failsafes: int = 0  # "heartbeat lost" (ArduSub's GCS failsafe) while the run lasted, all vehicles
     run_s: float = 0.0
     believed: float = 0.0  # the ground station's share of points searched
     coverage: float = 0.0  # judged from the vehicles' own reports
@@ -108,7 +108,7 @@ def fly(label: str, plan_dir: Path, fleet: Fleet, listener: Listener, lose, *, s
     half = math.ceil(len(search.vehicle(victim).points) / 2)
     t0 = time.monotonic()
     st = dict(reached=0, killed=None, replan_done=None, pending=set(), restart=False, started=set(),
-              first_versions={}, resumed_at=None, matched=set(), replan_versions=set())
+              resumed_at=None, replan_versions=set())
     names = [v.name for v in search.vehicles]
 
     def on_event(e) -> None:
@@ -123,8 +123,6 @@ def fly(label: str, plan_dir: Path, fleet: Fleet, listener: Listener, lose, *, s
             elif e.version == 1 and e.reason == "" and st["resumed_at"] is None:
                 fig.upload_s.append(e.seconds)
                 fig.upload_retries += e.retries
-            if st["resumed_at"] is not None and e.ok and e.reason in ("found on the vehicle", "read back from the vehicle"):
-                st["matched"].add(e.vehicle)
         elif isinstance(e, StartResult):
             if e.ok:
                 st["started"].add(e.vehicle)
@@ -178,13 +176,12 @@ def fly(label: str, plan_dir: Path, fleet: Fleet, listener: Listener, lose, *, s
                 st["resumed_at"] = time.monotonic()
                 op = nxt
                 op.open()
-            if st["resumed_at"] is not None and fig.resume_s is None and len(st["matched"]) >= len(names) - 1:
-                fig.resume_s = time.monotonic() - st["resumed_at"]
         ended = op.ended
         report = op.report()
     finally:
         op.close()
-    fig.run_s = time.monotonic() - t0
+    ended_at = time.monotonic()
+    fig.run_s = ended_at - t0
     fig.complete = bool(ended and ended.complete)
     fig.end_reason = ended.reason if ended else "not ended"
     fig.believed = report.searched / report.points if report.points else 1.0
@@ -193,8 +190,9 @@ def fly(label: str, plan_dir: Path, fleet: Fleet, listener: Listener, lose, *, s
     for sid, h in listener.heard.items():
         fig.first_current[sid] = h.first_current
         fig.battery_end[sid] = h.battery
-        for _, text in h.texts:
+        for t, text in h.texts:
             fig.texts[text] = fig.texts.get(text, 0) + 1
+            fig.failsafes += t < ended_at and "heartbeat lost" in text
     return fig
 
 
@@ -266,7 +264,7 @@ def rows(figs: list[Figures]) -> list[tuple[str, list[str]]]:
             "re-plan (points: s)": ", ".join(f"{p}: {s:.2f}" for p, s in f.replan_s) or "-",
             "continuation upload + read-back, s (max)": _s(max(f.continuation_s) if f.continuation_s else None),
             "survivors sent on after the re-plan, s": _s(f.switch_after_s),
-            "resumed: every vehicle matched after, s": _s(f.resume_s),
+            "GCS failsafes while it ran": str(f.failsafes),
             "run, s": _s(f.run_s, "{:.0f}"),
             "vehicle clock / wall clock": _s(f.speedup, "{:.1f}"),
             "points searched (ground station)": f"{100 * f.believed:.1f}%",

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import shapely
 
+from live_helpers import water_grid
 from missionplan.scenario import scenario_from_dict
 
 
@@ -273,11 +273,7 @@ class Listener:
 def judge(search, heard: dict[int, Heard], step_nmi: float = 0.01, tol_m: float = 15.0):
     """(share of a grid over the water within the detection radius of a position where a vehicle
     reported an item reached while armed, points reached by more than one vehicle, points never reached)."""
-    water = search.water
-    x0, y0, x1, y1 = water.bounds
-    gx, gy = np.meshgrid(np.arange(x0 + step_nmi / 2, x1, step_nmi), np.arange(y0 + step_nmi / 2, y1, step_nmi))
-    grid = np.column_stack([gx.ravel(), gy.ravel()])
-    grid = grid[shapely.contains_xy(water, grid[:, 0], grid[:, 1])]
+    grid = water_grid(search.water, step_nmi)
     covered = np.zeros(len(grid), dtype=bool)
     radius = float(np.min(search.radius))
     by_point: dict[int, set[int]] = {}

@@ -171,13 +171,17 @@ def visits(points: np.ndarray, flights: dict[int, Flown], tol_nmi: float = 1e-3)
     return {j: [s for _, s in sorted(v)] for j, v in out.items()}
 
 
-def water_covered(scenario, flights: dict[int, Flown], radius=RADIUS, step: float = 0.25) -> float:
-    """Share of a grid over the open water within a vehicle's detection radius of a place where it reached an item."""
-    water = scenario.water
+def water_grid(water, step: float) -> np.ndarray:
+    """Cell centres of a ``step`` grid over ``water``'s bounds that lie in the water, (n, 2)."""
     x0, y0, x1, y1 = water.bounds
     gx, gy = np.meshgrid(np.arange(x0 + step / 2, x1, step), np.arange(y0 + step / 2, y1, step))
     grid = np.column_stack([gx.ravel(), gy.ravel()])
-    grid = grid[shapely.contains_xy(water, grid[:, 0], grid[:, 1])]
+    return grid[shapely.contains_xy(water, grid[:, 0], grid[:, 1])]
+
+
+def water_covered(scenario, flights: dict[int, Flown], radius=RADIUS, step: float = 0.25) -> float:
+    """Share of a grid over the open water within a vehicle's detection radius of a place where it reached an item."""
+    grid = water_grid(scenario.water, step)
     covered = np.zeros(len(grid), dtype=bool)
     for f in flights.values():
         for _, _, xy in f.reached:
