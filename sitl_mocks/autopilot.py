@@ -7,7 +7,8 @@ The GCS-heartbeat failsafe (``gcs_failsafe_s``, simulated seconds, as ArduSub's 
 once it has heard a ground station with system id ``gcs_system_id`` (MAV_GCS_SYSID, 255), a
 silence that long says "MYGCS: 255, heartbeat lost" (again every 30 s), reports system status
 CRITICAL until the heartbeat is back, and disarms an armed vehicle, once per silence (an arming
-during the silence is undone at once).  ``sim_clock``: time_boot_ms runs at the time scale, as a
+during the silence is undone at once).  A process held up between two steps counts at most
+``GCS_STEP_CAP_S`` of the silence, as a starved SITL's clock stops.  ``sim_clock``: time_boot_ms runs at the time scale, as a
 SITL's at ``--speedup`` does.
 """
 
@@ -29,6 +30,9 @@ CAP_MISSION_FLOAT, CAP_MISSION_INT, CAP_COMMAND_INT = 1, 4, 8
 CAP_MAVLINK2, CAP_MISSION_FENCE, CAP_MISSION_RALLY = 8192, 16384, 32768
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 3, 4, 5, 6
 GCS_WARNING_S = 30.0  # ArduSub repeats "heartbeat lost" this often (simulated seconds)
+# A process held up for longer than this between two simulation steps counts only this much of
+# the silence: a SITL that gets no CPU stops its simulated clock too (and so its failsafe timer).
+GCS_STEP_CAP_S = 0.2
 
 
 class Autopilot:
@@ -63,6 +67,8 @@ class Autopilot:
         self.gcs_system_id = int(gcs_system_id)
         self.sim_clock = sim_clock
         self._gcs_heard: float | None = None  # link time of the ground station's last heartbeat
+        self._gcs_silent_sim = 0.0  # simulated seconds of its silence so far
+        self._gcs_checked = 0.0
         self._gcs_lost = False
         self._gcs_acted = False  # the failsafe disarmed it during this silence
         self._gcs_warned = -math.inf  # simulated time of the last "heartbeat lost"
@@ -104,6 +110,7 @@ class Autopilot:
         if msg.get_srcSystem() != self.gcs_system_id:
             return
         self._gcs_heard = self.link.now()
+        self._gcs_silent_sim = 0.0
         if self._gcs_lost:
             self._gcs_lost = self._gcs_acted = False
             self.link.statustext(6, "GCS Failsafe Cleared")
@@ -111,7 +118,10 @@ class Autopilot:
     def _check_gcs(self, now: float) -> None:
         if self.gcs_failsafe_s is None or self._gcs_heard is None:
             return  # never heard a ground station: nothing to miss
-        if (now - self._gcs_heard) * self.time_scale < self.gcs_failsafe_s:
+        step = min(now - max(self._gcs_checked, self._gcs_heard), GCS_STEP_CAP_S)
+        self._gcs_checked = now
+        self._gcs_silent_sim += max(0.0, step) * self.time_scale
+        if self._gcs_silent_sim < self.gcs_failsafe_s:
             return
         self._gcs_lost = True
         sim_now = self.link.since_boot() * self.time_scale
