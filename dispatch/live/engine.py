@@ -541,11 +541,14 @@ class FleetOperation:
     def _passed(self, craft: _Craft, version: MissionVersion, end: int, now: float) -> None:
         """Items before ``end`` that it went past without our hearing MISSION_ITEM_REACHED (a lost
         message, or a ground station that was down): reached, as its missions run item by item.
-        Not while a new mission is on its way or it is being sent to another item."""
-        if (craft.uploading is not None or craft.job in ("switch", "sync") or craft.await_current is not None
-                or self._disarmed(craft)):
-            return
+        Not while a new mission is on its way or it is being sent to another item, nor from a vehicle
+        that is lost or reports a failure state: its share is someone else's, and it is not flying
+        its mission (a failsafe or an upload may still move its MISSION_CURRENT)."""
         book = self.ledger.books[craft.name]
+        if (craft.uploading is not None or craft.job in ("switch", "sync") or craft.await_current is not None
+                or self._disarmed(craft) or book.status == "lost"
+                or craft.tel.system_status in self.settings.failure_codes):
+            return
         for j in range(max(0, book.cursor), min(end, len(version.mission.items))):
             latlon = version.latlon[j]
             self._emit(ItemReached(self.clock(), craft.name, version.number, version.offset + j, version.point_at(j),
