@@ -79,7 +79,15 @@ generations = 200
 GS_SYSTEM_ID = 255  # ArduSub's MAV_GCS_SYSID by default: its GCS failsafe listens for this one
 LISTENER_SYSTEM_ID = 250  # the independent listener: not a GCS the failsafe counts
 INSTANCE_BASE = 40  # SITL -I: ports 5760 + 10 * I; clear of instances started by hand (0, 1, ...)
-EXTRA_PARAMS = "BATT_CAPACITY 100000\n"
+# A 100 Ah battery (the default 3.3 Ah empties in a quarter of an hour of driving), and telemetry
+# streams of 1-2 Hz on both links (MAV1_* is SERIAL0, MAV2_* SERIAL1): at --speedup 10 the
+# default rates (up to 10 Hz of simulated time) come a hundred times a second per stream, all
+# parsed in the process that must also keep up the heartbeat (and the SITL was seen to leave out
+# messages, an ack, a MISSION_ITEM_REACHED, on both links, at those rates).
+EXTRA_PARAMS = "BATT_CAPACITY 100000\n" + "".join(
+    f"MAV{link}_{stream} {rate}\n" for link in (1, 2)
+    for stream, rate in (("RAW_SENS", 0), ("EXT_STAT", 1), ("RC_CHAN", 0), ("RAW_CTRL", 0), ("POSITION", 2),
+                         ("EXTRA1", 1), ("EXTRA2", 1), ("EXTRA3", 1)))
 
 def scenario_for(n: int, home=HOME, *, size_nmi: float = 0.6, radius_nmi: float = 0.1):
     """``n`` submarines on a square of open water ``size_nmi`` a side whose corner is ``home``."""
@@ -291,3 +299,20 @@ def judge(search, heard: dict[int, Heard], step_nmi: float = 0.01, tol_m: float 
     twice = sorted(p for p, who in by_point.items() if len(who) > 1)
     never = sorted(set(range(search.n_points)) - set(by_point))
     return float(covered.mean()) if len(grid) else 1.0, twice, never
+
+
+def track_visits(search, heard: dict[int, Heard], tol_m: float = 5.0) -> dict[int, set[int]]:
+    """Detection point -> the system ids whose GLOBAL_POSITION_INT track came within ``tol_m`` of it
+    (ArduSub counts a waypoint reached within WPNAV_RADIUS, 2 m; the track is sampled five times a
+    second of its clock, 0.2 m apart at 1 m/s)."""
+    out: dict[int, set[int]] = {}
+    tol_nmi = tol_m / 1852.0
+    for sid, h in heard.items():
+        if not h.track:
+            continue
+        lonlat = np.array([[lon, lat] for _, lat, lon, _ in h.track])
+        xy = search.frame.lonlat_to_xy_array(lonlat)
+        for j, p in enumerate(search.points):
+            if np.min(np.hypot(xy[:, 0] - p[0], xy[:, 1] - p[1])) <= tol_nmi:
+                out.setdefault(j, set()).add(sid)
+    return out
