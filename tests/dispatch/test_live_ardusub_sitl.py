@@ -6,9 +6,10 @@ The instances run at ``--speedup 10`` (about two minutes of wall time here), eve
 stopped on the way out and the run is bounded by ``--max-time`` and a subprocess timeout.
 
 What is checked comes from the vehicles themselves, heard on their second link by a listener of
-our own (not dispatch's): every waypoint of the planned missions reached while armed, within a few
-metres of its detection point, the vehicles never disarmed by ArduSub's GCS failsafe during the
-run, and the run's own word (exit status 0, a complete report) agreeing with that.
+our own (not dispatch's): each vehicle's GLOBAL_POSITION_INT track passing within 5 m of every
+detection point of its plan, the items it reported reached (while armed) where they should be,
+the vehicles never disarmed by ArduSub's GCS failsafe during the run, and the run's own word
+(exit status 0, a complete report) agreeing with that.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from dispatch.demo import fleet_toml
 from missionplan import plan
 from missionplan.searchplan import load_search_plan
 
-from ardusub_sitl import GS_SYSTEM_ID, Listener, SitlFleet, judge, scenario_for, sitl_paths
+from ardusub_sitl import GS_SYSTEM_ID, Listener, SitlFleet, judge, scenario_for, sitl_paths, track_visits
 
 PATHS = sitl_paths()
 pytestmark = pytest.mark.skipif(PATHS is None, reason="no ArduSub SITL: set ARDUSUB_SITL to build/sitl/bin/ardusub")
@@ -65,16 +66,18 @@ def test_dispatch_run_arm_against_two_ardusub_sitl_instances(tmp_path):
     ended = events[-1]["t"] - wall_minus_monotonic
     assert report["complete"] and all(v["status"] != "lost" for v in report["vehicles"])
 
-    # what the vehicles said, on their own link
-    for vehicle, (sid, heard) in zip(search.vehicles, sorted(listener.heard.items())):
-        armed_reached = {seq for _, seq, _, _, armed in heard.reached if armed}
-        waypoints = {i + 1 for i, p in enumerate(vehicle.item_points) if p is not None}  # seq 0 is home
-        assert waypoints <= armed_reached, (vehicle.name, sorted(armed_reached))
+    # what the vehicles said, on their own link: where they went (a disarmed sub does not move) ...
+    visits = track_visits(search, listener.heard)
+    for vehicle, sid in zip(search.vehicles, sorted(listener.heard)):
+        assert all(sid in visits.get(p, ()) for p in vehicle.points), (vehicle.name, visits)
+    assert set(visits) == set(range(search.n_points))
+    # ... and what they reported reached (ArduSub at --speedup 10 was seen to leave out a
+    # MISSION_ITEM_REACHED on both links: dispatch then goes by MISSION_CURRENT)
+    coverage, twice, never = judge(search, listener.heard)
+    assert twice == [] and len(never) <= 1 and coverage > 0.8, (coverage, twice, never)
+    for sid, heard in sorted(listener.heard.items()):
         during = [(round(t - ended, 1), text) for t, text in heard.texts if t < ended]
         (tmp_path / f"statustext-{sid}.txt").write_text("".join(f"{t:8.1f}  {text}\n" for t, text in during))
         # our heartbeat kept up with its clock: no GCS failsafe, no disarming while the run lasted
         bad = [(t, text) for t, text in during if "heartbeat lost" in text or "Disarming" in text]
-        assert not bad, (vehicle.name, bad)
-    coverage, twice, never = judge(search, listener.heard)
-    assert never == [] and twice == []
-    assert coverage == 1.0
+        assert not bad, (sid, bad)
