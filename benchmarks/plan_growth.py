@@ -3,7 +3,9 @@
 The scenario is the irregular example (examples/irregular.toml: a 120 x 120 nmi sea area, three
 islands, high- and low-value water) scaled up: both detection radii are divided by
 s = sqrt(N / 165), so the default layout puts about N detection points (184 at s = 1, 675 at
-s = 2, 2643 at s = 4); the vehicles are split evenly between the two classes.  Every case is one
+s = 2, 2643 at s = 4); the vehicles are split evenly between the two classes, and each may hold
+65535 mission items (a few vehicles get thousands of points, more than ArduSub's 655; the
+preflight would refuse them otherwise).  Every case is one
 whole ``missionplan.plan`` (then ``Plan.write`` with its maps) in a fresh Python process, after a
 warm-up plan that loads numba's compiled kernels, so the peak memory is that case's own.
 
@@ -18,7 +20,9 @@ Stages, each timed inside the real run (the functions are wrapped, not called a 
 Memory per stage is the peak resident set sampled every 5 ms while the stage runs, less the
 resident set when the plan began (imports and kernels loaded): what the stage itself holds.
 The fitted exponent of a stage is the slope of a least-squares line through log(value) against
-log(points) (or log(vehicles)): 1 is linear, 2 quadratic.
+log(points) (or log(vehicles)): 1 is linear, 2 quadratic.  The machine may be shared: the load
+average at each case's start and end is printed beside it, and "CPU s" is the process's CPU time
+(the wall time a loaded machine stretches).
 
     python benchmarks/plan_growth.py [--points 200 500 1000 2000 5000 10000]
         [--vehicles 2 4 10 25 50 100] [--vehicle-points 1000]
@@ -115,7 +119,7 @@ class RssSampler:
 
     def peak(self, intervals) -> int:
         best = 0
-        for t0, t1 in intervals:
+        for t0, t1, *_ in intervals:
             inside = [r for t, r in self.samples if t0 <= t <= t1]
             before = [r for t, r in self.samples if t <= t0]
             best = max([best, *inside, *(before[-1:])])
@@ -126,11 +130,11 @@ def _wrap(module, name: str, intervals: list):
     real = getattr(module, name)
 
     def timed(*a, **k):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             return real(*a, **k)
         finally:
-            intervals.append((t0, time.perf_counter()))
+            intervals.append((t0, time.perf_counter(), c0, time.process_time()))
 
     setattr(module, name, timed)
 
@@ -138,9 +142,9 @@ def _wrap(module, name: str, intervals: list):
 def _minus(outer: list, inner: list) -> list:
     """The parts of the ``outer`` intervals not covered by any ``inner`` one."""
     out = []
-    for a, b in outer:
+    for a, b, *_ in outer:
         cur = a
-        for c, d in sorted(inner):
+        for c, d, *_ in sorted(inner):
             if d <= cur or c >= b:
                 continue
             if c > cur:
@@ -175,11 +179,11 @@ def run_case(points: int, vehicles: int, generations, population, time_limit_s, 
     load0 = os.getloadavg()[0]
     with RssSampler() as rss, tempfile.TemporaryDirectory(prefix="plan_growth.") as tmp:
         base = rss.rss()
-        t_plan = time.perf_counter()
+        t_plan, c_plan = time.perf_counter(), time.process_time()
         result = plan(sc, quiet=True)
-        t_write = time.perf_counter()
+        t_write, c_write = time.perf_counter(), time.process_time()
         result.write(Path(tmp) / "out", plots=plots)
-        t_end = time.perf_counter()
+        t_end, c_end = time.perf_counter(), time.process_time()
     intervals = {
         "layout": _minus(spans["make_layout"], spans["coverage"]),
         "coverage": spans["coverage"],
@@ -188,12 +192,19 @@ def run_case(points: int, vehicles: int, generations, population, time_limit_s, 
         "missions": [(spans["route"][-1][1], t_write)],
         "write": [(t_write, t_end)],
     }
-    seconds = {k: sum(b - a for a, b in v) for k, v in intervals.items()}
+    seconds = {k: sum(iv[1] - iv[0] for iv in v) for k, v in intervals.items()}
+
+    def cpu(name):
+        return sum(c1 - c0 for _, _, c0, c1 in spans[name])
+
+    cpu_s = {"layout": cpu("make_layout") - cpu("coverage"), "coverage": cpu("coverage"), "costs": cpu("costs"),
+             "routing": cpu("route") - cpu("costs"), "missions": c_write - spans["route"][-1][3],
+             "write": c_end - c_write}
     mb = {k: max(0.0, (rss.peak(v) - base) / 2**20) for k, v in intervals.items()}
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return {
         "points": len(result.layout.points), "vehicles": len(result.vehicles), "seconds": seconds, "mb": mb,
-        "plan_s": t_end - t_plan, "peak_rss_mb": usage.ru_maxrss / 1024.0, "base_mb": base / 2**20,
+        "cpu": cpu_s, "plan_s": t_end - t_plan, "plan_cpu_s": c_end - c_plan, "peak_rss_mb": usage.ru_maxrss / 1024.0, "base_mb": base / 2**20,
         "cpu_s": usage.ru_utime + usage.ru_stime, "load": [load0, os.getloadavg()[0]],
         "verified": bool(result.layout.coverage.verified), "longest_nmi": result.longest_path_nmi,
     }
@@ -225,13 +236,13 @@ def exponent(xs, ys) -> float:
 
 def print_table(title: str, key: str, rows: list[dict]) -> dict:
     print(f"\n{title}")
-    head = ("| points | vehicles | " + " | ".join(f"{s} s" for s in STAGES) + " | whole s | "
+    head = ("| points | vehicles | " + " | ".join(f"{s} s" for s in STAGES) + " | whole s | CPU s | "
             + " | ".join(f"{s} MB" for s in STAGES) + " | peak RSS MB | load |")
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
     for r in rows:
         print(f"| {r['points']} | {r['vehicles']} | "
-              + " | ".join(f"{r['seconds'][s]:.2f}" for s in STAGES) + f" | {r['plan_s']:.1f} | "
+              + " | ".join(f"{r['seconds'][s]:.2f}" for s in STAGES) + f" | {r['plan_s']:.1f} | {r['plan_cpu_s']:.1f} | "
               + " | ".join(f"{r['mb'][s]:.0f}" for s in STAGES)
               + f" | {r['peak_rss_mb']:.0f} | {r['load'][0]:.1f}-{r['load'][1]:.1f} |")
     xs = [r[key] for r in rows]
@@ -240,7 +251,7 @@ def print_table(title: str, key: str, rows: list[dict]) -> dict:
     fits["whole"] = (exponent(xs, [r["plan_s"] for r in rows]), exponent(xs, [r["peak_rss_mb"] - r["base_mb"] for r in rows]))
     print(f"| exponent vs {key} | | " + " | ".join(
         "–" if math.isnan(fits[s][0]) else f"{fits[s][0]:.2f}" for s in STAGES) + " | "
-        + ("–" if math.isnan(fits["whole"][0]) else f"{fits['whole'][0]:.2f}") + " | " + " | ".join(
+        + ("–" if math.isnan(fits["whole"][0]) else f"{fits['whole'][0]:.2f}") + " | | " + " | ".join(
         "–" if math.isnan(fits[s][1]) else f"{fits[s][1]:.2f}" for s in STAGES) + " | "
         + ("–" if math.isnan(fits["whole"][1]) else f"{fits['whole'][1]:.2f}") + " | |")
     return fits
@@ -325,12 +336,13 @@ def main(argv=None) -> int:
         lay = child(TARGET_LAYOUT_POINTS, 4, args, generations=None, population=None, time_limit_s=args.time_limit)
         lay_s = lay["seconds"]["layout"] + lay["seconds"]["coverage"]
         ok = lay_s <= TARGET_LAYOUT_S
-        print(f"  layout of {lay['points']} points with its coverage proof: {lay_s:.1f} s "
+        lay_cpu = lay["cpu"]["layout"] + lay["cpu"]["coverage"]
+        print(f"  layout of {lay['points']} points with its coverage proof: {lay_s:.1f} s ({lay_cpu:.1f} s CPU) "
               f"(target {TARGET_LAYOUT_S:g} s: {'met' if ok else 'MISSED'}; load {lay['load'][0]:.1f}-{lay['load'][1]:.1f})")
         missed += [] if ok else ["layout"]
         whole = child(TARGET_PLAN_POINTS, 4, args, generations=None, population=None, time_limit_s=args.time_limit)
         ok = whole["plan_s"] <= TARGET_PLAN_S and whole["peak_rss_mb"] <= TARGET_PLAN_MB
-        print(f"  whole plan of {whole['points']} points: {whole['plan_s']:.1f} s, peak RSS {whole['peak_rss_mb']:.0f} MB "
+        print(f"  whole plan of {whole['points']} points: {whole['plan_s']:.1f} s ({whole['plan_cpu_s']:.1f} s CPU), peak RSS {whole['peak_rss_mb']:.0f} MB "
               f"(targets {TARGET_PLAN_S:g} s, {TARGET_PLAN_MB:g} MB: {'met' if ok else 'MISSED'}; "
               f"load {whole['load'][0]:.1f}-{whole['load'][1]:.1f}); stages: "
               + ", ".join(f"{s} {whole['seconds'][s]:.1f} s / {whole['mb'][s]:.0f} MB" for s in STAGES))
