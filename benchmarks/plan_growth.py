@@ -246,14 +246,25 @@ def print_table(title: str, key: str, rows: list[dict]) -> dict:
               + " | ".join(f"{r['mb'][s]:.0f}" for s in STAGES)
               + f" | {r['peak_rss_mb']:.0f} | {r['load'][0]:.1f}-{r['load'][1]:.1f} |")
     xs = [r[key] for r in rows]
-    fits = {s: (exponent(xs, [r["seconds"][s] for r in rows]), exponent(xs, [r["mb"][s] for r in rows]))
-            for s in STAGES}
-    fits["whole"] = (exponent(xs, [r["plan_s"] for r in rows]), exponent(xs, [r["peak_rss_mb"] - r["base_mb"] for r in rows]))
-    print(f"| exponent vs {key} | | " + " | ".join(
-        "–" if math.isnan(fits[s][0]) else f"{fits[s][0]:.2f}" for s in STAGES) + " | "
-        + ("–" if math.isnan(fits["whole"][0]) else f"{fits['whole'][0]:.2f}") + " | | " + " | ".join(
-        "–" if math.isnan(fits[s][1]) else f"{fits[s][1]:.2f}" for s in STAGES) + " | "
-        + ("–" if math.isnan(fits["whole"][1]) else f"{fits['whole'][1]:.2f}") + " | |")
+
+    def fit(values) -> float:
+        return exponent(xs, values)
+
+    fits = {s: {"wall": fit([r["seconds"][s] for r in rows]), "cpu": fit([r["cpu"][s] for r in rows]),
+                "mb": fit([r["mb"][s] for r in rows])} for s in STAGES}
+    fits["whole"] = {"wall": fit([r["plan_s"] for r in rows]), "cpu": fit([r["plan_cpu_s"] for r in rows]),
+                     "mb": fit([r["peak_rss_mb"] - r["base_mb"] for r in rows])}
+
+    def cell(v: float) -> str:
+        return "–" if math.isnan(v) else f"{v:.2f}"
+
+    print(f"| exponent vs {key} (wall, memory) | | " + " | ".join(cell(fits[s]["wall"]) for s in STAGES)
+          + f" | {cell(fits['whole']['wall'])} | | " + " | ".join(cell(fits[s]["mb"]) for s in STAGES)
+          + f" | {cell(fits['whole']['mb'])} | |")
+    print(f"| exponent vs {key} (CPU) | | " + " | ".join(cell(fits[s]["cpu"]) for s in STAGES)
+          + f" | | {cell(fits['whole']['cpu'])} | " + " | " * len(STAGES) + " | |")
+    print("CPU seconds per stage: " + "; ".join(
+        f"{r['points']}x{r['vehicles']}: " + " ".join(f"{r['cpu'][s]:.1f}" for s in STAGES) for r in rows))
     return fits
 
 
@@ -270,16 +281,22 @@ def plot(path: Path, sweeps: list[tuple[str, str, list[dict], dict]]) -> None:
             ax = axes[row][col]
             for i, s in enumerate(STAGES):
                 ys = [max(r[what][s], 1e-3) for r in rows]
-                slope = fits[s][row]
+                slope = fits[s]["wall" if row == 0 else "mb"]
                 label = f"{s} ({'–' if math.isnan(slope) else f'{slope:.2f}'})"
                 ax.plot(xs, ys, "o-", color=f"C{i}", label=label)
+                if row == 0:  # CPU seconds dashed: what a loaded machine does not stretch
+                    cpu = [max(r["cpu"][s], 1e-3) for r in rows]
+                    slope = fits[s]["cpu"]
+                    ax.plot(xs, cpu, "x--", color=f"C{i}", alpha=0.6,
+                            label=f"{s} CPU ({'–' if math.isnan(slope) else f'{slope:.2f}'})")
             ax.set_xscale("log")
             ax.set_yscale("log")
+            ax.xaxis.set_minor_formatter(plt.NullFormatter())
             ax.set_xlabel(key)
-            ax.set_ylabel(f"{'time' if row == 0 else 'memory held'} ({unit})")
+            ax.set_ylabel("wall (solid) and CPU (dashed) seconds" if row == 0 else f"memory held ({unit})")
             ax.set_title(f"{title}: {'time' if row == 0 else 'peak memory'} per stage (fitted exponent)")
             ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=7, ncol=2 if row == 0 else 1)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
