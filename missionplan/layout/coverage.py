@@ -151,9 +151,15 @@ def clipped_cells(points: np.ndarray, water, grow: float = 0.0) -> np.ndarray:
 def cell_radii(points: np.ndarray, cells) -> np.ndarray:
     """Distance from each point to the farthest vertex of its clipped cell (0 for an empty cell)."""
     xy, idx = shapely.get_coordinates(cells, return_index=True)
+    return vertex_radii(points, xy, idx)
+
+
+def vertex_radii(points: np.ndarray, xy: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """:func:`cell_radii` from the cells' vertices ``xy`` and their cell ``index``
+    (``shapely.get_coordinates(cells, return_index=True)``)."""
     rad = np.zeros(len(points))
     if len(xy):
-        np.maximum.at(rad, idx, np.hypot(*(xy - points[idx]).T))
+        np.maximum.at(rad, index, np.hypot(*(xy - points[index]).T))
     return rad
 
 
@@ -176,8 +182,8 @@ def uncovered_geometry(geom, points: np.ndarray, radius: float):
     if len(points) == 0:
         return geom
     pts = unique_points(points)
-    discs = shapely.buffer(shapely.points(pts), radius, quad_segs=DISC_QUAD_SEGS)
     if len(pts) < VORONOI_MIN_POINTS:
+        discs = shapely.buffer(shapely.points(pts), radius, quad_segs=DISC_QUAD_SEGS)
         return shapely.difference(geom, shapely.union_all(discs))
     cells = clipped_cells(pts, geom, grow=CELL_GROW_NMI)
     inner = radius * np.cos(np.pi / (4 * DISC_QUAD_SEGS))
@@ -186,14 +192,27 @@ def uncovered_geometry(geom, points: np.ndarray, radius: float):
     parts = [g for g in shapely.get_parts(rest) if g.geom_type in ("Polygon", "MultiPolygon") and not g.is_empty]
     if not parts:
         return shapely.Polygon()
-    tree = shapely.STRtree(discs)
+    # Only the discs that reach what is left are drawn; the tree files each disc by its exact
+    # bounding box (a disc's vertices are its centre plus the same offsets wherever it is).
+    tree = shapely.STRtree(disc_boxes(pts, radius))
     out = []
     for part in parts:
         near = tree.query(part)
-        left = shapely.difference(part, shapely.union_all(discs[near])) if len(near) else part
+        discs = shapely.buffer(shapely.points(pts[near]), radius, quad_segs=DISC_QUAD_SEGS)
+        left = shapely.difference(part, shapely.union_all(discs)) if len(near) else part
         if not left.is_empty:
             out.append(left)
     return shapely.union_all(out) if out else shapely.Polygon()
+
+
+def disc_boxes(points: np.ndarray, radius: float) -> np.ndarray:
+    """The bounding boxes of the discs ``uncovered_geometry`` draws around ``points``, without
+    drawing them: GEOS places a buffered point's vertices at the centre plus ``radius`` times the
+    cosine and sine of fixed angles, so every disc's box is the centre plus the box of one disc
+    drawn at the origin."""
+    lo_x, lo_y, hi_x, hi_y = shapely.bounds(shapely.buffer(shapely.Point(0.0, 0.0), radius, quad_segs=DISC_QUAD_SEGS))
+    x, y = points[:, 0], points[:, 1]
+    return shapely.box(x + lo_x, y + lo_y, x + hi_x, y + hi_y)
 
 
 def significant_pieces(residual, water_area: float) -> list:

@@ -24,7 +24,8 @@ import numpy as np
 import shapely
 
 from .common import snap_into
-from .coverage import cell_radii, clipped_cells, unique_points
+from ._cells import enclosing_circles
+from .coverage import cell_radii, clipped_cells, unique_points, vertex_radii  # noqa: F401  (cell_radii: re-exported)
 
 TIGHTEN_ITERATIONS = 200  # a clipped lattice's edge gaps close in about 40; a point fewer can take 180
 OVER_RELAXATION = 1.8  # each point moves this many times the way to its cell's centre
@@ -73,14 +74,15 @@ def tighten(points: np.ndarray, water, place, radius: float,
         if empty.any():
             pts, cells = pts[~empty], cells[~empty]
             continue
-        excess.append(cell_radii(pts, cells).max() - radius)
+        xy, index = shapely.get_coordinates(cells, return_index=True)
+        excess.append(vertex_radii(pts, xy, index).max() - radius)
         if excess[-1] <= 0.0:
             return pts
         if len(excess) > PACE_WINDOW:
             pace = (excess[-1 - PACE_WINDOW] - excess[-1]) / PACE_WINDOW
             if pace <= 0.0 or excess[-1] / pace > left:
                 return None
-        centres = shapely.get_coordinates(shapely.centroid(shapely.minimum_bounding_circle(cells)))
+        centres = enclosing_circles(xy, index, len(pts))[:, :2]
         # Over-relaxed: past the centre, which the neighbours' moves would otherwise make it chase
         pts = _unique(snap_into(place, pts + OVER_RELAXATION * (centres - pts)))
     return None

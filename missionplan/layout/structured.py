@@ -74,6 +74,11 @@ COARSE_GRID = 1.0  # nmi: sample grid on which candidates are ranked
 # critical spacing three discs meet in a single point, and rounding then leaves slivers.
 LATTICE_SLACK = 0.002
 TIGHTEN_STARTS = 3  # fewest points: clipped lattices handed to the minimax iteration
+# Larger lattices are not handed to it: the whole lattice must relax at once, which takes more
+# rounds the more points there are, each round costing every point's Voronoi cell.  On the
+# irregular area with the radii divided by 3 and 4, pieces of 352-526 points closed their gaps,
+# and every start on pieces of 919-926 points gave up (38-82 rounds, about 60 000 point-rounds each).
+MINIMAX_MAX_POINTS = 700
 
 
 @dataclass(frozen=True)
@@ -364,7 +369,7 @@ def _tightened(screened: list, fine: Samples, domain: ClassDomain, grid_nmi: flo
     starts = sorted(screened, key=lambda item: len(item[2]))[:TIGHTEN_STARTS]
     work = Work()
     for _, family, pts, angle, k, meta in starts:
-        if len(pts) >= fewest:
+        if len(pts) >= fewest or len(pts) > MINIMAX_MAX_POINTS:
             continue
         moved = tighten(pts, domain.water, domain.place, rd, work=work)
         if moved is None:

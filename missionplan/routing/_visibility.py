@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import boolean, float64, int32, int64, void
+from numba import boolean, float64, int16, int64, void
 from numba.types import Tuple, UniTuple
 
 from .jit import KernelSet, prepare_kernels
@@ -40,7 +40,7 @@ TARGET_EDGES_PER_CELL = 2.0
 KERNELS = KernelSet("visibility", about_s=15)
 i8, f8, b1 = int64, float64, boolean
 I1, F1, F2, B1 = int64[::1], float64[::1], float64[:, ::1], boolean[::1]
-B2, J2 = boolean[:, ::1], int32[:, ::1]
+B2, H2 = boolean[:, ::1], int16[:, ::1]
 # The grid's arguments, as EdgeGrid.args() gives them.
 GRID = (F1, F1, F1, F1, I1, B1, f8, f8, f8, i8, i8, I1, I1)
 
@@ -253,30 +253,35 @@ def corner_pairs(cx, cy, arms, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell,
     return a, b, d
 
 
-@KERNELS.kernel(void(I1, I1, F2, J2, i8, I1, I1, F1, F2, J2))
-def detour_costs(bi, bj, reach, pred, v, indptr, idx, dist, cost, last):
-    """For each blocked pair (i, j): the cheapest path i -> corners -> j, written both ways into
+@KERNELS.kernel(void(B2, F2, H2, I1, I1, F1, F2, H2))
+def detour_costs(blocked, reach, pred, indptr, idx, dist, cost, last):
+    """For each blocked pair i < j: the cheapest path i -> corners -> j, written both ways into
     ``cost``; ``last[i, j]`` is the corner before j, ``last[j, i]`` the first corner after i
-    (found by walking ``pred``, node i's shortest-path predecessors, back from there)."""
-    for t in range(len(bi)):
-        i, j = bi[t], bj[t]
-        best = np.inf
-        bw = -1
-        for s in range(indptr[j], indptr[j + 1]):
-            w = idx[s]
-            c = reach[i, w] + dist[s]
-            if c < best:
-                best = c
-                bw = w
-        cost[i, j] = best
-        cost[j, i] = best
-        last[i, j] = bw
-        u = bw
-        for _ in range(v):
-            if u < 0:
-                break
-            p = pred[i, u]
-            if p == v + i or p < 0:
-                break
-            u = p
-        last[j, i] = u
+    (found by walking ``pred``, node i's shortest-path predecessors over the corners, back from
+    there: a predecessor below 0 is node i itself, or no path)."""
+    n = blocked.shape[0]
+    v = reach.shape[1]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if not blocked[i, j]:
+                continue
+            best = np.inf
+            bw = -1
+            for s in range(indptr[j], indptr[j + 1]):
+                w = idx[s]
+                c = reach[i, w] + dist[s]
+                if c < best:
+                    best = c
+                    bw = w
+            cost[i, j] = best
+            cost[j, i] = best
+            last[i, j] = bw
+            u = bw
+            for _ in range(v):
+                if u < 0:
+                    break
+                p = pred[i, u]
+                if p < 0:
+                    break
+                u = p
+            last[j, i] = u

@@ -8,12 +8,19 @@ Two modes:
   obstacles (a visibility graph).  Built with compiled kernels (:mod:`._visibility`: the
   obstacle edges filed in a grid, each segment testing only the cells it crosses, legs not
   tangent at their corners left out): which point pairs see each other, which points see
-  which corners, all-pairs corner distances (scipy), then a min-plus combination
-  ``min_{u,w} d(i,u) + D(u,w) + d(w,j)`` for the blocked pairs only.
+  which corners, Dijkstra from every node over the corners (scipy), then for the blocked pairs
+  only ``min_w reach(i, w) + d(w, j)`` over the corners w that node j sees.
 * ``penalty`` (the paper, eq. 9): ``alpha * d`` for a leg that crosses an inflated obstacle,
   ``d`` otherwise; the vehicle flies the straight leg.
 
 Nodes are the points followed by the distinct vehicle starts.
+
+Memory, for N nodes and V corners: the (N, N) float64 costs the router reads, the (N, N) bool
+``straight`` and, in visibility mode, an (N, N) int16 table of each detour's last corner and the
+(N, V) int16 predecessors of node i's shortest paths (11 bytes a node pair in all; the penalty
+mode keeps the lengths too).  Building adds only the (N, V) Dijkstra distances and blocks of
+``BLOCK_PAIRS``: distances go a block of rows at a time, Dijkstra a block of nodes at a time,
+and the detours overwrite the blocked pairs' distances in place.
 
 A point closer to an obstacle than the margin (inside its inflated shape) would otherwise see
 nothing; legs that touch such a point are tested against that obstacle un-inflated.
@@ -42,9 +49,18 @@ ON_EDGE_NMI = 1e-7
 # The visibility graph holds a (V, V) table of corner pairs and an (N, V) one of node-corner legs:
 # more corners than this is a coastline drawn too finely for routing (simplify the chart).
 MAX_CORNERS = 20_000
-# Dijkstra from every node keeps (N, V + N) distances (float64) and predecessors (int32): 12 bytes
-# a pair, so this many node-corner pairs is about 2.4 GB.
+# Dijkstra from every node keeps (N, V) distances (float64, while building) and predecessors
+# (int16): 10 bytes a pair, so this many node-corner pairs is about 2 GB.
 MAX_NODE_CORNER_PAIRS = 200_000_000
+# Corner ids (and the codes below) fit in int16, as MAX_CORNERS does: the (N, N) table of each
+# detour's last corner and the (N, V) predecessors take 2 bytes an entry.
+CORNER_ID = np.int16
+assert MAX_CORNERS < np.iinfo(CORNER_ID).max
+# Distances and Dijkstra runs go this many pairs (or node-corner entries) at a time, so building
+# holds no (N, N, 2) differences and no (N, V + N) Dijkstra tables, only blocks of them.
+BLOCK_PAIRS = 1 << 20
+# Predecessor codes besides corner ids: the path's own start node, and no path.
+FROM_NODE, NO_PATH = -2, -1
 # The inflated shape approximates round joins by chords; enlarge it so chords keep the margin.
 # GEOS splits an arc into round(angle / quantum) equal chords (quantum = 90 deg / QUAD_SEGS), so
 # a chord spans up to 1.5 quanta and its midpoint lies at cos(0.75 quantum) of the radius.
@@ -206,12 +222,12 @@ class CostMatrix:
 
     xy: np.ndarray  # (N, 2)
     cost: np.ndarray  # (N, N) what the optimiser minimises
-    length: np.ndarray  # (N, N) geometric length of the leg flown
+    length: np.ndarray  # (N, N) geometric length of the leg flown (the same array as cost, but in penalty mode)
     n_points: int
     straight: np.ndarray  # (N, N) bool: the straight leg keeps clear of the (inflated) obstacles
     corners: np.ndarray  # (V, 2)
-    _last_corner: np.ndarray | None  # (N, N) int32: corner before j on the path i->j, -1 if straight
-    _pred: np.ndarray | None  # (N, V + N) int32: predecessor of each corner on the shortest paths from node i
+    _last_corner: np.ndarray | None  # (N, N) CORNER_ID: corner before j on the path i->j, -1 if straight or none
+    _pred: np.ndarray | None  # (N, V) CORNER_ID: predecessor of each corner on node i's shortest paths (FROM_NODE: i)
 
     def leg(self, i: int, j: int) -> np.ndarray:
         """The detour corners (k, 2) flown between node i and node j (empty if straight)."""
@@ -224,7 +240,7 @@ class CostMatrix:
         chain = [w]
         for _ in range(v):  # a shortest path visits each corner once at most
             prev = int(self._pred[i, chain[-1]])
-            if prev == v + i:  # back at node i
+            if prev == FROM_NODE:  # back at node i
                 return self.corners[chain[::-1]]
             if prev < 0 or prev >= v:  # cannot happen for a finite cost; keep the path honest if it does
                 break
@@ -264,7 +280,7 @@ def build_cost_matrix(
             what = f"point {i}" if i < n_points else f"start {tuple(xy[i])}"
             raise UserInputError(f"{what} at ({xy[i, 0]:g}, {xy[i, 1]:g}) lies outside the sea area", key="points")
         obstacles = with_area_outside(obstacles, area, margin_nmi)
-    euclid = np.sqrt(((xy[:, None, :] - xy[None, :, :]) ** 2).sum(axis=2))
+    euclid = distances(xy)
     obs = prepare_obstacles(obstacles, margin_nmi)
     if obs.empty:
         return CostMatrix(xy, euclid, euclid, n_points, np.ones((n, n), dtype=bool), np.zeros((0, 2)), None, None)
@@ -283,10 +299,10 @@ def build_cost_matrix(
     grid = edge_grid(obs, xy, corners)
     args = grid.args()
     blocked = V.pairs_blocked(xy[:, 0].copy(), xy[:, 1].copy(), shape, *args)
-    straight = ~blocked
     if mode == "penalty":
-        cost = np.where(blocked, alpha * euclid, euclid)
-        return CostMatrix(xy, cost, euclid, n_points, straight, np.zeros((0, 2)), None, None)
+        cost = euclid.copy()
+        np.multiply(cost, alpha, out=cost, where=blocked)
+        return CostMatrix(xy, cost, euclid, n_points, np.logical_not(blocked, out=blocked), np.zeros((0, 2)), None, None)
     if mode != "visibility":
         raise UserInputError(f"unknown cost mode {mode!r}", key="cost_mode")
 
@@ -302,15 +318,50 @@ def build_cost_matrix(
     rows = np.concatenate([a, b, node_of])
     cols = np.concatenate([b, a, idx])
     graph = coo_matrix((np.concatenate([d, d, dist]), (rows, cols)), shape=(v + n, v + n)).tocsr()
-    reach, pred = shortest_path(graph, method="D", directed=True, indices=np.arange(v, v + n), return_predecessors=True)
-    reach = np.ascontiguousarray(reach[:, :v])
+    reach, pred = _reach_corners(graph, v, n)
 
-    cost = euclid.copy()
-    last = np.full((n, n), -1, dtype=np.int32)
-    bi, bj = np.nonzero(np.triu(blocked, 1))
-    V.detour_costs(bi.astype(np.int64), bj.astype(np.int64), reach, np.ascontiguousarray(pred, dtype=np.int32),
-                   v, indptr, idx, dist, cost, last)
-    return CostMatrix(xy, cost, cost, n_points, straight, corners, last, pred.astype(np.int32))
+    # The detours overwrite the blocked pairs' distances in place: one (N, N) float table in all.
+    cost = euclid
+    last = np.full((n, n), NO_PATH, dtype=CORNER_ID)
+    V.detour_costs(blocked, reach, pred, indptr, idx, dist, cost, last)
+    del reach
+    return CostMatrix(xy, cost, cost, n_points, np.logical_not(blocked, out=blocked), corners, last, pred)
+
+
+def distances(xy: np.ndarray) -> np.ndarray:
+    """(n, n) Euclidean distances, computed a block of rows at a time (no (n, n, 2) differences)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    n = len(xy)
+    out = np.empty((n, n))
+    x, y = xy[:, 0], xy[:, 1]
+    rows = max(1, BLOCK_PAIRS // max(1, n))
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        dx = x[a:b, None] - x[None, :]
+        dy = y[a:b, None] - y[None, :]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        np.sqrt(dx, out=out[a:b])
+    return out
+
+
+def _reach_corners(graph, v: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Dijkstra from every node (graph rows v..v+n-1) over the corners: (n, v) distances and
+    predecessors (a corner, FROM_NODE or NO_PATH), a block of nodes at a time so that the
+    (block, v + n) tables scipy returns stay small."""
+    reach = np.empty((n, v))
+    pred = np.empty((n, v), dtype=CORNER_ID)
+    rows = max(1, BLOCK_PAIRS // max(1, v + n))
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        d, p = shortest_path(graph, method="D", directed=True, indices=np.arange(v + a, v + b),
+                             return_predecessors=True)
+        reach[a:b] = d[:, :v]
+        p = p[:, :v]
+        code = np.where(p >= v, FROM_NODE, np.where(p < 0, NO_PATH, p))
+        pred[a:b] = code
+    return reach, pred
 
 
 def leg_is_clear(a, b, obstacles) -> bool:

@@ -70,8 +70,11 @@ def test_every_leg_clear_and_lengths_add_up(irregular):
     assert np.allclose(cm.cost, cm.cost.T)
 
 
-def test_costs_equal_an_independent_visibility_graph(irregular):
+@pytest.mark.parametrize("block_pairs", [None, 40])  # 40: Dijkstra from one node at a time
+def test_costs_equal_an_independent_visibility_graph(irregular, block_pairs, monkeypatch):
     """Dijkstra over a graph whose edges shapely checks against the inflated obstacles."""
+    if block_pairs is not None:
+        monkeypatch.setattr("missionplan.routing.costs.BLOCK_PAIRS", block_pairs)
     rng = np.random.default_rng(5)
     polys = [o.polygon for o in irregular.obstacles]
     pts = water_points(irregular.water, 25, rng)
