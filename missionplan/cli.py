@@ -12,6 +12,7 @@ import io
 import math
 import os
 import sys
+from dataclasses import replace
 
 from .errors import MissionPlanError, UserInputError
 
@@ -34,12 +35,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from .executors import executor_for
     from .pipeline import check_output_dir, plan
-    from .scenario import load_scenario
+    from .scenario import load_scenario, with_restarts
 
     scenario = load_scenario(args.scenario)
+    if args.restarts is not None:
+        scenario = replace(scenario, planner=with_restarts(scenario.planner, args.restarts))
     check_output_dir(args.output)  # before the planning, not after it
-    result = plan(scenario, seed=args.seed, quiet=args.quiet)
+    with executor_for(args.scheduler) as executor:  # an unreachable scheduler fails here, before the work
+        result = plan(scenario, seed=args.seed, quiet=args.quiet, executor=executor)
     out = result.write(args.output, plots=not args.no_plots, quiet=args.quiet)
     # The results go to stdout with or without --quiet, which silences the progress on stderr only.
     print(f"{'vehicle':<12} {'class':<10} {'points':>6} {'path nmi':>9} {'time h':>7}  files")
@@ -122,6 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="missionplan",
         description="Plan full-coverage search missions for heterogeneous UUV fleets.",
     )
+    from .executors import add_scheduler_argument
+
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("validate", help="check a scenario file and summarise it")
@@ -134,6 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--no-plots", action="store_true", help="skip the maps (plan.png, plan.html, convergence.png)")
+    p.add_argument("--restarts", type=int, default=None, metavar="N",
+                   help="independent starts of the router, the best kept (default: the scenario's planner.restarts, 1)")
+    add_scheduler_argument(p, "the router's starts")
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("layout", help="lay out detection points, prove coverage, write layout.geojson/.png/.html")

@@ -9,6 +9,8 @@ Every error the project raises derives from :class:`MissionPlanError`:
   line and exit with status 2.
 - :class:`CoverageError`, :class:`InfeasiblePlanError`: valid input that no
   plan satisfies.  Exit status 1.
+- :class:`ClusterError`: the Dask scheduler named by ``--scheduler`` cannot be reached, or
+  the cluster was lost during the work (a network failure, as a vehicle link's is).  Exit status 1.
 - :class:`InternalError`: a stage was handed what the stage before it must
   never produce, or a library the project drives failed.  Exit status 1.
 
@@ -68,6 +70,10 @@ class CoverageError(MissionPlanError):
 
 class InfeasiblePlanError(MissionPlanError):
     """No plan satisfies the constraints (for example a vehicle's endurance)."""
+
+
+class ClusterError(MissionPlanError):
+    """The Dask scheduler cannot be reached, or the cluster went away during the work."""
 
 
 class InternalError(MissionPlanError):

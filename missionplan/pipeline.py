@@ -229,8 +229,11 @@ def plan(
     seed: int | None = None,
     quiet: bool = True,
     progress: Callable[[int, int, str], None] | None = None,
+    executor=None,
 ) -> Plan:
-    """Runs layout -> routing -> missions.  ``seed`` overrides the scenario's seed.
+    """Runs layout -> routing -> missions.  ``seed`` overrides the scenario's seed.  ``executor``
+    (any ``concurrent.futures``-like executor, Dask's ``Client.get_executor()`` too) runs the
+    router's starts of its sub-problems; without one, several starts run on local processes.
 
     First the preflight (:mod:`missionplan.preflight`) sizes the plan and refuses one the planner or
     the vehicles cannot take; a simplified polygon or geofence is reported on stderr and in ``notes``.
@@ -275,7 +278,7 @@ def plan(
             bar.update(done, text)
 
     t = time.perf_counter()
-    routing = route_scenario(scenario, layout, seed=seed, progress=progress)
+    routing = route_scenario(scenario, layout, seed=seed, progress=progress, executor=executor)
     seconds["routing"] = time.perf_counter() - t
 
     t = time.perf_counter()

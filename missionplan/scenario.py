@@ -562,6 +562,9 @@ class PlannerParams:
     coverage_grid_nmi: float = 0.25
     min_coverage: float = 1.0
     time_limit_s: float | None = None
+    # Independent starts of the router (seeds derived from the plan's seed); each sub-problem keeps
+    # its best.  Several run on local processes, or on a Dask cluster (missionplan.executors).
+    restarts: int = 1
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -576,7 +579,7 @@ class PlannerParams:
                                     key=f"planner.{name}")
         # Upper limits keep a typo (an extra zero or six) from exhausting memory later in the planner.
         for name, most in (("poisson_candidates", 1000), ("voronoi_fill_max_iterations", 10**7),
-                           ("population", 100_000), ("generations", 10**7)):
+                           ("population", 100_000), ("generations", 10**7), ("restarts", 1000)):
             v = getattr(self, name)
             if not _is_int(v) or not 1 <= v <= most:
                 raise ScenarioError(f"must be an integer in [1, {most}], got {v!r}", key=f"planner.{name}")
@@ -604,6 +607,14 @@ class PlannerParams:
             _positive(self.time_limit_s, "planner.time_limit_s")
         if not isinstance(self.local_search, bool):
             raise ScenarioError(f"must be true or false, got {self.local_search!r}", key="planner.local_search")
+
+
+def with_restarts(params: PlannerParams, restarts: int, key: str = "--restarts") -> PlannerParams:
+    """``params`` with ``restarts`` starts (a command-line override, refused under its own name)."""
+    try:
+        return replace(params, restarts=restarts)
+    except ScenarioError as exc:
+        raise ScenarioError(exc.problem, key=key) from None
 
 
 def _check_reach(geom, key: str) -> None:
@@ -1235,7 +1246,7 @@ _PLANNER_KINDS = {
     "penalty_alpha": float, "population": int, "generations": int,
     "crossover_probability": float, "mutation_probability": float, "elite": int,
     "local_search": bool, "layout_spacing": float, "safety_margin_nmi": float,
-    "coverage_grid_nmi": float, "min_coverage": float, "time_limit_s": float,
+    "coverage_grid_nmi": float, "min_coverage": float, "time_limit_s": float, "restarts": int,
 }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from ..executors import add_scheduler_argument, executor_for
 from .instances import SELECTIONS, BenchInputError
 
 
@@ -28,6 +29,7 @@ def add_parser(sub) -> None:
     p.add_argument("--population", type=int, default=None, help="override the GA population (quick looks only)")
     p.add_argument("--generations", type=int, default=None, help="override the GA generations (quick looks only)")
     p.add_argument("--no-figures", action="store_true", help="skip the maps and convergence curves")
+    add_scheduler_argument(p, "the cases")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_bench)
@@ -62,8 +64,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     prepare_routing(report=None if args.quiet else note)
     bar = Progress("bench", total, quiet=args.quiet, interval=0.0)
-    results = run_bench(instances, args.runs, jobs=args.jobs, seed=args.seed, planner_overrides=overrides,
-                        progress=lambda done, n, text: bar.update(done, text))
+    with executor_for(args.scheduler) as executor:  # None: local processes (--jobs)
+        results = run_bench(instances, args.runs, executor, jobs=args.jobs, seed=args.seed,
+                            planner_overrides=overrides, progress=lambda done, n, text: bar.update(done, text))
     out = write_results(results, args.output, figures=not args.no_figures)
     for f in results.failures:
         note(f"bench: {f.case.key} failed: {f.error}")

@@ -11,12 +11,12 @@ caller's: run_bench never shuts it down.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import multiprocessing
 import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping
 
+from ..executors import local_process_pool
 from .cases import BenchCase, CaseResult, run_case
 from .instances import BenchInputError, BenchInstance, bench_instances
 
@@ -104,11 +104,8 @@ def run_bench(
 
     own_pool = None
     if executor is None and (jobs or os.cpu_count() or 1) > 1 and total > 1:
-        workers = min(jobs or os.cpu_count() or 1, total)
-        # "spawn": fresh interpreters, no forked copies of numba's or BLAS's threads.
-        own_pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-        executor = own_pool
-        described = f"ProcessPoolExecutor({workers})"
+        own_pool = executor = local_process_pool(total, jobs)
+        described = f"ProcessPoolExecutor({own_pool._max_workers})"
     elif executor is None:
         described = "in-process"
     else:

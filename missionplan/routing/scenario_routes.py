@@ -47,6 +47,9 @@ def problem_for_scenario(scenario: Scenario, layout) -> RoutingProblem:
     )
 
 
-def route_scenario(scenario: Scenario, layout, *, seed: int | None = None, progress: Progress = None) -> RoutingResult:
+def route_scenario(scenario: Scenario, layout, *, seed: int | None = None, progress: Progress = None,
+                   executor=None) -> RoutingResult:
+    """``executor``: where the starts of the sub-problems run (see :func:`solve_routes`)."""
     problem = problem_for_scenario(scenario, layout)
-    return solve_routes(problem, scenario.planner, seed=scenario.seed if seed is None else seed, progress=progress)
+    return solve_routes(problem, scenario.planner, seed=scenario.seed if seed is None else seed, progress=progress,
+                        executor=executor)

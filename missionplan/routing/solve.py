@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -30,7 +31,9 @@ from . import _search_kernels as S
 from . import _visibility as V
 from .costs import CostMatrix, build_cost_matrix
 from .decompose import connected_kmeans
+from ..executors import local_process_pool, results_in_order
 from .jit import CompileStats, KernelPreparation, KernelSet, Report, prepare_kernels
+from .parallel import SubOutcome, SubTask, best_per_sub, run_sub_task, task_seed
 from .problem import GAHistory, RouteVehicle, RoutingProblem, RoutingResult, VehicleRoute
 
 Progress = Callable[[int, int, str], None] | None
@@ -412,10 +415,61 @@ def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], u
     return GAHistory(out[0], out[1], out[2], unit, final_search)
 
 
+def _run_tasks(tasks: list[SubTask], subs: list[SubProblem], total: int, executor, deadline,
+               progress: Progress) -> list[SubOutcome]:
+    """Runs every task: here, one after another, for one start (or one task) without an executor,
+    with the progress of each generation and the time left shared out as it goes; else on
+    ``executor`` or, without one, on local processes, with progress as each task ends."""
+    def text(i, phase=""):
+        s = subs[tasks[i].sub]
+        return f"routing {len(s.points)} points, {len(s.vehicles)} vehicle(s)" + (f", {phase}" if phase else "")
+
+    if executor is None and (len(tasks) == 1 or tasks[0].params.restarts == 1 or (os.cpu_count() or 1) == 1):
+        outcomes, done_pts, limit = [], 0, tasks[0].params.time_limit_s
+        for i, task in enumerate(tasks):
+            n = task.D.shape[0]
+
+            def cb(fraction, phase="", _base=done_pts, _n=n, _i=i):
+                if progress is not None:
+                    progress(_base + int(_n * fraction), total * task.params.restarts, text(_i, phase))
+
+            if limit is not None:  # each start has the limit; its sub-problems share it by points as they go
+                if task.sub == 0:
+                    start_deadline = deadline if task.restart == 0 else time.perf_counter() + limit
+                    start_done = 0
+                remaining = max(0.0, start_deadline - time.perf_counter())
+                task = replace(task, budget_s=remaining * n / max(1, total - start_done))
+                start_done += n
+            outcomes.append(run_sub_task(task, cb))
+            done_pts += n
+        return outcomes
+    weight = [t.D.shape[0] for t in tasks]
+    all_pts = sum(weight)
+    done = [0]
+
+    def on_done(i, _outcome):
+        done[0] += weight[i]
+        if progress is not None:
+            progress(done[0], all_pts, text(i, f"start {tasks[i].restart + 1}/{tasks[i].params.restarts} done"))
+
+    if progress is not None:
+        progress(0, all_pts, f"routing: {len(tasks)} starts of {len(subs)} sub-problem(s) on "
+                             f"{'local processes' if executor is None else type(executor).__name__}")
+    if executor is not None:
+        return results_in_order(executor, run_sub_task, tasks, on_done)
+    with local_process_pool(len(tasks)) as pool:
+        return results_in_order(pool, run_sub_task, tasks, on_done)
+
+
 def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *, seed: int = 0,
-                 progress: Progress = None) -> RoutingResult:
+                 progress: Progress = None, executor=None) -> RoutingResult:
     """Plans one route per vehicle that together visit every point once, minimising the longest
-    route (mission time or path length, per ``problem.objective``)."""
+    route (mission time or path length, per ``problem.objective``).
+
+    ``params.restarts`` independent starts of every sub-problem run on ``executor`` (any
+    ``concurrent.futures``-like executor, Dask's ``Client.get_executor()`` too) or, without one,
+    on local processes (one start: in this process); each sub-problem keeps its best start.  The
+    same seed gives the same routes wherever the starts ran."""
     params = params or PlannerParams()
     prepare_routing(params, obstacles=problem.area is not None or bool(problem.obstacles)
                     or any(v.obstacles for v in problem.vehicles))
@@ -444,9 +498,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
         lead = np.array([v.lead_nmi for v in problem.vehicles])
         subs = [c for s in subs for c in _decompose(s, costs[s.vehicles[0]], start_node, lead, rng)]
     total = sum(len(s.points) for s in subs)
-    done_pts = 0
-    orders: dict[int, np.ndarray] = {}
-    hists = []
+    arrays = []  # one copy of each sub-problem's arrays, shared by its starts
     for s in subs:
         pts = s.points
         cm = costs[s.vehicles[0]]
@@ -454,24 +506,20 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
         # a vehicle's lead is a constant on its first leg, whichever point that leg goes to
         lead = np.array([problem.vehicles[v].lead_nmi for v in s.vehicles])
         Ds = np.ascontiguousarray(cm.cost(start_node[list(s.vehicles)], pts) + lead[:, None])
-        inv, dwell, endur = _vehicle_arrays(problem, s.vehicles, problem.objective, style == STYLE_DEFAULT)
-        sub_deadline = None
-        if deadline is not None:
-            remaining = max(0.0, deadline - time.perf_counter())
-            sub_deadline = time.perf_counter() + remaining * len(pts) / max(1, total - done_pts)
-
-        def cb(fraction, phase="", _base=done_pts, _n=len(pts)):
-            if progress is not None:
-                text = f"routing {len(pts)} points, {len(s.vehicles)} vehicle(s)" + (f", {phase}" if phase else "")
-                progress(_base + int(_n * fraction), total, text)
-
-        seq, spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, bool(problem.closed), params, style, rng, sub_deadline, cb,
-                                          share=len(pts) / total)
-        hists.append((hb, hm, hw))
-        bounds = [0, *[int(x) for x in spl], len(pts)]
+        arrays.append((D, Ds, *_vehicle_arrays(problem, s.vehicles, problem.objective, style == STYLE_DEFAULT)))
+    tasks = [SubTask(r, i, *arrays[i], bool(problem.closed), params, style, task_seed(seed, r, i),
+                     None if params.time_limit_s is None else params.time_limit_s * len(s.points) / total,
+                     len(s.points) / total)
+             for r in range(params.restarts) for i, s in enumerate(subs)]
+    outcomes = _run_tasks(tasks, subs, total, executor, deadline, progress)
+    orders: dict[int, np.ndarray] = {}
+    hists = []
+    for i, o in sorted(best_per_sub(outcomes).items()):
+        s = subs[i]
+        hists.append((o.best, o.mean, o.worst))
+        bounds = [0, *[int(x) for x in o.splits], len(s.points)]
         for k, vid in enumerate(s.vehicles):
-            orders[vid] = pts[seq[bounds[k]:bounds[k + 1]]]
-        done_pts += len(pts)
+            orders[vid] = s.points[o.seq[bounds[k]:bounds[k + 1]]]
     routes = tuple(_assemble(problem, costs[i], start_node, i, orders[i]) for i in range(len(problem.vehicles)))
     notes = tuple(f"{r.name}: route of {r.length_nmi + r.lead_nmi:.1f} nmi exceeds its endurance of {r.endurance_nmi:g} nmi"
                   for r in routes if not r.feasible)

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..atomic import check_output_file, write_text_atomic
 from ..errors import UserInputError, read_user_text
+from ..executors import add_scheduler_argument
 from ..limits import MAX_DETECTION_POINTS, MAX_ROUTING_BYTES
 from ..preflight import routing_bytes
 from ..scenario import PlannerParams
@@ -69,8 +70,9 @@ def read_points_csv(path: str | Path) -> np.ndarray:
 
 
 def route_points(points, vehicles: int, *, start=(0.0, 0.0), closed: bool = False, seed: int = 0,
-                 params: PlannerParams | None = None, progress: Progress = None) -> RoutingResult:
-    """Min-max routes for ``vehicles`` identical vehicles from one start over Euclidean distances."""
+                 params: PlannerParams | None = None, progress: Progress = None, executor=None) -> RoutingResult:
+    """Min-max routes for ``vehicles`` identical vehicles from one start over Euclidean distances.
+    ``executor`` runs the starts (``params.restarts``), as in :func:`solve_routes`."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     if isinstance(vehicles, bool) or not isinstance(vehicles, (int, np.integer)) or vehicles < 1:
         raise UserInputError(f"the number of vehicles must be an integer >= 1, got {vehicles!r}", key="vehicles")
@@ -84,7 +86,7 @@ def route_points(points, vehicles: int, *, start=(0.0, 0.0), closed: bool = Fals
                              f"{need / 2**30:.1f} GiB; at most {MAX_ROUTING_BYTES / 2**30:.0f} GiB", key="points")
     fleet = tuple(RouteVehicle(f"v{i + 1}", tuple(start)) for i in range(int(vehicles)))
     problem = RoutingProblem(pts, fleet, (), closed=closed, objective="distance")
-    return solve_routes(problem, params, seed=seed, progress=progress)
+    return solve_routes(problem, params, seed=seed, progress=progress, executor=executor)
 
 
 def result_json(result: RoutingResult, *, start, closed: bool, seed: int) -> str:
@@ -116,6 +118,7 @@ def parse_start(text: str) -> tuple[float, float]:
 
 
 def cmd_route(args) -> int:
+    from ..executors import executor_for
     from ..progress import Progress as Bar
     from ..progress import note
 
@@ -130,6 +133,8 @@ def cmd_route(args) -> int:
         kw["elite"] = min(PlannerParams().elite, args.population - 1)
     if args.time_limit is not None:
         kw["time_limit_s"] = args.time_limit
+    if args.restarts is not None:
+        kw["restarts"] = args.restarts
     try:
         params = replace(PlannerParams(), **kw)
     except UserInputError as exc:
@@ -141,8 +146,9 @@ def cmd_route(args) -> int:
         bar.total = max(1, total)
         bar.update(done, note)
 
-    result = route_points(pts, args.vehicles, start=start, closed=args.closed, seed=args.seed, params=params,
-                          progress=progress)
+    with executor_for(args.scheduler) as executor:
+        result = route_points(pts, args.vehicles, start=start, closed=args.closed, seed=args.seed, params=params,
+                              progress=progress, executor=executor)
     write_text_atomic(args.output, result_json(result, start=start, closed=args.closed, seed=args.seed))
     print(f"{len(pts)} points, {args.vehicles} vehicle(s): longest {result.longest_nmi:.3f}, "
           f"total {result.total_nmi:.3f} in {result.seconds:.1f}s -> {args.output}")  # a result: not for --quiet
@@ -161,6 +167,8 @@ def add_route_parser(sub) -> None:
     p.add_argument("--decomposition", choices=("joint", "kmeans"), default="joint",
                    help="joint: the GA shares the points out (default); kmeans: one cluster per vehicle")
     p.add_argument("--time-limit", type=float, help="stop after this many seconds (results then depend on speed)")
+    p.add_argument("--restarts", type=int, help="independent starts (seeds from --seed), the best kept (default 1)")
+    add_scheduler_argument(p, "the starts")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True, help="output JSON file")
     p.set_defaults(func=cmd_route)
