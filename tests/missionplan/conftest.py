@@ -36,3 +36,15 @@ def archipelago():
     from archipelago import archipelago_plan
 
     return archipelago_plan(radius=0.7)
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """A real distributed.LocalCluster started here: two worker processes of one thread each on
+    127.0.0.1 (no dashboard), and a client on it; both closed at the end of the session."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, timeout=120) as cluster, \
+            distributed.Client(cluster, timeout=120) as client:
+        client.wait_for_workers(2, timeout=120)
+        yield client

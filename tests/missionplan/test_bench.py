@@ -186,17 +186,16 @@ def test_any_executor_gives_the_same_results():
     assert ex["modes"]["paper"]["path_std"][0] == pytest.approx(np.mean(pstd), abs=1e-3)
 
 
-def test_a_dask_cluster_runs_the_bench_as_the_readme_says():
+def test_a_dask_cluster_runs_the_bench_as_the_readme_says(dask_client):
     """`run_bench(..., executor=client.get_executor())` on a real distributed.LocalCluster (two
-    in-process workers): the same cases, the same results as the local run for the same seeds."""
-    distributed = pytest.importorskip("distributed")
+    worker processes): the same cases, the same results as the local run for the same seeds."""
+    import distributed
+
     instances = _one_case_instances()
     inline = run_bench(instances, runs=2, jobs=1, seed=5, planner_overrides=TINY)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
-        workers = set(client.scheduler_info()["workers"])
-        with distributed.get_task_stream(client) as stream:
-            dask = run_bench(instances, runs=2, executor=client.get_executor(), seed=5, planner_overrides=TINY)
+    workers = set(dask_client.scheduler_info()["workers"])
+    with distributed.get_task_stream(dask_client) as stream:
+        dask = run_bench(instances, runs=2, executor=dask_client.get_executor(), seed=5, planner_overrides=TINY)
     tasks = [t for t in stream.data if "run_case" in str(t["key"])]
     assert len(workers) == 2 and len(tasks) == 2 and {t["worker"] for t in tasks} <= workers  # ran on the cluster
     assert dask.workers == "ClientExecutor" and not dask.failures and len(dask.results) == 2
