@@ -290,7 +290,7 @@ def _routing_estimate(pre: Preflight, err) -> Preflight:
     need = routing_bytes(n, v, k, planner.population, max(c.points for c in pre.classes))
     tests = segment_tests(obs, scenario.water, pre.points, v)
     ga_seconds = planner.generations * planner.population * sum(c.points for c in pre.classes) \
-        / limits.GA_GENE_STEPS_PER_SECOND
+        / limits.GA_GENE_STEPS_PER_SECOND * planner.restarts  # CPU of every start, wherever they run
     pre = replace(pre, route_nodes=n, corners=v, obstacle_shapes=k, routing_bytes=need, visibility_tests=tests,
                   ga_seconds=ga_seconds)
     what = (f"{n:,} route nodes and {v:,} corners of {k} inflated obstacle shapes" if v else f"{n:,} route nodes")
@@ -303,7 +303,8 @@ def _routing_estimate(pre: Preflight, err) -> Preflight:
                   "use fewer or simpler obstacles", "obstacles" if scenario.obstacles else "area")
     if planner.time_limit_s is None and ga_seconds > limits.MAX_GA_SECONDS:
         raise err(f"the GA would take about {_duration(ga_seconds)} here ({planner.population} x "
-                  f"{planner.generations} x {pre.points:,} points); at most {_duration(limits.MAX_GA_SECONDS)}: "
+                  f"{planner.generations} x {pre.points:,} points"
+                  f"{f' x {planner.restarts} starts' if planner.restarts > 1 else ''}); at most {_duration(limits.MAX_GA_SECONDS)}: "
                   "set planner.time_limit_s, or fewer generations or a smaller population", "planner.generations")
     return pre
 
