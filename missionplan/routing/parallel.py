@@ -11,7 +11,6 @@ does not depend on where or in what order the tasks ran.  Each sub-problem keeps
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -60,12 +59,13 @@ def task_seed(seed: int, restart: int, sub: int) -> int | tuple[int, int, int]:
 def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None) -> SubOutcome:
     """Solves one task; a fresh worker process loads the compiled kernels first."""
     from . import _kernels as K
-    from .solve import _solve_sub, prepare_routing
+    from . import solve
 
-    prepare_routing(task.params)
+    solve.prepare_routing(task.params)
     rng = np.random.default_rng(task.seed)
-    deadline = None if task.budget_s is None else time.perf_counter() + task.budget_s
-    seq, spl, hb, hm, hw = _solve_sub(task.D, task.Ds, task.inv_speed, task.dwell, task.endurance, task.closed,
+    # on the clock the GA looks at (the solver's: a test may give it its own)
+    deadline = None if task.budget_s is None else solve.time.perf_counter() + task.budget_s
+    seq, spl, hb, hm, hw = solve._solve_sub(task.D, task.Ds, task.inv_speed, task.dwell, task.endurance, task.closed,
                                       task.params, task.style, rng, deadline, progress_cb, share=task.share)
     fk = np.empty(task.Ds.shape[0])
     objective = float(K.evaluate(seq, spl, task.D, task.Ds, task.inv_speed, task.dwell, task.endurance,
