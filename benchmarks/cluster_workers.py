@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 from dataclasses import replace
@@ -64,41 +65,45 @@ def main() -> int:
     ap.add_argument("--points", type=int, default=5000)
     ap.add_argument("--vehicles", type=int, default=8)
     ap.add_argument("--restarts", type=int, default=4, help="starts of the route (default 4)")
-    ap.add_argument("--generations", type=int, default=20, help="GA generations of each start (default 20)")
+    ap.add_argument("--generations", type=int, default=10, help="GA generations of each start (default 10)")
     ap.add_argument("--population", type=int, default=16)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=2, help="rounds of every cluster size, taking turns (medians)")
     ap.add_argument("--bench-instances", default="extended", help="the bench's selection (default extended)")
     ap.add_argument("--bench-runs", type=int, default=1)
     ap.add_argument("--bench-population", type=int, default=16)
-    ap.add_argument("--bench-generations", type=int, default=60)
+    ap.add_argument("--bench-generations", type=int, default=30)
     args = ap.parse_args()
 
     import distributed
 
     sizes = [int(s) for s in args.workers.split(",")]
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start")
-    rows, same = {}, True
-    first = {}
-    for n in sizes:
-        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-            client.wait_for_workers(n)
-            load_s = warm(client)
-            ex = client.get_executor()
-            b_s, b_cases, b_failed, b_paths = bench_work(ex, args)
-            r_s, r_longest, r_orders = route_work(ex, args)
-        rows[n] = (load_s, b_s, b_cases, r_s, r_longest, b_failed)
-        if not first:
-            first = {"bench": b_paths, "route": r_orders}
-        else:
-            same &= first["bench"] == b_paths and first["route"] == r_orders
-        print(f"  {n} worker(s) done: kernels {load_s:.1f} s, bench {b_s:.1f} s, route {r_s:.1f} s, "
-              f"load average {os.getloadavg()[0]:.1f}", file=sys.stderr)
+    runs = {n: [] for n in sizes}
+    first, same = None, True
+    for round_ in range(args.repeat):  # the sizes take turns, so that a change of the machine's load hits each
+        for n in sizes:
+            with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                          dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                client.wait_for_workers(n)
+                load_s = warm(client)
+                ex = client.get_executor()
+                b_s, b_cases, b_failed, b_paths = bench_work(ex, args)
+                r_s, r_longest, r_orders = route_work(ex, args)
+            runs[n].append((load_s, b_s, b_cases, r_s, r_longest, b_failed))
+            if first is None:
+                first = (b_paths, r_orders)
+            else:
+                same &= first == (b_paths, r_orders)
+            print(f"  round {round_ + 1}, {n} worker(s): kernels {load_s:.1f} s, bench {b_s:.1f} s, route {r_s:.1f} s, "
+                  f"load average {os.getloadavg()[0]:.1f}", file=sys.stderr)
+    rows = {n: tuple(statistics.median(r[k] for r in runs[n]) for k in range(6)) for n in sizes}
     base = sizes[0]
+    print(f"\nmedians of {args.repeat} round(s); each round runs every cluster size in turn")
     print(f"\n| work | {' | '.join(f'{n} worker(s)' for n in sizes)} | speed-up {base} → {sizes[-1]} |")
     print(f"|---|{'---|' * len(sizes)}---|")
     print(f"| kernel load (once per cluster) | {' | '.join(f'{rows[n][0]:.1f} s' for n in sizes)} | |")
-    print(f"| bench: {rows[base][2]} cases ({args.bench_instances}, {args.bench_runs} run, population "
+    print(f"| bench: {rows[base][2]:.0f} cases ({args.bench_instances}, {args.bench_runs} run, population "
           f"{args.bench_population}, {args.bench_generations} generations) | "
           f"{' | '.join(f'{rows[n][1]:.1f} s' for n in sizes)} | {rows[base][1] / rows[sizes[-1]][1]:.2f}× |")
     print(f"| route: {args.points} points, {args.vehicles} vehicles, {args.restarts} starts of {args.generations} "

@@ -2,7 +2,7 @@
 
 Sub-problems share no points and no vehicles, and the starts of one sub-problem share nothing
 but their inputs, so each (start, sub-problem) pair is one :class:`SubTask`, plain arrays and
-settings, solved by :func:`run_sub_task` wherever an executor runs it (this process, local
+settings, solved by :func:`missionplan.routing.solve.run_sub_task` wherever an executor runs it (this process, local
 processes, a Dask cluster: :mod:`missionplan.executors`).  Each task draws from its own seed,
 derived from the plan's seed, its start and its sub-problem (:func:`task_seed`), so the result
 does not depend on where or in what order the tasks ran.  Each sub-problem keeps its best start
@@ -12,7 +12,6 @@ does not depend on where or in what order the tasks ran.  Each sub-problem keeps
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -54,23 +53,6 @@ def task_seed(seed: int, restart: int, sub: int) -> int | tuple[int, int, int]:
     """The first start of the first sub-problem draws from the plan's seed itself (one start of one
     sub-problem gives what it gave before starts existed); every other from (seed, start, sub)."""
     return int(seed) if restart == 0 and sub == 0 else (int(seed), int(restart), int(sub))
-
-
-def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None) -> SubOutcome:
-    """Solves one task; a fresh worker process loads the compiled kernels first."""
-    from . import _kernels as K
-    from . import solve
-
-    solve.prepare_routing(task.params)
-    rng = np.random.default_rng(task.seed)
-    # on the clock the GA looks at (the solver's: a test may give it its own)
-    deadline = None if task.budget_s is None else solve.time.perf_counter() + task.budget_s
-    seq, spl, hb, hm, hw = solve._solve_sub(task.D, task.Ds, task.inv_speed, task.dwell, task.endurance, task.closed,
-                                      task.params, task.style, rng, deadline, progress_cb, share=task.share)
-    fk = np.empty(task.Ds.shape[0])
-    objective = float(K.evaluate(seq, spl, task.D, task.Ds, task.inv_speed, task.dwell, task.endurance,
-                                 task.closed, fk))
-    return SubOutcome(task.restart, task.sub, seq, spl, hb, hm, hw, objective)
 
 
 def best_per_sub(outcomes: list[SubOutcome]) -> dict[int, SubOutcome]:

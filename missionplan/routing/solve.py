@@ -33,7 +33,7 @@ from .costs import CostMatrix, build_cost_matrix
 from .decompose import connected_kmeans
 from ..executors import local_process_pool, results_in_order
 from .jit import CompileStats, KernelPreparation, KernelSet, Report, prepare_kernels
-from .parallel import SubOutcome, SubTask, best_per_sub, run_sub_task, task_seed
+from .parallel import SubOutcome, SubTask, best_per_sub, task_seed
 from .problem import GAHistory, RouteVehicle, RoutingProblem, RoutingResult, VehicleRoute
 
 Progress = Callable[[int, int, str], None] | None
@@ -413,6 +413,19 @@ def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], u
 
     out = [np.max(np.vstack([pad(h[i]) for h in hists]), axis=0) for i in range(3)]
     return GAHistory(out[0], out[1], out[2], unit, final_search)
+
+
+def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None) -> SubOutcome:
+    """Solves one task; a fresh worker process loads the compiled kernels first."""
+    prepare_routing(task.params)
+    rng = np.random.default_rng(task.seed)
+    deadline = None if task.budget_s is None else time.perf_counter() + task.budget_s
+    seq, spl, hb, hm, hw = _solve_sub(task.D, task.Ds, task.inv_speed, task.dwell, task.endurance, task.closed,
+                                      task.params, task.style, rng, deadline, progress_cb, share=task.share)
+    fk = np.empty(task.Ds.shape[0])
+    objective = float(K.evaluate(seq, spl, task.D, task.Ds, task.inv_speed, task.dwell, task.endurance,
+                                 task.closed, fk))
+    return SubOutcome(task.restart, task.sub, seq, spl, hb, hm, hw, objective)
 
 
 def _run_tasks(tasks: list[SubTask], subs: list[SubProblem], total: int, executor, deadline,
