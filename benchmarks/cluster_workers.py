@@ -84,7 +84,7 @@ def main() -> int:
     for round_ in range(args.repeat):  # the sizes take turns, so that a change of the machine's load hits each
         for n in sizes:
             with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                          dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                          dashboard_address="127.0.0.1:0") as cluster, distributed.Client(cluster) as client:
                 client.wait_for_workers(n)
                 load_s = warm(client)
                 ex = client.get_executor()

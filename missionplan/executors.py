@@ -25,7 +25,7 @@ from typing import Any, Callable, Iterator, Sequence
 from .errors import ClusterError, MissionPlanError, UserInputError
 
 # How long --scheduler waits for the scheduler to answer before giving up (seconds).
-CONNECT_TIMEOUT_S = 10.0
+CONNECT_TIMEOUT_S = 20.0
 # tcp://host:port, tls://host:port, inproc://..., or host:port (Dask's own spellings)
 _ADDRESS = re.compile(r"(?:(tcp|tls|ucx|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})|inproc://\S+")
 

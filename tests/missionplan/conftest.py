@@ -41,10 +41,10 @@ def archipelago():
 @pytest.fixture(scope="session")
 def dask_client():
     """A real distributed.LocalCluster started here: two worker processes of one thread each on
-    127.0.0.1 (no dashboard), and a client on it; both closed at the end of the session."""
+    127.0.0.1 (its HTTP server too, on a free port), and a client on it; both closed at the end of the session."""
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, timeout=120) as cluster, \
+                                  dashboard_address="127.0.0.1:0", timeout=120) as cluster, \
             distributed.Client(cluster, timeout=120) as client:
         client.wait_for_workers(2, timeout=120)
         yield client
