@@ -417,7 +417,7 @@ def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], u
 
 def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None) -> SubOutcome:
     """Solves one task; a fresh worker process loads the compiled kernels first."""
-    prepare_routing(task.params)
+    prepare_routing(task.params, obstacles=False)  # the travel costs come computed
     rng = np.random.default_rng(task.seed)
     deadline = None if task.budget_s is None else time.perf_counter() + task.budget_s
     seq, spl, hb, hm, hw = _solve_sub(task.D, task.Ds, task.inv_speed, task.dwell, task.endurance, task.closed,
