@@ -20,7 +20,7 @@ _EXPORTS = {
     "GAHistory": ".problem", "RouteVehicle": ".problem", "RoutingProblem": ".problem", "RoutingResult": ".problem",
     "VehicleRoute": ".problem",
     "route_scenario": ".scenario_routes",
-    "prepare_routing": ".solve", "solve_routes": ".solve", "solve_tsp_baseline": ".solve",
+    "StopRule": ".solve", "prepare_routing": ".solve", "solve_routes": ".solve", "solve_tsp_baseline": ".solve",
     "read_points_csv": ".standalone", "route_points": ".standalone",
 }
 

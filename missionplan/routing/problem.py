@@ -175,6 +175,8 @@ class RoutingResult:
     seconds: float
     objective: str = "distance"
     notes: tuple[str, ...] = field(default_factory=tuple)
+    # why the search ended before its generations were done: "time limit", "interrupted", or "" (it ran to its end)
+    stopped: str = ""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "routes", tuple(self.routes))

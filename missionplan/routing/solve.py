@@ -52,6 +52,62 @@ GA_KICKS = 60  # default method: kicks on the GA's incumbent during the run
 LS_MAX_PASSES = 1000
 NEIGHBOURS = 12  # granular local search: moves make a point adjacent to one of its 12 nearest
 RUIN_SIZE = NEIGHBOURS + 1  # half the kicks take a point and all its 12 nearest out and put them back greedily
+# Default method with a time limit to spend (StopRule.use_all_time): the GA may use this share of a
+# sub-problem's time and the final search, one walk, gets the rest.  At 1000-2000 points and 16-50
+# vehicles the final search gains far more per second than the GA (benchmarks/routing_scale.py).
+# A GA whose generations (at the pace measured) all fit into GA_FULL_SHARE of the time runs them
+# all: at 50-200 points its generations are quick and find what the walk alone misses.
+GA_TIME_SHARE = 0.05
+GA_FULL_SHARE = 0.5
+SPEND_WALKS = 1
+MAX_KICKS = 10**9
+MAX_ROUNDS = 10**6  # fresh starts within one time limit; the bound only keeps the loop finite
+STOPPED_TIME_LIMIT, STOPPED_INTERRUPTED = "time limit", "interrupted"
+
+
+class StopRule:
+    """When a search ends before its generations are done: a deadline on a clock (``clock``, a
+    function returning seconds; ``time.perf_counter`` unless a test injects one) and a request
+    from outside (:meth:`request`, e.g. from a Ctrl-C handler; it only sets a flag, so it is safe
+    in a signal handler).  The solver looks at it between chunks of generations and between the
+    kicks of the final search, and returns the best routes found so far; ``reached`` then says
+    why ("time limit" or "interrupted"), and stays "" when the search ran to its end.
+
+    ``use_all_time``: with a time limit, the default method's final search goes on until the
+    limit instead of ending after its share of kicks or a run of kicks without improvement
+    (``missionplan route --time-limit``: a budget to spend, not only a cap)."""
+
+    def __init__(self, clock: Callable[[], float] | None = None, *, use_all_time: bool = False) -> None:
+        self._clock = clock
+        self.use_all_time = use_all_time
+        self.deadline: float | None = None
+        self.requested = False
+        self.reached = ""
+
+    def now(self) -> float:
+        return self._clock() if self._clock is not None else time.perf_counter()
+
+    def start(self, time_limit_s: float | None) -> float:
+        """Arms the time limit from now; returns now."""
+        t0 = self.now()
+        if time_limit_s is not None:
+            end = t0 + time_limit_s
+            self.deadline = end if self.deadline is None else min(self.deadline, end)
+        return t0
+
+    def request(self) -> None:
+        self.requested = True
+
+    def due(self, limit: float | None) -> bool:
+        """True when the search must stop now: a request, or ``limit`` (a deadline on this clock,
+        None for none) has passed."""
+        if self.requested:
+            self.reached = STOPPED_INTERRUPTED
+            return True
+        if limit is not None and self.now() > limit:
+            self.reached = self.reached or STOPPED_TIME_LIMIT
+            return True
+        return False
 
 
 @dataclass(frozen=True)
@@ -139,7 +195,7 @@ def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
     return s2, p2, val
 
 
-def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, rng, state, deadline,
+def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, rng, state, stop, deadline,
                            on_kick=None):
     """Record-to-record travel over kicks: the walk accepts a kicked-and-repaired solution
     within ILS_DEVIATION of the best one found; stops after a share of the kicks without a new best.
@@ -147,10 +203,14 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
     cur_seq, cur_spl = seq, spl
     stall = 0
     kicks = int(FINAL_ILS_PER_GENERATION * G)
+    patience = max(20, int(FINAL_ILS_STALL_SHARE * kicks))
+    if stop.use_all_time and deadline is not None:
+        # until the deadline or a stall (then the caller starts afresh); the bound only keeps the loop finite
+        kicks = MAX_KICKS
     for k in range(kicks):
         if on_kick is not None:
             on_kick(k, kicks)
-        if stall >= max(20, int(FINAL_ILS_STALL_SHARE * kicks)) or (deadline is not None and time.perf_counter() > deadline):
+        if stall >= patience or stop.due(deadline):
             break
         s2, p2, val = _kick(cur_seq, cur_spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed, state)
         if val < best - 1e-9:
@@ -162,7 +222,8 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
     return seq, spl, best
 
 
-def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search):
+def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search,
+                        stop=None, deadline=None):
     pop_seq = np.empty((P, n), dtype=np.int64)
     pop_split = np.empty((P, max(m - 1, 0)), dtype=np.int64)
     even = np.round(np.linspace(0, n, m + 1)[1:-1]).astype(np.int64)
@@ -174,48 +235,98 @@ def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, r
     pref = np.empty(n)
     fk = np.empty(m)
     if style == STYLE_DEFAULT:
-        seeds = [K.nearest_neighbour_tour(D, Ds, k) for k in range(m)]
+        firsts = np.arange(m)
+        if stop is not None and stop.use_all_time and deadline is not None:
+            # spending a time limit: one greedy tour from each distinct start (vehicles that share
+            # a start would give copies, each polished at length)
+            firsts = np.sort(np.unique(Ds, axis=0, return_index=True)[1])
+        seeds = []
+        for k in firsts:
+            if seeds and stop is not None and stop.due(deadline):
+                break  # out of time: the tours made so far will do
+            seeds.append(K.nearest_neighbour_tour(D, Ds, int(k)))
         for i, s in enumerate(seeds[: min(len(seeds), P)]):
             pop_seq[i] = s
         for i in range(P):
             K.split_descent(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, pref)
         if local_search:
             for i in range(min(P, max(SEEDS_POLISHED, len(seeds)))):
+                if i >= 1 and stop is not None and stop.due(deadline):
+                    break  # out of time: the seeds polished so far will do
                 _polish(pop_seq[i], pop_split[i], D, Ds, nbr, inv, dwell, endur, closed)
     pop_obj = np.array([K.evaluate(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, fk) for i in range(P)])
     return pop_seq, pop_split, pop_obj
 
 
-def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, deadline,
-               progress_cb=None, share: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, stop: StopRule,
+               deadline: float | None, progress_cb=None, share: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """GA on one sub-problem (local indices).  Returns seq, splits and the per-generation history.
     ``share``: this sub-problem's part of the run's points, and so of the final search's kicks.
     ``progress_cb(fraction, phase)``: how far it is, in [0, 1]; with local search the final
-    search counts as the second half (it takes about as long as the GA)."""
+    search counts as the second half (it takes about as long as the GA).
+    ``deadline`` (on ``stop``'s clock, or None): when this sub-problem must be done.
+    With ``stop.use_all_time`` and a deadline, a search that has ended (its generations done, its
+    final walks stalled) before the deadline starts afresh from a new population, as often as
+    the time allows, and the best of these rounds is returned (the history is the first round's)."""
+    state = np.array([rng.integers(1, 2**63 - 1)], dtype=np.uint64)
+    nbr = neighbour_lists(D, NEIGHBOURS)
+    seq, spl, best, hb, hm, hw = _search_round(D, Ds, nbr, inv, dwell, endur, closed, params, style, rng, state, stop,
+                                               deadline, progress_cb, share)
+    if stop.use_all_time and deadline is not None and style == STYLE_DEFAULT:
+        for r in range(2, MAX_ROUNDS + 1):
+            if stop.due(deadline):
+                break
+            cb = None if progress_cb is None else (lambda f, phase="", _r=r: progress_cb(f, f"round {_r}, {phase}"))
+            s2, p2, v2, *_ = _search_round(D, Ds, nbr, inv, dwell, endur, closed, params, style, rng, state, stop,
+                                           deadline, cb, share)
+            if v2 < best - 1e-9:
+                seq, spl, best = s2, p2, v2
+        if len(hb):
+            hb[-1] = min(hb[-1], best)
+    return seq, spl, hb, hm, hw
+
+
+def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, state,
+                  stop: StopRule, deadline, progress_cb, share):
+    """One search from a fresh population: the GA, then (default method) the final walks.
+    Returns seq, splits, the best objective and the history."""
     n = D.shape[0]
     m = Ds.shape[0]
     G = params.generations
     P = params.population
     elite = min(params.elite, P - 1)
     local_search = params.local_search and style == STYLE_DEFAULT
-    state = np.array([rng.integers(1, 2**63 - 1)], dtype=np.uint64)
-    nbr = neighbour_lists(D, NEIGHBOURS)
     ga_share = 0.5 if local_search else 1.0
+    ga_deadline = deadline
+    spend = local_search and deadline is not None and stop.use_all_time
+    if spend:
+        now = stop.now()
+        ga_deadline = now + GA_TIME_SHARE * max(0.0, deadline - now)
+        ga_short, ga_full = ga_deadline, now + GA_FULL_SHARE * max(0.0, deadline - now)
     if progress_cb is not None:
         progress_cb(0.0, "initial population")
     pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state,
-                                                      local_search)
+                                                      local_search, stop, ga_deadline)
     hb, hm, hw = np.empty(G), np.empty(G), np.empty(G)
     # In the default method the incumbent gets an iterated-local-search step every so often.
     ls_every = max(1, G // GA_KICKS)
     done = 0
+    per_generation = None  # seconds, measured under a deadline so that a chunk does not overrun it
     while done < G:
         step = min(CHUNK_GENERATIONS, G - done)
         if local_search:
             step = min(step, ls_every - done % ls_every)
+        if ga_deadline is not None:  # chunks only split the same sequence of generations: same results
+            left = ga_deadline - stop.now()
+            step = 1 if per_generation is None else max(1, min(step, int(left / max(per_generation, 1e-9))))
+            t_chunk = stop.now()
         K.ga_generations(pop_seq, pop_split, pop_obj, D, Ds, inv, dwell, endur, closed, step, elite,
                          params.crossover_probability, params.mutation_probability, style, state, hb, hm, hw, done)
         done += step
+        if ga_deadline is not None:
+            per_generation = max(0.0, stop.now() - t_chunk) / step
+            if spend:  # all the generations if they fit into the larger share, else the small one
+                ga_deadline = ga_full if stop.now() + (G - done) * per_generation <= ga_full else ga_short
         if local_search and done % ls_every == 0:
             b = int(np.argmin(pop_obj))
             seq, spl, val = _kick(pop_seq[b], pop_split[b], 2, D, Ds, nbr, inv, dwell, endur, closed, state)
@@ -227,7 +338,7 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
             hb[done - 1] = pop_obj.min()
         if progress_cb is not None:
             progress_cb(ga_share * done / G)
-        if deadline is not None and time.perf_counter() > deadline:
+        if stop.due(ga_deadline):
             break
     hb, hm, hw = hb[:done], hm[:done], hw[:done]
     b = int(np.argmin(pop_obj))
@@ -241,7 +352,7 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
             if key not in seen:
                 seen.add(key)
                 starts.append(int(i))
-            if len(starts) == ILS_WALKS:
+            if len(starts) == (SPEND_WALKS if spend else ILS_WALKS):
                 break
         best = math.inf
         for w, i in enumerate(starts):
@@ -250,15 +361,19 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
                     progress_cb(ga_share + (1 - ga_share) * (_w + k / max(1, kicks)) / len(starts),
                                 f"final search {_w + 1}/{len(starts)}")
 
+            walk_deadline = deadline
+            if spend:  # the walks left share the time left
+                now = stop.now()
+                walk_deadline = now + max(0.0, deadline - now) / (len(starts) - w)
             s0, p0 = pop_seq[i].copy(), pop_split[i].copy()
             v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed)
             s0, p0, v0 = _iterated_local_search(s0, p0, v0, share * G / len(starts), D, Ds, nbr, inv, dwell,
-                                                endur, closed, rng, state, deadline, on_kick)
+                                                endur, closed, rng, state, stop, walk_deadline, on_kick)
             if v0 < best - 1e-9:
                 seq, spl, best = s0, p0, v0
         if len(hb):
             hb[-1] = min(hb[-1], best)
-    return seq, spl, hb, hm, hw
+    return seq, spl, best, hb, hm, hw
 
 
 def _sub_problems(problem: RoutingProblem) -> list[SubProblem]:
@@ -415,13 +530,16 @@ def _combine_histories(hists: list[tuple[np.ndarray, np.ndarray, np.ndarray]], u
     return GAHistory(out[0], out[1], out[2], unit, final_search)
 
 
-def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None) -> SubOutcome:
-    """Solves one task; a fresh worker process loads the compiled kernels first."""
+def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None,
+                 stop: StopRule | None = None) -> SubOutcome:
+    """Solves one task; a fresh worker process loads the compiled kernels first.  ``stop``: the
+    caller's, when the task runs in its process (a worker has its own, with the budget only)."""
     prepare_routing(task.params, obstacles=False)  # the travel costs come computed
     rng = np.random.default_rng(task.seed)
-    deadline = None if task.budget_s is None else time.perf_counter() + task.budget_s
+    stop = stop if stop is not None else StopRule()
+    deadline = None if task.budget_s is None else stop.now() + task.budget_s
     seq, spl, hb, hm, hw = _solve_sub(task.D, task.Ds, task.inv_speed, task.dwell, task.endurance, task.closed,
-                                      task.params, task.style, rng, deadline, progress_cb, share=task.share)
+                                      task.params, task.style, rng, stop, deadline, progress_cb, share=task.share)
     fk = np.empty(task.Ds.shape[0])
     objective = float(K.evaluate(seq, spl, task.D, task.Ds, task.inv_speed, task.dwell, task.endurance,
                                  task.closed, fk))
@@ -429,7 +547,7 @@ def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None) 
 
 
 def _run_tasks(tasks: list[SubTask], subs: list[SubProblem], total: int, executor, deadline,
-               progress: Progress) -> list[SubOutcome]:
+               progress: Progress, stop: StopRule) -> list[SubOutcome]:
     """Runs every task: here, one after another, for one start (or one task) without an executor,
     with the progress of each generation and the time left shared out as it goes; else on
     ``executor`` or, without one, on local processes, with progress as each task ends."""
@@ -448,12 +566,12 @@ def _run_tasks(tasks: list[SubTask], subs: list[SubProblem], total: int, executo
 
             if limit is not None:  # each start has the limit; its sub-problems share it by points as they go
                 if task.sub == 0:
-                    start_deadline = deadline if task.restart == 0 else time.perf_counter() + limit
+                    start_deadline = deadline if task.restart == 0 else stop.now() + limit
                     start_done = 0
-                remaining = max(0.0, start_deadline - time.perf_counter())
+                remaining = max(0.0, start_deadline - stop.now())
                 task = replace(task, budget_s=remaining * n / max(1, total - start_done))
                 start_done += n
-            outcomes.append(run_sub_task(task, cb))
+            outcomes.append(run_sub_task(task, cb, stop))
             done_pts += n
         return outcomes
     weight = [t.D.shape[0] for t in tasks]
@@ -475,19 +593,25 @@ def _run_tasks(tasks: list[SubTask], subs: list[SubProblem], total: int, executo
 
 
 def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *, seed: int = 0,
-                 progress: Progress = None, executor=None) -> RoutingResult:
+                 progress: Progress = None, executor=None, stop: StopRule | None = None) -> RoutingResult:
     """Plans one route per vehicle that together visit every point once, minimising the longest
     route (mission time or path length, per ``problem.objective``).
 
     ``params.restarts`` independent starts of every sub-problem run on ``executor`` (any
     ``concurrent.futures``-like executor, Dask's ``Client.get_executor()`` too) or, without one,
     on local processes (one start: in this process); each sub-problem keeps its best start.  The
-    same seed gives the same routes wherever the starts ran."""
+    same seed gives the same routes wherever the starts ran.
+
+    Anytime: ``params.time_limit_s`` (from the call, on ``stop``'s clock) and ``stop.request()``
+    end the search early with the best routes found so far; ``result.stopped`` says which did.
+    ``stop`` reaches the starts that run in this process (one start, or no executor on one core);
+    starts on other processes have the time limit only."""
     params = params or PlannerParams()
     prepare_routing(params, obstacles=problem.area is not None or bool(problem.obstacles)
                     or any(v.obstacles for v in problem.vehicles))
-    t0 = time.perf_counter()
-    deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
+    stop = stop if stop is not None else StopRule()
+    t0 = stop.start(params.time_limit_s)
+    deadline = stop.deadline
     rng = np.random.default_rng(seed)
     style = STYLE_PAPER if params.routing == "paper" else STYLE_DEFAULT
     n = problem.n_points
@@ -524,7 +648,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
                      None if params.time_limit_s is None else params.time_limit_s * len(s.points) / total,
                      len(s.points) / total)
              for r in range(params.restarts) for i, s in enumerate(subs)]
-    outcomes = _run_tasks(tasks, subs, total, executor, deadline, progress)
+    outcomes = _run_tasks(tasks, subs, total, executor, deadline, progress, stop)
     orders: dict[int, np.ndarray] = {}
     hists = []
     for i, o in sorted(best_per_sub(outcomes).items()):
@@ -540,8 +664,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
         progress(total, total, "routing done")
     unit = "h" if problem.objective == "time" else "nmi"
     final_search = bool(params.local_search and style == STYLE_DEFAULT)
-    return RoutingResult(routes, _combine_histories(hists, unit, final_search), time.perf_counter() - t0,
-                         problem.objective, notes)
+    return RoutingResult(routes, _combine_histories(hists, unit, final_search), stop.now() - t0,
+                         problem.objective, notes, stop.reached)
 
 
 def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed: int = 0) -> RoutingResult:
@@ -552,7 +676,8 @@ def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed:
     prepare_kernels((K.KERNELS,))
     pts = np.asarray(points, dtype=float)
     problem = RoutingProblem(pts, (RouteVehicle("baseline", tuple(start)),), (), objective="distance")
-    t0 = time.perf_counter()
+    stop = StopRule()
+    t0 = stop.start(params.time_limit_s)
     rng = np.random.default_rng(seed)
     xy = np.vstack([pts, np.asarray(start, dtype=float).reshape(1, 2)])
     cm = build_cost_matrix(xy, (), n_points=len(pts))
@@ -560,7 +685,7 @@ def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed:
     D = np.ascontiguousarray(cm.cost[:n, :n])
     Ds = np.ascontiguousarray(cm.cost[n:, :n])
     inv, dwell, endur = np.ones(1), np.zeros(1), np.full(1, 1e300)
-    deadline = None if params.time_limit_s is None else t0 + params.time_limit_s
-    seq, _spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, False, params, STYLE_BASELINE, rng, deadline)
+    seq, _spl, hb, hm, hw = _solve_sub(D, Ds, inv, dwell, endur, False, params, STYLE_BASELINE, rng, stop,
+                                       stop.deadline)
     route = _assemble(problem, _Costs(cm, np.arange(n + 1)), np.array([n]), 0, seq.astype(np.int64))
-    return RoutingResult((route,), GAHistory(hb, hm, hw, "nmi"), time.perf_counter() - t0, "distance")
+    return RoutingResult((route,), GAHistory(hb, hm, hw, "nmi"), stop.now() - t0, "distance", (), stop.reached)
