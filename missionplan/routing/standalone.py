@@ -2,7 +2,9 @@
 
 The CSV has the header ``x,y`` and one point a row; distances are plain Euclidean.  The JSON
 holds ``routes`` (per vehicle, 0-based row numbers in visiting order), ``lengths`` and
-``longest`` (in the CSV's units), with the settings used.
+``longest`` (in the CSV's units), with the settings used (``start``, or ``starts`` when each
+vehicle has its own) and ``stopped``: "time limit" or "interrupted" (Ctrl-C) when the search
+ended there with the best routes found so far, null when it ran to its end.
 """
 
 from __future__ import annotations
