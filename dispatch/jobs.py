@@ -86,9 +86,6 @@ class JobPool:
         r.resume(None)
         return r
 
-    def busy(self, channel: Channel) -> bool:
-        return channel.job is not None
-
     def cancel(self, channel: Channel) -> None:
         """Ends the channel's job where it is (its ``on_done`` is not called)."""
         r = channel.job

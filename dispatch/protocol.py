@@ -265,8 +265,7 @@ class MissionClient:
             return False
         mtype = msg.get_type()
         if mtype in ("MISSION_REQUEST", "MISSION_REQUEST_INT") and msg.seq == pending.seq:
-            self.stats.retries += 1
-            self.ch.send(self._item_msg(pending))
+            self._resend_pending(pending.mission_type)
             return True
         if mtype == "MISSION_ACK" and msg.type == MAV_MISSION_ACCEPTED:
             self._pending = None

@@ -24,7 +24,7 @@ from .capacity import VehicleCapacity, firmware_capacity, misfit
 from .compare import mission_difference
 from .convert import mission_from_wire
 from .jobs import JobFailed
-from .fleet import Fleet, FleetFileError, check_fleet_matches_plan, load_fleet
+from .fleet import CAPACITY_KEYS, Fleet, FleetFileError, check_fleet_matches_plan, load_fleet
 from .protocol import TransferError, mission_type_name
 from .report import FleetReport, PingReport, PingResult, VehicleReport
 
@@ -205,8 +205,7 @@ def _capacity_of(link, autopilot: int, vehicle_type: int) -> VehicleCapacity | N
     base = firmware_capacity(autopilot, vehicle_type)
     if base is None:
         return None
-    return base.with_overrides(max_mission_items=link.max_mission_items, max_fence_vertices=link.max_fence_vertices,
-                               max_rally_points=link.max_rally_points)
+    return base.with_overrides(**{key: getattr(link, key) for key in CAPACITY_KEYS})
 
 
 def _no_space_reason(vehicle, exc: TransferError, capacity: VehicleCapacity | None, count: int, mission_type: int,

@@ -29,7 +29,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     # the free water's pieces and pockets; water no vehicle can search is an error here unless
     # planner.min_coverage allows leaving it out
-    for line in reach_summary(pre.scenario, check_reach(pre.scenario)):
+    for line in reach_summary(pre.scenario, check_reach(pre.scenario, pre.regions)):
         print(line)
     return 0
 
@@ -112,7 +112,7 @@ def cmd_layout(args: argparse.Namespace) -> int:
     for text in pre.notes:
         note(f"note: {text}", quiet=False)
     note(f"laying out detection points for {scenario.name} ...", quiet=args.quiet)
-    layout = make_layout(scenario, args.method, seed=args.seed, spacing=args.spacing)
+    layout = make_layout(scenario, args.method, seed=args.seed, spacing=args.spacing, regions=pre.regions)
     with atomic_output_dir(args.output) as tmp:
         write_layout_files(tmp, scenario, layout)
     for vc, n in layout.counts().items():

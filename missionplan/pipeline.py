@@ -258,7 +258,7 @@ def plan(
     kernels = prepare_routing(scenario.planner, report=None if quiet else note, background=True)
     t = time.perf_counter()
     with contextlib.nullcontext() if quiet else Heartbeat(lambda s: note(f"laying out detection points: {s:.0f} s")):
-        layout = make_layout(scenario, seed=seed)
+        layout = make_layout(scenario, seed=seed, regions=pre.regions)
     seconds["layout"] = time.perf_counter() - t
     left = layout.coverage.left_out_nmi2
     note(f"layout: {len(layout.points)} detection points ({layout.method}), coverage "

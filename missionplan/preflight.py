@@ -286,10 +286,9 @@ def _routing_estimate(pre: Preflight, err) -> Preflight:
     k = len(obs.shapes)
     v = len(obs.corners) if planner.routing != "paper" else 0  # the paper's penalty costs turn at no corners
     edges = sum(len(e) for e in obs.edges)
-    pairs = n * (n - 1) / 2 + v * (v - 1) / 2 + n * v
     need = routing_bytes(n, v, k, planner.population, max(c.points for c in pre.classes))
     tests = segment_tests(obs, scenario.water, pre.points, v)
-    ga_seconds = planner.generations * planner.population * sum(c.points for c in pre.classes) \
+    ga_seconds = planner.generations * planner.population * pre.points \
         / limits.GA_GENE_STEPS_PER_SECOND * planner.restarts  # CPU of every start, wherever they run
     pre = replace(pre, route_nodes=n, corners=v, obstacle_shapes=k, routing_bytes=need, visibility_tests=tests,
                   ga_seconds=ga_seconds)
@@ -315,7 +314,7 @@ SAMPLED_PAIRS = 4000  # pairs sampled to estimate how many meet each obstacle's 
 def segment_tests(obs, water, points: int, corners: int) -> float:
     """The cost matrix's (segment, obstacle edge) tests: every node-node, corner-corner and
     node-corner pair is tested against the edges of each inflated obstacle whose bounding box its
-    own meets (missionplan.routing.costs.segments_blocked).  How many pairs meet each box is
+    own meets (missionplan.routing._visibility.segment_blocked).  How many pairs meet each box is
     measured on sampled pairs (nodes drawn uniformly over the water, as a layout spreads them);
     each pair also costs a box test per obstacle."""
     if obs.empty:

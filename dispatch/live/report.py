@@ -84,7 +84,8 @@ class OperationReport:
 def build_report(op) -> OperationReport:
     ledger, search = op.ledger, op.search
     unsearched = tuple(ledger.unsearched())
-    others = [p for p in range(search.n_points) if p not in set(unsearched)]
+    left = set(unsearched)
+    others = [p for p in range(search.n_points) if p not in left]
     uncovered = search.water_only_in(unsearched, others) if unsearched else None
     vehicles = []
     for name, book in ledger.books.items():

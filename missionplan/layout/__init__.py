@@ -81,7 +81,7 @@ def _class_layout(method: str, domain: ClassDomain, scenario: Scenario, rng, spa
 
 
 def make_layout(scenario: Scenario, method: str | None = None, *, seed: int | None = None,
-                spacing: float | None = None) -> Layout:
+                spacing: float | None = None, regions=None) -> Layout:
     """Lays out detection points that cover all open water; raises CoverageError if they do not
     reach ``planner.min_coverage`` (1.0: every point of water, proven)."""
     t0 = time.perf_counter()
@@ -95,7 +95,7 @@ def make_layout(scenario: Scenario, method: str | None = None, *, seed: int | No
     spacing = planner.layout_spacing if spacing is None else spacing
     if isinstance(spacing, bool) or not isinstance(spacing, (int, float)) or not 0 < spacing <= 1:
         raise ScenarioError(f"the layout spacing must lie in (0, 1], got {spacing!r}", key="planner.layout_spacing")
-    regions = classify_regions(scenario)
+    regions = classify_regions(scenario) if regions is None else regions  # the preflight's, when given
     # Water no vehicle can search: refused unless planner.min_coverage allows leaving it out.
     reach = check_reach(scenario, regions)
     domains = class_domains(scenario, regions, reach)

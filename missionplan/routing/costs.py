@@ -180,25 +180,6 @@ def edge_grid(obs: ObstacleSet, *points: np.ndarray) -> V.EdgeGrid:
     return V.EdgeGrid(edges, shape_id, raw, extent)
 
 
-def segments_blocked(obs: ObstacleSet, p: np.ndarray, q: np.ndarray, inside_p: np.ndarray, inside_q: np.ndarray) -> np.ndarray:
-    """For each segment p[i]-q[i], does it cross an inflated obstacle?
-
-    ``inside_p[i, k]`` says p[i] lies within inflated shape k; such a segment is tested against
-    shape k's un-inflated obstacles only.
-    """
-    p = np.asarray(p, dtype=float).reshape(-1, 2)
-    q = np.asarray(q, dtype=float).reshape(-1, 2)
-    blocked = np.zeros(len(p), dtype=bool)
-    if obs.empty or len(p) == 0:
-        return blocked
-    grid = edge_grid(obs, p, q)
-    kp, kq = _shape_index(inside_p), _shape_index(inside_q)
-    args = grid.args()
-    for i in range(len(p)):
-        blocked[i] = V.segment_blocked(p[i, 0], p[i, 1], q[i, 0], q[i, 1], kp[i], kq[i], *args)
-    return blocked
-
-
 def _inside(obs: ObstacleSet, xy: np.ndarray) -> np.ndarray:
     """(n, K): node i lies inside inflated shape k, or on its boundary (within rounding: a point
     snapped onto the margin's edge must not have every leg blocked by the edge it sits on)."""

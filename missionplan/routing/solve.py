@@ -357,9 +357,8 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
         best = math.inf
         for w, i in enumerate(starts):
             def on_kick(k, kicks, _w=w):
-                if progress_cb is not None:
-                    progress_cb(ga_share + (1 - ga_share) * (_w + k / max(1, kicks)) / len(starts),
-                                f"final search {_w + 1}/{len(starts)}")
+                progress_cb(ga_share + (1 - ga_share) * (_w + k / max(1, kicks)) / len(starts),
+                            f"final search {_w + 1}/{len(starts)}")
 
             walk_deadline = deadline
             if spend:  # the walks left share the time left
@@ -368,7 +367,8 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
             s0, p0 = pop_seq[i].copy(), pop_split[i].copy()
             v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed)
             s0, p0, v0 = _iterated_local_search(s0, p0, v0, share * G / len(starts), D, Ds, nbr, inv, dwell,
-                                                endur, closed, rng, state, stop, walk_deadline, on_kick)
+                                                endur, closed, rng, state, stop, walk_deadline,
+                                                on_kick if progress_cb is not None else None)
             if v0 < best - 1e-9:
                 seq, spl, best = s0, p0, v0
         if len(hb):

@@ -55,7 +55,7 @@ def test_small_blocks_give_the_same_matrix_and_legs(irregular, monkeypatch):
     for i, j in blocked[::37]:
         assert np.array_equal(one.leg(i, j), many.leg(i, j))
     assert np.array_equal(pen_one.cost, pen_many.cost) and np.array_equal(pen_one.length, pen_many.length)
-    d = distances(pts)
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(axis=2))  # by hand, not the code under test
     assert np.array_equal(pen_one.length, d) and np.array_equal(pen_one.straight, one.straight)
     assert np.array_equal(pen_one.cost, np.where(one.straight, d, 5.0 * d))
 
