@@ -161,7 +161,7 @@ def _common(p: argparse.ArgumentParser, *, transfers: bool = True, progress: boo
         p.add_argument("--adaptive", action="store_true",
                        help="let the wait grow beyond --timeout with measured round trips (slow radios)")
         p.add_argument("--deadline", type=_positive, default=None, metavar="S",
-                       help="most seconds any one transfer may take (default: --timeout x (items + retries + 1))")
+                       help="most seconds any one transfer may take (default: --timeout x (retries + 1 + 3 x (items + 1)))")
         p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                        help="protocol implementation (default pymavlink)")
     if progress:

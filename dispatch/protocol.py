@@ -61,7 +61,7 @@ def transfer_budget(items: int, timeout: float, retries: int) -> float:
     (``retries`` + 1 + 3 x (``items`` + 1)).  That is one give-up's worth of patience, and three full
     timeouts for every message the transfer must exchange (each item, and the count that starts it).
     A working link needs a small part of it (benchmarks/upload_lossy.py: 577-item uploads at 20 %
-    loss each way took under 30 s, against 2610 s with the defaults); a vehicle that keeps a transfer
+    loss each way took under 30 s, against a budget of 2610 s with the defaults); a vehicle that keeps a transfer
     going without finishing it spends it and is told so.  (One that keeps asking for what it was
     sent fails sooner: that is no progress, see :meth:`RetryTimer.gives_up`.)"""
     return float(timeout) * (int(retries) + 1 + 3 * (int(items) + 1))

@@ -11,6 +11,7 @@ import contextlib
 import errno
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -36,8 +37,27 @@ def write_text_atomic(path: str | Path, text: str, *, newline: str | None = None
     write_bytes_atomic(path, text.encode("utf-8"))
 
 
+def _special_file(path: str | Path) -> str | None:
+    """What ``path`` is when it exists as something a rename must not replace (a device, a pipe,
+    a socket), else None.  Renaming over /dev/full as root would replace the device itself."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISFIFO(mode):
+        return "a named pipe"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return None
+
+
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     path = Path(path)
+    special = _special_file(path)
+    if special is not None:
+        raise UserInputError(f"is {special}, not a file; give the name of a file to write", file=path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -107,6 +127,9 @@ def check_output_file(path: str | Path, *, error: type[Exception] | None = None)
     check_writable_parents(path, error=error)
     if os.path.isdir(path):
         raise error("is a folder; give the name of a file to write", file=path)
+    special = _special_file(path)
+    if special is not None:
+        raise error(f"is {special}, not a file; give the name of a file to write", file=path)
 
 
 def safe_child(folder: Path, name: str) -> Path:

@@ -117,8 +117,9 @@ class MockVehicle:
         ``heartbeat_period_s``: HEARTBEAT, SYS_STATUS and MISSION_CURRENT go out this often (1 s, as
         ArduPilot's and PX4's heartbeat).  ``stray_item_errors``: the ArduPilot flavour answers a
         mission item that comes when no upload runs (a resent last item after the final MISSION_ACK,
-        an item after a reboot) with MISSION_ACK ERROR, as ArduPilot does; off by default until
-        dispatch's mission protocol tells such a stale answer from its transfer's own.
+        an item after a reboot) with MISSION_ACK ERROR, as ArduPilot does.  Off by default, so that
+        other tests see only the answers they are about; tests/dispatch/test_dispatch_mocks.py turns
+        it on to prove that dispatch tells such a stale answer from its own transfer's.
 
         As the ArduSub SITL (ArduPilot flavour, with ``arming_required``): AUTO (MISSION_START,
         DO_SET_MODE) is refused until ``position_after_s`` simulated seconds after boot (default:

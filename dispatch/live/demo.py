@@ -89,7 +89,7 @@ def run_flying_demo(scenario_path: str | Path, out_dir: str | Path, *, flights=(
             print(f"flying {len(mocks)} mock vehicles at {scale:.0f} times real time ({plans})", file=sys.stderr)
         op = FleetOperation(tmp / PLAN_DIR, fleet, settings=DEMO_SETTINGS, arm=True, log=tmp / LOG_FILE,
                             timeout=1.5, retries=10, adaptive=True, seed=result.seed,
-                            view=None if quiet else LiveView(sys.stderr))
+                            view=None if quiet else LiveView(sys.stderr), plan_label=out / PLAN_DIR)
         report = op.run()
         op.write_report(tmp / REPORT_FILE)
     for line in report.lines():

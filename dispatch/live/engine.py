@@ -147,8 +147,11 @@ class FleetOperation:
                  policy: Policy | None = None, arm: bool = False, log: str | Path | None = None,
                  resume: str | Path | None = None, timeout: float = 1.5, retries: int = 5, adaptive: bool = False,
                  heartbeat_timeout: float = 5.0, boot_wait: float = 0.0, max_seconds: float | None = None,
-                 seed: int = 0, view=None, clock: Callable[[], float] = time.time):
+                 seed: int = 0, view=None, clock: Callable[[], float] = time.time,
+                 plan_label: str | Path | None = None):
         self.plan_dir = Path(plan_dir)
+        # the plan folder as the log and the report name it (the demo runs in a folder renamed at its end)
+        self.plan_label = str(plan_label if plan_label is not None else plan_dir)
         self.search: SearchPlan = load_search_plan(self.plan_dir)
         self.missions: dict[str, Mission] = load_plan_dir(self.plan_dir)
         unknown = sorted(set(self.missions) ^ {v.name for v in self.search.vehicles})
@@ -264,7 +267,7 @@ class FleetOperation:
         resumed = self._history is not None
         for e in self._history or ():
             self.ledger.apply(e)
-        self._emit(RunStarted(self.clock(), str(self.plan_dir), self.search.name, tuple(self.missions),
+        self._emit(RunStarted(self.clock(), self.plan_label, self.search.name, tuple(self.missions),
                               self.search.n_points, resumed))
         for name in self.missions:
             if name not in self._crafts and self.ledger.books[name].status != "lost":

@@ -115,7 +115,7 @@ def build_report(op) -> OperationReport:
         geo = json.loads(json.dumps(mapping(lonlat)))  # tuples to lists
     ended = op.ended
     return OperationReport(
-        scenario=search.name, plan_dir=str(op.plan_dir), started=ledger.t_start, ended=ledger.t_last,
+        scenario=search.name, plan_dir=op.plan_label, started=ledger.t_start, ended=ledger.t_last,
         complete=bool(ended.complete) if ended else ledger.complete, end_reason=ended.reason if ended else "running",
         points=search.n_points, searched=len(ledger.searched),
         water_fraction=round(search.covered_fraction(ledger.searched), 6), unsearched=unsearched,

@@ -86,4 +86,8 @@ def test_demo_fly_runs_the_live_operation_and_a_bad_flight_is_refused_first(tmp_
     xy = sp.frame.lonlat_to_xy_array(np.array(reached))
     nearest = np.min(np.hypot(xy[:, None, 0] - sp.points[None, :, 0], xy[:, None, 1] - sp.points[None, :, 1]), axis=0)
     assert np.all(nearest < 1e-3)  # every detection point was flown to
-    assert json.loads((out / "report.json").read_text())["complete"]
+    report = json.loads((out / "report.json").read_text())
+    assert report["complete"]
+    # the log and the report name the plan folder where it is now, not the run's temporary folder
+    started = json.loads((out / "run.jsonl").read_text().splitlines()[0])
+    assert Path(report["plan_dir"]) == Path(started["plan_dir"]) == out / "plan", (report["plan_dir"], started)

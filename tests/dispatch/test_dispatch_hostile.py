@@ -7,6 +7,9 @@ Bounds are counted (requests the vehicle sent, items it took, what the mock hold
 
 from __future__ import annotations
 
+import os
+import stat
+
 import numpy as np
 import pytest
 from dispatch_helpers import fleet_of, holds_plan, make_mission
@@ -265,7 +268,7 @@ def test_a_fleet_file_may_say_a_vehicle_holds_more():
 
 
 # --- 6. a report that cannot be written ---------------------------------------------------------------
-@pytest.mark.parametrize("where", ["folder", "under_a_file"])
+@pytest.mark.parametrize("where", ["folder", "under_a_file", "named_pipe"])
 def test_an_unwritable_report_is_refused_before_any_vehicle_is_touched(tmp_path, capsys, where):
     rng = np.random.default_rng(8)
     plan_dir = tmp_path / "out"
@@ -273,6 +276,9 @@ def test_an_unwritable_report_is_refused_before_any_vehicle_is_touched(tmp_path,
     blocker = tmp_path / "blocker"
     if where == "folder":
         blocker.mkdir()
+        report = blocker
+    elif where == "named_pipe":  # like /dev/full: a rename would replace the special file itself
+        os.mkfifo(blocker)
         report = blocker
     else:
         blocker.write_text("a file\n")
@@ -284,6 +290,8 @@ def test_an_unwritable_report_is_refused_before_any_vehicle_is_touched(tmp_path,
         assert mocks.vehicles[0].stats["uploads_started"] == 0
     out, err = capsys.readouterr()
     assert rc == 2 and out == "" and err.count("\n") == 1 and "--report" in err and "Traceback" not in err, err
+    if where == "named_pipe":
+        assert stat.S_ISFIFO(os.stat(blocker).st_mode) and "named pipe" in err, err
 
 
 def test_results_are_printed_before_the_report_is_written(tmp_path, capsys, monkeypatch):
