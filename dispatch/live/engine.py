@@ -234,14 +234,15 @@ class FleetOperation:
         self.open()
         try:
             while self.ended is None:
-                try:
-                    events = self.poll(0.05)
+                try:  # Ctrl-C wherever it lands in a turn (while polling or in the caller's on_event)
+                    for e in self.poll(0.05):
+                        if on_event is not None:
+                            on_event(e)
                 except KeyboardInterrupt:
                     self.stop("stopped by the user; the vehicles go on with the missions they hold")
-                    events = self.poll(0.0)
-                for e in events:
-                    if on_event is not None:
-                        on_event(e)
+                    for e in self.poll(0.0):
+                        if on_event is not None:
+                            on_event(e)
             return self.report()
         finally:
             self.close()

@@ -146,3 +146,43 @@ def test_a_policy_of_ones_own_decides_the_replan(plan_dir, tmp_path):
     sp = load_search_plan(plan_dir)
     by = visits(sp.points, read_flights(tmp_path / "record", sp.frame))
     assert all(by[p][0] == 4 for p in lost_left)
+
+
+def test_ctrl_c_stops_following_and_leaves_the_vehicles_flying(plan_dir, tmp_path, capsys):
+    """Ctrl-C (a KeyboardInterrupt in the main thread, as the terminal's SIGINT gives) once the vehicles fly:
+    exit 130, the line that says so, the log ends with the stop, and every vehicle goes on with its mission."""
+    import _thread
+
+    log = tmp_path / "run.jsonl"
+    with flying_fleet(plan_dir, tmp_path / "record") as (mocks, fleet):
+        fleet_file = write_fleet(tmp_path / "fleet.toml", fleet)
+        interrupted = threading.Event()
+
+        def press_ctrl_c():
+            # once every vehicle is armed and has reached an item; bounded, so the test ends either way
+            deadline = time.monotonic() + 30.0
+            while time.monotonic() < deadline and not all(m.armed and m.reached for m in mocks):
+                time.sleep(0.02)
+            interrupted.set()
+            _thread.interrupt_main()
+
+        presser = threading.Thread(target=press_ctrl_c, daemon=True)
+        presser.start()
+        code = main(["run", str(plan_dir), "--fleet", str(fleet_file), "--arm", "--log", str(log),
+                     "--max-time", "60", "--timeout", "0.3", "--adaptive", "--quiet"])
+        presser.join(5.0)
+        assert interrupted.is_set()
+        reached_at_stop = [len(m.reached) for m in mocks]
+        armed_at_stop = [m.armed for m in mocks]
+        # the vehicles were left as they were: armed, and still flying their missions
+        moved = all(m.wait_for(lambda m=m, n=n: len(m.reached) > n, timeout=20.0)
+                    for m, n in zip(mocks, reached_at_stop) if m.mission_state != 5)  # 5: MISSION_STATE_COMPLETE
+    out = capsys.readouterr()
+    assert code == 130, out.err
+    assert out.err.strip().splitlines()[-1] == (
+        "dispatch: stopped following the fleet; the vehicles go on with the missions they hold "
+        f"(carry on with --resume {log})"), out.err
+    assert all(armed_at_stop) and moved
+    events = read_log(log)
+    assert events[-1].kind == "run_ended" and events[-1].reason.startswith("stopped by the user")
+    assert not events[-1].complete
