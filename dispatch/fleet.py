@@ -28,7 +28,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from missionplan.errors import UserInputError, missing_key, near_miss, unknown_key
+from missionplan.errors import UserInputError, missing_key, near_miss, read_user_text, unknown_key
 
 
 class FleetFileError(UserInputError):
@@ -240,20 +240,20 @@ def check_fleet(fleet: Fleet) -> None:
         keys_by_link[ep] = v.signing_key
 
 
-def load_fleet(path: str | Path) -> Fleet:
-    """Read and check a fleet TOML file (raises :class:`FleetFileError`)."""
+def read_fleet_toml(path: str | Path) -> dict:
+    """The parsed TOML of a fleet file, read once for both its vehicles and its ``[operations]``
+    table; a missing, unreadable, non-UTF-8 or malformed file is one :class:`FleetFileError`."""
     path = Path(path)
+    text = read_user_text(path, FleetFileError, "fleet file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FleetFileError("file not found", file=path) from None
-    except OSError as exc:
-        raise FleetFileError(f"cannot read: {exc.strerror}", file=path) from None
-    try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise FleetFileError(f"not valid TOML: {exc}", file=path) from None
-    return fleet_from_dict(data, source=path)
+
+
+def load_fleet(path: str | Path) -> Fleet:
+    """Read and check a fleet TOML file (raises :class:`FleetFileError`)."""
+    return fleet_from_dict(read_fleet_toml(path), source=path)
 
 
 def check_fleet_matches_plan(fleet: Fleet, plan_names: list[str], *, plan_source: object = None) -> None:

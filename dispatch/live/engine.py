@@ -35,7 +35,7 @@ from missionplan.searchplan import SearchPlan, load_search_plan
 from ..backend_pymavlink import PymavlinkSession
 from ..compare import mission_difference
 from ..convert import mission_from_wire
-from ..fleet import Fleet, FleetFileError, check_fleet_matches_plan, load_fleet
+from ..fleet import Fleet, FleetFileError, check_fleet_matches_plan, fleet_from_dict, read_fleet_toml
 from ..jobs import JobFailed, JobPool
 from ..report import VehicleReport
 from ..runner import _upload_one, load_plan_dir
@@ -44,7 +44,7 @@ from .events import (FleetEvent, ItemReached, MissionSwitched, ReplanFinished, R
                      SearchComplete, StartResult, StatusChanged, UploadFinished, UploadStarted, item_row)
 from .ledger import SEARCHING, Ledger, MissionVersion
 from .log import RunLog, RunLogError, read_log
-from .settings import OperationSettings, load_operation_settings
+from .settings import OperationSettings, settings_from_dict
 from .telemetry import (MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE, ProgressWatch, VehicleTelemetry,
                         ground_distance_m, loss_reason)
 
@@ -158,10 +158,17 @@ class FleetOperation:
         if unknown:
             raise RunLogError(f"items.json and the mission files disagree about vehicle {unknown[0]}",
                               file=self.plan_dir)
-        self.fleet = fleet if isinstance(fleet, Fleet) else load_fleet(fleet)
+        fleet_toml = None  # the fleet file, read once for its vehicles and its [operations]
+        if isinstance(fleet, Fleet):
+            self.fleet = fleet
+        else:
+            fleet_toml = read_fleet_toml(fleet)
+            self.fleet = fleet_from_dict(fleet_toml, source=fleet)
         check_fleet_matches_plan(self.fleet, list(self.missions), plan_source=self.plan_dir)
         if settings is None:
-            settings = load_operation_settings(self.fleet.source) if self.fleet.source else OperationSettings()
+            if fleet_toml is None:
+                fleet_toml = read_fleet_toml(self.fleet.source) if self.fleet.source else {}
+            settings = settings_from_dict(fleet_toml.get("operations", {}), file=self.fleet.source)
         if timeout <= 0:
             raise FleetFileError("must be positive", key="--timeout")
         self.settings = settings

@@ -19,11 +19,10 @@ a vehicle holding at a point would count as stalled).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from ..fleet import FleetFileError
+from ..fleet import FleetFileError, read_fleet_toml
 
 # MAV_STATE names the heartbeat's system_status may take
 MAV_STATES = {"UNINIT": 0, "BOOT": 1, "CALIBRATING": 2, "STANDBY": 3, "ACTIVE": 4, "CRITICAL": 5,
@@ -79,13 +78,4 @@ def settings_from_dict(table: object, *, file: object = None) -> OperationSettin
 
 def load_operation_settings(fleet_path: str | Path) -> OperationSettings:
     """The fleet file's ``[operations]`` table (defaults when it has none)."""
-    path = Path(fleet_path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FleetFileError("file not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FleetFileError(f"cannot read: {exc}", file=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise FleetFileError(f"not valid TOML: {exc}", file=path) from None
-    return settings_from_dict(data.get("operations", {}), file=path)
+    return settings_from_dict(read_fleet_toml(fleet_path).get("operations", {}), file=fleet_path)

@@ -126,3 +126,33 @@ def test_fleet_of_a_mapping():
     assert fleet.names() == ["a", "b"] and fleet.gcs_system_id == 250
     with pytest.raises(FleetFileError, match="distinct system ids"):
         Fleet.of({"a": ("udpin:0.0.0.0:14550", 1), "b": ("udpin:0.0.0.0:14550", 1)})
+
+
+BAD_FLEET_FILES = {
+    # a Latin-1 "é" in a comment: valid TOML, not UTF-8
+    "latin-1": (lambda p: p.write_bytes(b'[vehicles.a]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n'
+                                        b'# caf\xe9\n'), "not UTF-8 text"),
+    "binary": (lambda p: p.write_bytes(bytes(range(256)) * 4), "not UTF-8 text"),
+    "directory": (lambda p: p.mkdir(), "is a directory"),
+    "missing": (lambda p: None, "file not found"),
+}
+FLEET_COMMANDS = {
+    "upload": ["upload", "PLAN"],
+    "download": ["download", "-o", "DOWNLOADED"],
+    "clear": ["clear"],
+    "ping": ["ping", "--wait", "0.1"],
+}
+
+
+@pytest.mark.parametrize("kind", BAD_FLEET_FILES)
+@pytest.mark.parametrize("command", FLEET_COMMANDS)
+def test_an_unreadable_fleet_file_is_one_line_exit_2(tmp_path, capsys, command, kind):
+    make, words = BAD_FLEET_FILES[kind]
+    fleet = tmp_path / "fleet.toml"
+    make(fleet)
+    args = [str(tmp_path / a) if a.isupper() else a for a in FLEET_COMMANDS[command]]
+    assert main([*args, "--fleet", str(fleet)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"dispatch: error: {fleet}: ") and err.count("\n") == 1
+    assert words in err and "Traceback" not in err
+    assert not (tmp_path / "DOWNLOADED").exists()

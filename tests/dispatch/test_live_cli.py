@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import sys
 import threading
 import time
 
@@ -19,6 +21,7 @@ from missionplan.replan import PlannedRoute, ReplanResult
 from missionplan.searchplan import load_search_plan
 from sitl_mocks.schedule import FlightEvent
 
+from test_dispatch_fleet import BAD_FLEET_FILES
 from live_helpers import FAST, LINK, flying_fleet, plan_small, quick_policy, read_flights, small_scenario, visits, \
     water_covered
 
@@ -69,6 +72,39 @@ def test_a_bad_operations_table_is_one_line(plan_dir, tmp_path, capsys, operatio
     assert main(["run", str(plan_dir), "--fleet", str(fleet), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(fleet) in err and key in err
+
+
+@pytest.mark.parametrize("kind", BAD_FLEET_FILES)
+def test_an_unreadable_fleet_file_is_one_line_exit_2(plan_dir, tmp_path, capsys, kind):
+    make, words = BAD_FLEET_FILES[kind]
+    fleet = tmp_path / "fleet.toml"
+    make(fleet)
+    assert main(["run", str(plan_dir), "--fleet", str(fleet), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"dispatch: error: {fleet}: ") and err.count("\n") == 1 and words in err
+
+
+_opened: list[str] | None = None  # while a test counts them, the files Python opens
+
+
+def _count_opens(event, args):
+    if event == "open" and _opened is not None and isinstance(args[0], (str, bytes, os.PathLike)):
+        _opened.append(os.fsdecode(args[0]))
+
+
+def test_the_fleet_file_is_read_once_for_its_vehicles_and_operations(plan_dir, tmp_path):
+    global _opened
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text('[vehicles.uuv1]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n'
+                     '[operations]\nsilence_s = 7\n')
+    sys.addaudithook(_count_opens)  # audit hooks cannot be removed: this one counts only while _opened is a list
+    _opened = []
+    try:
+        op = FleetOperation(plan_dir, str(fleet))
+    finally:
+        opened, _opened = _opened, None
+    assert op.settings.silence_s == 7.0 and op.fleet.names() == ["uuv1"]
+    assert opened.count(str(fleet)) == 1
 
 
 def test_resume_needs_a_run_log(plan_dir, tmp_path, capsys):
