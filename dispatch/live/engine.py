@@ -310,9 +310,10 @@ class FleetOperation:
             self._judge(craft, now)
         self._drive_replan(now)
         self._check_end(now)
-        if self.view is not None:
-            self.view.update(self.state(), force=any(isinstance(e, (StatusChanged, ReplanFinished))
-                                                     for e in self._out))
+        if self.view is not None:  # the state costs a walk of every mission: only when the view will draw it
+            force = any(isinstance(e, (StatusChanged, ReplanFinished)) for e in self._out)
+            if force or self.view.due():
+                self.view.update(self.state(), force=force)
         return self._drain()
 
     # --- events ---------------------------------------------------------------------------------

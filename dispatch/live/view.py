@@ -41,18 +41,23 @@ def render(state) -> list[str]:
 
 
 class LiveView:
-    def __init__(self, stream=None, *, interval_s: float = 0.5, plain_every_s: float = 10.0):
+    def __init__(self, stream=None, *, interval_s: float = 0.5, plain_every_s: float = 10.0,
+                 clock=time.monotonic):
         self.stream = stream if stream is not None else sys.stderr
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
         self.interval_s = interval_s if self.tty else plain_every_s
+        self.clock = clock
         self._drawn = 0
         self._last = -1e9
 
+    def due(self) -> bool:
+        """Whether :meth:`update` would redraw now unforced (else the caller need not build a state)."""
+        return self.clock() - self._last >= self.interval_s
+
     def update(self, state, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last < self.interval_s:
+        if not force and not self.due():
             return
-        self._last = now
+        self._last = self.clock()
         lines = render(state)
         if self.tty:
             width = shutil.get_terminal_size().columns - 1  # a wrapped line would spoil the redraw

@@ -107,6 +107,33 @@ def test_the_fleet_file_is_read_once_for_its_vehicles_and_operations(plan_dir, t
     assert opened.count(str(fleet)) == 1
 
 
+def test_the_fleet_state_is_built_only_when_the_view_draws(plan_dir, tmp_path, udp_port):
+    """dispatch run turns every 50 ms; the view (not a terminal: every 10 s, or on a status change)
+    must not cost a state of the fleet each turn.  The view's clock stands still."""
+    import io
+
+    from dispatch.live.view import LiveView
+
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text("".join(f'[vehicles.{n}]\nconnection = "udpout:127.0.0.1:{udp_port}"\nsystem_id = {i}\n'
+                             for i, n in enumerate((v.name for v in load_search_plan(plan_dir).vehicles), 1)))
+    out = io.StringIO()
+    log = tmp_path / "run.jsonl"
+    op = FleetOperation(plan_dir, fleet, heartbeat_timeout=60, log=log, view=LiveView(out, clock=lambda: 100.0))
+    built = []
+    state = op.state
+    op.state = lambda: built.append(1) or state()
+    with op:
+        turns = [op.poll(0.0) for _ in range(30)]
+        built_in_turns = len(built)
+    events = [e.kind for turn in turns for e in turn]
+    forced = sum(1 for turn in turns if any(isinstance(e, (StatusChanged, ReplanFinished)) for e in turn))
+    assert built_in_turns == 1 + forced < 30  # the first drawing, then only the forced ones
+    assert out.getvalue().count("coverage") == built_in_turns + 1  # and each state built was drawn (+ close)
+    logged = [e.kind for e in read_log(log)]
+    assert events[0] == "run_started" and logged[:-1] == events and logged[-1] == "run_ended"  # every event kept
+
+
 def test_resume_needs_a_run_log(plan_dir, tmp_path, capsys):
     fleet = tmp_path / "fleet.toml"
     fleet.write_text('[vehicles.uuv1]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n')
