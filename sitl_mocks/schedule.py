@@ -40,14 +40,20 @@ class FlightEvent:
         system_id, sep, when = text.partition("@")
         if not sep or not system_id.strip().isdigit():
             raise ValueError(f"expected SYSID@SECONDS (for instance 2@3600 or 2@40h), got {text!r}")
-        when = when.strip().lower()
-        scale = _UNITS.get(when[-1:], None)
-        number = when[:-1] if scale is not None else when
         try:
-            at = float(number) * (scale or 1.0)
+            at = parse_seconds(when)
         except ValueError:
             raise ValueError(f"expected SYSID@SECONDS (for instance 2@3600 or 2@40h), got {text!r}") from None
         return FlightEvent(kind, int(system_id), at)
+
+
+def parse_seconds(text: str) -> float:
+    """A time in seconds, bare or with a unit: ``3600``, ``30s``, ``90m``, ``40h`` (ValueError if not a number).
+
+    Not checked for sign or finiteness: each caller says what it accepts."""
+    when = text.strip().lower()
+    scale = _UNITS.get(when[-1:], None)
+    return float(when[:-1] if scale is not None else when) * (scale or 1.0)
 
 
 def schedule_for(events, system_id: int) -> list[FlightEvent]:

@@ -46,13 +46,11 @@ def parse_flight(kind: str, text: str, mission_s: dict[str, float]) -> tuple[str
     if not sep or name not in mission_s:
         known = ", ".join(mission_s)
         raise UserInputError(f"{text!r}: expected NAME@WHEN with NAME one of {known}", key=key)
+    from sitl_mocks.schedule import parse_seconds  # the mocks' own reading of a time (40h, 90m, 3600)
+
     when = when.strip().lower()
     try:
-        if when.endswith("%"):
-            at = float(when[:-1]) / 100.0 * mission_s[name]
-        else:
-            unit = {"h": 3600.0, "m": 60.0, "s": 1.0}.get(when[-1:])
-            at = float(when[:-1] if unit else when) * (unit or 1.0)
+        at = float(when[:-1]) / 100.0 * mission_s[name] if when.endswith("%") else parse_seconds(when)
     except ValueError:
         raise UserInputError(f"{text!r}: WHEN must be a share of the mission (50%) or a time (40h, 90m, 3600)",
                              key=key) from None

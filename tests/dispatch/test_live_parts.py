@@ -81,3 +81,23 @@ def test_the_view_draws_one_line_a_vehicle_in_place_on_a_terminal():
     view.update(state, force=True)
     text = out.getvalue()
     assert text.count("\x1b[3F") == 1 and text.count("coverage") == 2  # the second drawing over the first
+
+
+@pytest.mark.parametrize("when, seconds", [("40h", 40 * 3600.0), ("90m", 5400.0), ("30s", 30.0), ("3600", 3600.0),
+                                           (" 1.5H ", 5400.0), ("25%", 1800.0)])
+def test_the_demo_reads_a_time_as_the_mocks_do(when, seconds):
+    from dispatch.live.demo import parse_flight
+    from sitl_mocks.schedule import FlightEvent
+
+    assert parse_flight("lose", f"uuv1@{when}", {"uuv1": 7200.0}) == ("lose", "uuv1", seconds)
+    if not when.endswith("%"):
+        assert FlightEvent.parse("lose", f"2@{when}").at_s == seconds
+
+
+@pytest.mark.parametrize("when", ["-1h", "soon", "h", ""])
+def test_the_demo_refuses_a_time_it_cannot_read(when):
+    from dispatch.live.demo import parse_flight
+    from missionplan.errors import UserInputError
+
+    with pytest.raises(UserInputError, match="--lose"):
+        parse_flight("lose", f"uuv1@{when}", {"uuv1": 7200.0})
