@@ -123,10 +123,15 @@ class MissionItem:
         """What is not a number in a positional command's position ("latitude nan"), or None."""
         if int(self.command) not in POSITION_COMMANDS or int(self.frame) in NON_GLOBAL_FRAMES:
             return None
-        for name, value in (("latitude", self.x), ("longitude", self.y), ("altitude", self.z)):
-            if not math.isfinite(value):
-                return f"{name} {value!r}"
-        return None
+        return unset_coordinate(self.x, self.y, self.z)
+
+
+def unset_coordinate(lat: float, lon: float, alt: float) -> str | None:
+    """The first of a position's coordinates that is not a number ("latitude nan", "altitude inf"), or None."""
+    for name, value in (("latitude", lat), ("longitude", lon), ("altitude", alt)):
+        if not math.isfinite(value):
+            return f"{name} {value!r}"
+    return None
 
 
 def _points(points) -> tuple[tuple[float, ...], ...]:

@@ -236,14 +236,31 @@ class _Doc:
 
 def check_latlon(lat: float, lon: float, doc, key: str, *, allow_nan: bool = False) -> None:
     """A real coordinate; ``allow_nan`` lets NaN pass (an unused x/y of a command without a position)."""
+    problem = latlon_problem(lat, lon, allow_nan=allow_nan)
+    if problem:
+        raise doc.err(key, problem)
+
+
+def latlon_problem(lat: float, lon: float, *, allow_nan: bool = False) -> str | None:
+    """What makes ``lat, lon`` no place on Earth (NaN passes with ``allow_nan``), or None."""
     if not allow_nan and (math.isnan(lat) or math.isnan(lon)):
-        raise doc.err(key, f"{'latitude' if math.isnan(lat) else 'longitude'} is null or NaN: a position needs numbers")
+        return f"{'latitude' if math.isnan(lat) else 'longitude'} is null or NaN: a position needs numbers"
     if math.isfinite(lat) and not -90.0 <= lat <= 90.0:
-        raise doc.err(key, f"latitude {lat!r} is outside [-90, 90]")
+        return f"latitude {lat!r} is outside [-90, 90]"
     if math.isfinite(lon) and not -180.0 <= lon <= 180.0:
-        raise doc.err(key, f"longitude {lon!r} is outside [-180, 180]")
+        return f"longitude {lon!r} is outside [-180, 180]"
     if math.isinf(lat) or math.isinf(lon):
-        raise doc.err(key, "infinite coordinate")
+        return "infinite coordinate"
+    return None
+
+
+def item_position_problem(item: MissionItem) -> str | None:
+    """What is wrong with an item's position as a mission file gives it (.plan and .waypoints alike), or None."""
+    unset = item.unset_position()
+    if unset:
+        return (f"{unset} in a positional command ({command_name(item.command)}): "
+                "it needs a number (a NaN would go out as 0, a real place)")
+    return latlon_problem(item.x, item.y, allow_nan=True) if item.has_position else None
 
 
 def _json_type(value: Any) -> str:
@@ -395,12 +412,9 @@ def _read_simple(doc: _Doc, entry: dict, key: str) -> tuple[MissionItem, int | N
     item = MissionItem(command=command, frame=frame, param1=params[0], param2=params[1], param3=params[2],
                        param4=params[3], x=params[4], y=params[5], z=params[6],
                        autocontinue=entry["autoContinue"])
-    unset = item.unset_position()
-    if unset:
-        raise doc.err(f"{key}.params", f"{unset} in a positional command ({command_name(command)}): "
-                                       "it needs a number (a NaN would go out as 0, a real place)")
-    if item.has_position:
-        check_latlon(item.x, item.y, doc, f"{key}.params", allow_nan=True)
+    problem = item_position_problem(item)
+    if problem:
+        raise doc.err(f"{key}.params", problem)
     jump_id = doc.key_integer(entry, "doJumpId", f"{key}.doJumpId", None)
     return item, jump_id
 

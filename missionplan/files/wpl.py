@@ -21,15 +21,14 @@ line that is not 12 tab-separated fields as a corrupt file.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from ..atomic import write_text_atomic
 from ..errors import MissionFileError
-from ..mission import Autopilot, MavCmd, MavFrame, MavType, Mission, MissionItem, command_name, max_mission_items
-from .plan import check_sendable, fallback_home, read_text
+from ..mission import Autopilot, MavCmd, MavFrame, MavType, Mission, MissionItem, max_mission_items, unset_coordinate
+from .plan import check_sendable, fallback_home, item_position_problem, latlon_problem, read_text
 
 HEADER = "QGC WPL 110"
 COLUMNS = ("seq", "current", "frame", "command", "param1", "param2", "param3", "param4",
@@ -88,19 +87,15 @@ def read_wpl(path: str | Path) -> Mission:
             continue
         seq, current, item = _parse_line(text, path, lineno)
         if home is None:
-            bad = next((f"{n} {v!r}" for n, v in zip(("latitude", "longitude", "altitude"), (item.x, item.y, item.z))
-                        if not math.isfinite(v)), None)
-            if bad:
-                raise MissionFileError(f"home {bad}: the home line needs numbers", file=path, key=f"line {lineno}")
-            _check_position(item.x, item.y, path, lineno)
+            bad = unset_coordinate(item.x, item.y, item.z)
+            problem = f"home {bad}: the home line needs numbers" if bad else latlon_problem(item.x, item.y)
+            if problem:
+                raise MissionFileError(problem, file=path, key=f"line {lineno}")
             home = (item.x, item.y, item.z)
             continue
-        unset = item.unset_position()
-        if unset:
-            raise MissionFileError(f"{unset} in a positional command ({command_name(item.command)}): it needs a "
-                                   "number (a NaN would go out as 0, a real place)", file=path, key=f"line {lineno}")
-        if item.has_position:
-            _check_position(item.x, item.y, path, lineno)
+        problem = item_position_problem(item)
+        if problem:
+            raise MissionFileError(problem, file=path, key=f"line {lineno}")
         if len(items) == MAX_WPL_ITEMS:
             raise MissionFileError(f"more than {MAX_WPL_ITEMS} mission items after home, the most MAVLink can "
                                    "send a vehicle", file=path, key=f"line {lineno}")
@@ -142,11 +137,3 @@ def _parse_line(text: str, path: Path, lineno: int) -> tuple[int, int, MissionIt
                        x=p[4], y=p[5], z=p[6], autocontinue=bool(autocontinue))
     return seq, current, item
 
-
-def _check_position(lat: float, lon: float, path: Path, lineno: int) -> None:
-    if math.isinf(lat) or math.isinf(lon):
-        raise MissionFileError("infinite coordinate", file=path, key=f"line {lineno}")
-    if math.isfinite(lat) and not -90.0 <= lat <= 90.0:
-        raise MissionFileError(f"latitude {lat!r} is outside [-90, 90]", file=path, key=f"line {lineno}")
-    if math.isfinite(lon) and not -180.0 <= lon <= 180.0:
-        raise MissionFileError(f"longitude {lon!r} is outside [-180, 180]", file=path, key=f"line {lineno}")

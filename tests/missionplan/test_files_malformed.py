@@ -105,6 +105,14 @@ WPL_CASES = {
     "latitude_91": (_wpl(5, _wpl_lines[5].replace("47.659195", "91.000000")), "line 6", "latitude 91"),
     "home_latitude_minus_95": (_wpl(1, _wpl_lines[1].replace("47.660459", "-95.0")), "line 2", "latitude -95"),
     "current_2": (_wpl(2, "1\t2" + _wpl_lines[2][3:]), "line 3", "current 2 is outside"),
+    "home_altitude_nan": (_wpl(1, _wpl_lines[1].replace("5.210000", "nan")), "line 2",
+                          "home altitude nan: the home line needs numbers"),
+    "waypoint_latitude_nan": (_wpl(3, _wpl_lines[3].replace("47.661030", "nan")), "line 4",
+                              "latitude nan in a positional command (NAV_WAYPOINT)"),
+    "longitude_181": (_wpl(4, _wpl_lines[4].replace("-122.101525", "181")), "line 5", "longitude 181.0 is outside"),
+    # NAV_RETURN_TO_LAUNCH (20) keeps no position of its own, yet an infinite one is no place at all
+    "rtl_infinite": (_wpl(5, "4\t0\t3\t20" + _wpl_lines[5][len("4\t0\t3\t16"):].replace("47.659195", "inf")),
+                     "line 6", "infinite coordinate"),
 }
 
 
