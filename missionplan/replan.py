@@ -31,6 +31,7 @@ from .errors import InternalError, UserInputError
 from .mission import MavCmd, Mission
 from .missions import end_items, route_items
 from .routing import RouteVehicle, RoutingProblem, build_cost_matrix, solve_routes
+from .routing.paths import path_through
 from .scenario import PlannerParams, VehicleClass
 from .searchplan import SearchPlan
 
@@ -215,14 +216,7 @@ def route_path(plan: SearchPlan, route: PlannedRoute, start) -> tuple[np.ndarray
     xy = np.vstack([plan.points[pts].reshape(-1, 2), np.asarray([start], dtype=float)])
     cm = build_cost_matrix(xy, plan.obstacles, area=plan.area, margin_nmi=plan.safety_margin_nmi, n_points=len(pts))
     nodes = [len(pts)] + list(range(len(pts)))
-    path, kinds = [xy[len(pts)]], ["start"]
-    for a, b in zip(nodes[:-1], nodes[1:]):
-        for c in cm.leg(a, b):
-            path.append(c)
-            kinds.append("detour")
-        path.append(xy[b])
-        kinds.append("detection")
-    return np.array(path), tuple(kinds)
+    return path_through(nodes, xy[nodes], cm.leg)
 
 
 # Items a vehicle never moves on from by itself, or that end its mission: a new route goes

@@ -7,7 +7,8 @@ dual-chromosome GA for min-max routes of heterogeneous vehicles.
 Travel costs: missionplan.routing.costs; decomposition: .decompose; the GA and local search:
 .solve over the compiled kernels in ._kernels (the GA) and ._search_kernels (the default
 method's local search), compiled once after an install by .jit (``prepare_routing``); a
-scenario's layout: .scenario_routes; the ``missionplan route`` command: .standalone.
+route's path with its detours: .paths; a scenario's layout: .scenario_routes; the
+``missionplan route`` command: .standalone.
 """
 
 import importlib
@@ -17,6 +18,7 @@ import importlib
 _EXPORTS = {
     "CostMatrix": ".costs", "build_cost_matrix": ".costs", "leg_is_clear": ".costs",
     "connected_kmeans": ".decompose", "kmeans": ".decompose",
+    "path_through": ".paths",
     "GAHistory": ".problem", "RouteVehicle": ".problem", "RoutingProblem": ".problem", "RoutingResult": ".problem",
     "VehicleRoute": ".problem",
     "route_scenario": ".scenario_routes",

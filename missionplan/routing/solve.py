@@ -34,6 +34,7 @@ from .decompose import connected_kmeans
 from ..executors import local_process_pool, results_in_order
 from .jit import CompileStats, KernelPreparation, KernelSet, Report, prepare_kernels
 from .parallel import SubOutcome, SubTask, best_per_sub, task_seed
+from .paths import path_through
 from .problem import GAHistory, RouteVehicle, RoutingProblem, RoutingResult, VehicleRoute
 
 Progress = Callable[[int, int, str], None] | None
@@ -494,17 +495,10 @@ def _assemble(problem: RoutingProblem, cm: _Costs, start_node, vid: int, order: 
     v = problem.vehicles[vid]
     s = int(start_node[vid])
     nodes = [s] + [int(p) for p in order] + ([s] if problem.closed else [])
-    xy = [cm.xy([s])[0]]
-    kinds = ["start"]
     cost = float(v.lead_nmi)
     for a, b in zip(nodes[:-1], nodes[1:]):
         cost += cm.pair(a, b)
-        for c in cm.leg(a, b):
-            xy.append(c)
-            kinds.append("detour")
-        xy.append(cm.xy([b])[0])
-        kinds.append("return" if b == s else "detection")  # a start node is never a point
-    path = np.array(xy, dtype=float)
+    path, kinds = path_through(nodes, cm.xy(nodes), cm.leg)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
     travel = length + v.lead_nmi
     time_h = travel / v.speed_kn + v.dwell_s * len(order) / 3600.0

@@ -14,7 +14,7 @@ from missionplan.errors import MissionFileError, ScenarioError
 from missionplan.files import read_mission
 from missionplan.mission import MavCmd, MissionType, wire_items
 from missionplan.replan import (REPLAN_PARAMS, PlannedRoute, ReplanRequest, Survivor, continuation, kept_prefix,
-                                replan_remaining, share_out)
+                                replan_remaining, route_path, share_out)
 from missionplan.routing import RouteVehicle, RoutingProblem, leg_is_clear, solve_routes
 from missionplan.scenario import PlannerParams, VehicleClass
 from missionplan.searchplan import load_search_plan
@@ -185,3 +185,20 @@ def test_a_damaged_items_json_is_one_clear_error(planned, tmp_path):
         load_search_plan(tmp_path)
     sp = load_search_plan(folder)
     assert math.isfinite(sp.covered_fraction(range(sp.n_points))) and sp.covered_fraction(range(sp.n_points)) > 0.999
+
+
+def test_a_route_without_a_path_gets_the_path_the_router_flies(planned):
+    """A policy's route that brings only its points is flown as the router would fly it: the
+    router's own path and kinds (detours around the islands included), from the same start."""
+    scenario, result, folder = planned["irregular"]
+    sp = load_search_plan(folder)
+    searched, survivors = _halfway(sp, "uuv1")
+    remaining = tuple(p for p in range(sp.n_points) if p not in searched)
+    res = replan_remaining(ReplanRequest(sp, tuple(survivors), remaining), QUICK)
+    detours = 0
+    for r in res.routes:
+        path, kinds = route_path(sp, replace(r, path_xy=None, kinds=None), r.path_xy[0])
+        assert kinds == r.kinds and np.array_equal(path, np.asarray(r.path_xy))
+        assert [k for k in kinds if k == "detection"] == ["detection"] * len(r.points)
+        detours += kinds.count("detour")
+    assert detours > 0  # the case is worth something only if some leg goes round an island
