@@ -179,24 +179,26 @@ class _Doc:
     def err(self, key: str | None, problem: str) -> MissionFileError:
         return MissionFileError(problem, file=self.path, key=key)
 
+    def member(self, parent: dict, name: str, key: str, default: Any = ...) -> Any:
+        """``parent[name]``; ``default`` when it is absent, a "missing key" error if none is given."""
+        if name in parent:
+            return parent[name]
+        if default is ...:
+            raise self.err(key, "missing key")
+        return default
+
     def obj(self, parent: dict, name: str, key: str, *, required: bool = True) -> dict | None:
-        if name not in parent:
-            if required:
-                raise self.err(key, "missing key")
-            return None
-        value = parent[name]
-        if not isinstance(value, dict):
-            raise self.err(key, f"expected an object, got {_json_type(value)}")
-        return value
+        return self._typed(parent, name, key, dict, "an object", required)
 
     def array(self, parent: dict, name: str, key: str, *, required: bool = True) -> list | None:
+        return self._typed(parent, name, key, list, "an array", required)
+
+    def _typed(self, parent: dict, name: str, key: str, kind: type, what: str, required: bool):
         if name not in parent:
-            if required:
-                raise self.err(key, "missing key")
-            return None
+            return self.member(parent, name, key, ... if required else None)
         value = parent[name]
-        if not isinstance(value, list):
-            raise self.err(key, f"expected an array, got {_json_type(value)}")
+        if not isinstance(value, kind):
+            raise self.err(key, f"expected {what}, got {_json_type(value)}")
         return value
 
     def number(self, value: Any, key: str, *, nullable: bool = False) -> float:
@@ -212,18 +214,10 @@ class _Doc:
         return int(value)
 
     def key_number(self, parent: dict, name: str, key: str, default: Any = ...) -> float:
-        if name not in parent:
-            if default is ...:
-                raise self.err(key, "missing key")
-            return default
-        return self.number(parent[name], key)
+        return self.number(parent[name], key) if name in parent else self.member(parent, name, key, default)
 
     def key_integer(self, parent: dict, name: str, key: str, default: Any = ...) -> int:
-        if name not in parent:
-            if default is ...:
-                raise self.err(key, "missing key")
-            return default
-        return self.integer(parent[name], key)
+        return self.integer(parent[name], key) if name in parent else self.member(parent, name, key, default)
 
     def latlon(self, value: Any, key: str, size: int = 2) -> tuple[float, ...]:
         if not isinstance(value, list) or len(value) != size:
