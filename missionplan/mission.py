@@ -204,12 +204,12 @@ class Mission:
         return None
 
 
-def command_name(command: int) -> str:
-    """NAV_WAYPOINT for 16; "command N" for one not named here."""
+def command_name(command: int, *, unknown: str = "command") -> str:
+    """NAV_WAYPOINT for 16; "command N" (``unknown`` N) for one not named here."""
     try:
         return MavCmd(int(command)).name
     except ValueError:
-        return f"command {int(command)}"
+        return f"{unknown} {int(command)}"
 
 
 def max_mission_items(autopilot: int) -> int:

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..atomic import write_text_atomic
 from ..frame import WGS84_GEOD
-from ..mission import MavCmd, Mission, fence_items
+from ..mission import MavCmd, Mission, command_name, fence_items
 
 CIRCLE_VERTICES = 128
 
@@ -97,13 +97,6 @@ def write_feature_collection(collection: dict, path: str | Path) -> None:
     write_text_atomic(path, json.dumps(collection, indent=1, allow_nan=False) + "\n")
 
 
-def command_name(command: int) -> str:
-    try:
-        return MavCmd(int(command)).name
-    except ValueError:
-        return f"MAV_CMD {int(command)}"
-
-
 def fence_circle_ring(circle, vertices: int = CIRCLE_VERTICES) -> np.ndarray:
     """A fence circle as a (vertices, 2) ring of (lon, lat) on the WGS84 geodesic circle (not closed)."""
     lat, lon = circle.center
@@ -126,7 +119,7 @@ def mission_features(mission: Mission, **properties: Any) -> list[dict]:
             continue
         route.append([item.y, item.x])
         feats.append(feature({"type": "Point", "coordinates": [item.y, item.x]}, kind="waypoint", seq=seq,
-                             command=int(item.command), command_name=command_name(item.command),
+                             command=int(item.command), command_name=command_name(item.command, unknown="MAV_CMD"),
                              frame=int(item.frame), altitude_m=item.z, hold_s=item.param1
                              if int(item.command) == MavCmd.NAV_WAYPOINT else None, **properties))
     if len(route) >= 2:
