@@ -171,8 +171,9 @@ def check_vehicle_name(name: object, *, file: object = None) -> str:
         raise FleetFileError(exc.problem, file=file, key=exc.key) from None
 
 
-def _unknown(keys, allowed, *, file, prefix, required=()) -> None:
-    """A required key first (naming a near miss among the unknown keys), then any unknown key."""
+def check_keys(keys, allowed, *, file, prefix, required=()) -> None:
+    """A table's keys (the fleet file's tables and its [operations]): a required key first (naming a
+    near miss among the unknown keys), then any unknown key."""
     extra = sorted(set(keys) - allowed)
     for name in required:
         if name not in keys:
@@ -185,11 +186,11 @@ def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
     file = None if source is None else str(source)
     # No [vehicles] at all is explained below; a misspelled one is a missing key naming the typo.
     misspelled = "vehicles" not in data and near_miss("vehicles", set(data) - _TOP_KEYS)
-    _unknown(data, _TOP_KEYS, file=file, prefix="", required=("vehicles",) if misspelled else ())
+    check_keys(data, _TOP_KEYS, file=file, prefix="", required=("vehicles",) if misspelled else ())
     gcs = data.get("gcs", {})
     if not isinstance(gcs, dict):
         raise FleetFileError("must be a table", file=file, key="gcs")
-    _unknown(gcs, _GCS_KEYS, file=file, prefix="gcs.")
+    check_keys(gcs, _GCS_KEYS, file=file, prefix="gcs.")
     gcs_sysid = _int_in(gcs.get("system_id", GCS_DEFAULT_SYSID), 1, 255, file=file, key="gcs.system_id")
     vehicles = data.get("vehicles")
     if not isinstance(vehicles, dict) or not vehicles:
@@ -201,7 +202,7 @@ def fleet_from_dict(data: dict, *, source: object = None) -> Fleet:
         prefix = f"vehicles.{name}."
         if not isinstance(table, dict):
             raise FleetFileError("must be a table", file=file, key=f"vehicles.{name}")
-        _unknown(table, _VEHICLE_KEYS, file=file, prefix=prefix, required=("connection", "system_id"))
+        check_keys(table, _VEHICLE_KEYS, file=file, prefix=prefix, required=("connection", "system_id"))
         parse_connection(table["connection"], file=file, key=prefix + "connection")
         sysid = _int_in(table["system_id"], 1, 255, file=file, key=prefix + "system_id")
         compid = _int_in(table.get("component_id", 1), 0, 255, file=file, key=prefix + "component_id")

@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from ..fleet import FleetFileError, read_fleet_toml
+from ..fleet import FleetFileError, check_keys, read_fleet_toml
 
 # MAV_STATE names the heartbeat's system_status may take
 MAV_STATES = {"UNINIT": 0, "BOOT": 1, "CALIBRATING": 2, "STANDBY": 3, "ACTIVE": 4, "CRITICAL": 5,
@@ -62,10 +62,7 @@ def settings_from_dict(table: object, *, file: object = None) -> OperationSettin
     if not isinstance(table, dict):
         raise FleetFileError("must be a table", file=file, key="operations")
     known = {f.name for f in fields(OperationSettings)}
-    extra = sorted(set(table) - known)
-    if extra:
-        raise FleetFileError(f"unknown key (allowed: {', '.join(sorted(known))})", file=file,
-                             key=f"operations.{extra[0]}")
+    check_keys(table, known, file=file, prefix="operations.")
     kw = dict(table)
     if "failure_states" in kw and (not isinstance(kw["failure_states"], list)
                                    or not all(isinstance(s, str) for s in kw["failure_states"])):

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from dispatch.fleet import load_fleet
+from dispatch.fleet import FleetFileError, load_fleet
 from dispatch.live.engine import FleetState, VehicleState
 from dispatch.live.events import (ItemReached, ReplanFinished, RunStarted, UploadStarted, event_from_dict,
                                   item_from_row, item_row)
@@ -101,3 +101,12 @@ def test_the_demo_refuses_a_time_it_cannot_read(when):
 
     with pytest.raises(UserInputError, match="--lose"):
         parse_flight("lose", f"uuv1@{when}", {"uuv1": 7200.0})
+
+
+def test_a_misspelled_operations_key_is_named_as_the_fleet_files_are(tmp_path):
+    fleet = tmp_path / "fleet.toml"
+    fleet.write_text('[vehicles.uuv1]\nconnection = "udpout:127.0.0.1:9"\nsystem_id = 1\n[operations]\nsilence = 3\n')
+    with pytest.raises(FleetFileError) as info:
+        load_operation_settings(fleet)
+    assert str(info.value) == (f"{fleet}: operations.silence: unknown key (did you mean silence_s? allowed: "
+                               "failure_states, mode_s, replan, silence_s, stall_distance_m, stall_s)")
