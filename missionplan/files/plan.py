@@ -448,9 +448,7 @@ def _read_fence(doc: _Doc, fence: dict) -> tuple[tuple[FencePolygon, ...], tuple
         pversion = doc.key_number(p, "version", f"{key}.version")
         if pversion != FENCE_POLYGON_VERSION:
             raise doc.err(f"{key}.version", f"fence polygon version {_num(pversion)} is not supported (only 1)")
-        inclusion = p.get("inclusion")
-        if not isinstance(inclusion, bool):
-            raise doc.err(f"{key}.inclusion", "missing key" if "inclusion" not in p else "expected true or false")
+        inclusion = _inclusion(doc, p, key)
         verts = doc.array(p, "polygon", f"{key}.polygon")
         if len(verts) < 3:
             raise doc.err(f"{key}.polygon", f"a fence polygon needs at least 3 vertices, got {len(verts)}")
@@ -461,9 +459,7 @@ def _read_fence(doc: _Doc, fence: dict) -> tuple[tuple[FencePolygon, ...], tuple
         key = f"geoFence.circles[{i}]"
         if not isinstance(c, dict):
             raise doc.err(key, f"expected an object, got {_json_type(c)}")
-        inclusion = c.get("inclusion")
-        if not isinstance(inclusion, bool):
-            raise doc.err(f"{key}.inclusion", "missing key" if "inclusion" not in c else "expected true or false")
+        inclusion = _inclusion(doc, c, key)
         body = doc.obj(c, "circle", f"{key}.circle")
         if "center" not in body:
             raise doc.err(f"{key}.circle.center", "missing key")
@@ -473,6 +469,14 @@ def _read_fence(doc: _Doc, fence: dict) -> tuple[tuple[FencePolygon, ...], tuple
             raise doc.err(f"{key}.circle.radius", f"must be > 0, got {_num(radius)}")
         circles.append(FenceCircle(inclusion, (center[0], center[1]), radius))
     return tuple(polygons), tuple(circles)
+
+
+def _inclusion(doc: _Doc, entry: dict, key: str) -> bool:
+    """A fence polygon's or circle's ``inclusion``: true or false."""
+    inclusion = entry.get("inclusion")
+    if not isinstance(inclusion, bool):
+        raise doc.err(f"{key}.inclusion", "missing key" if "inclusion" not in entry else "expected true or false")
+    return inclusion
 
 
 def _read_rally(doc: _Doc, rally: dict) -> tuple[tuple[float, float, float], ...]:
