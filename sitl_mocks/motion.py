@@ -151,9 +151,7 @@ class MissionRunner:
                         self._hold_left = math.inf
                         break
                     self._hold_left = max(0.0, hold)
-                spend = min(self._hold_left, budget)
-                self._hold_left -= spend
-                budget -= spend
+                budget = self._wait(budget)
                 if self._hold_left > 1e-9:
                     break
                 if self.ardusub:  # ArduSub reports an item reached when its hold ends
@@ -163,15 +161,19 @@ class MissionRunner:
             elif command in (112, 93):  # CONDITION_DELAY, NAV_DELAY
                 if self._hold_left is None:
                     self._hold_left = max(0.0, float(item["param1"]))
-                spend = min(self._hold_left, budget)
-                self._hold_left -= spend
-                budget -= spend
+                budget = self._wait(budget)
                 if self._hold_left > 1e-9:
                     break
                 self._advance(events)
             else:
                 self._do_command(items, events)
         return events
+
+    def _wait(self, budget: float) -> float:
+        """Spends what it can of ``budget`` seconds on the hold (or delay) left; returns the budget left."""
+        spend = min(self._hold_left, budget)
+        self._hold_left -= spend
+        return budget - spend
 
     def _do_command(self, items: list[dict], events: list[tuple]) -> None:
         """The current item, one without a position or a wait: DO_JUMP, DO_CHANGE_SPEED, others."""
