@@ -7,6 +7,7 @@ failed (each one named, with its reason), 2 for a user's mistake (one line).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from functools import partial
 
@@ -126,6 +127,8 @@ def _float_arg(check, rule: str):
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not math.isfinite(value):  # NaN passes no comparison's refusal, and an infinite wait never ends
+            raise argparse.ArgumentTypeError(f"must be a finite number: {text!r}")
         if not check(value):
             raise argparse.ArgumentTypeError(f"{rule}: {text!r}")
         return value

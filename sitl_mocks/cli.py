@@ -6,6 +6,7 @@ import argparse
 import difflib
 import errno
 import io
+import math
 import os
 import signal
 import sys
@@ -37,7 +38,7 @@ def _probability(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 <= value <= 1.0:
+    if not 0.0 <= value <= 1.0:  # also refuses NaN
         raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
     return value
 
@@ -47,6 +48,8 @@ def _non_negative(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):  # NaN passes "< 0"; an endless duration is leaving --duration out
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
     return value

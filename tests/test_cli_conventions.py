@@ -136,3 +136,22 @@ def test_system_id_is_spelled_one_way(tmp_path, capsys):
 
     fields = {f for cls in (VehicleReport, PingResult) for f in cls.__dataclass_fields__}
     assert "system_id" in fields and not any("sysid" in f for f in fields)
+
+
+@pytest.mark.parametrize("prog, argv", [
+    ("dispatch", ["upload", "out", "--fleet", "f.toml", "--timeout", "nan"]),
+    ("dispatch", ["upload", "out", "--fleet", "f.toml", "--timeout", "inf"]),
+    ("dispatch", ["upload", "out", "--fleet", "f.toml", "--deadline", "inf"]),
+    ("dispatch", ["demo", "s.toml", "-o", "out", "--loss", "nan"]),
+    ("sitl-mocks", ["serve", "--time-scale", "nan"]),
+    ("sitl-mocks", ["serve", "--duration", "inf"]),
+    ("sitl-mocks", ["serve", "--loss", "nan"]),
+])
+def test_numbers_that_are_not_finite_are_refused_at_the_command_line(prog, argv, capsys):
+    """NaN passes every "must be positive" comparison's refusal unless asked for, and an infinite timeout
+    or duration never ends: both are one line and exit 2."""
+    with pytest.raises(SystemExit) as stop:
+        PARSERS[prog]().parse_args(argv)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.strip().splitlines()[-1].count(":") >= 1, err
+    assert any(word in err for word in ("finite", "between 0 and 1", "[0, 1)")), err

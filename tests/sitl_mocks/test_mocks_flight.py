@@ -202,7 +202,8 @@ def test_serve_takes_flight_options_and_refuses_bad_ones(tmp_path, capsys):
     assert (tmp_path / "rec" / "vehicle-1.jsonl").exists()
     capsys.readouterr()
     for bad, says in ((["--lose", "3@10"], "no vehicle has system id 3"), (["--lose", "2at10"], "SYSID@SECONDS"),
-                      (["--home", "91,0"], "--home")):
+                      (["--home", "91,0"], "--home"), (["--time-scale", "nan"], "finite"),
+                      (["--duration", "inf"], "finite"), (["--home", "nan,0"], "--home")):
         assert _exit_code(["serve", "--vehicles", "2", "--base-port", "0", "--duration", "0.1", *bad]) == 2
         err = capsys.readouterr().err
         assert says in err and err.count("\n") == 1, err
