@@ -15,10 +15,11 @@ Two modes:
 
 Nodes are the points followed by the distinct vehicle starts.
 
-Memory, for N nodes and V corners: the (N, N) float64 costs the router reads, the (N, N) bool
-``straight`` and, in visibility mode, an (N, N) int16 table of each detour's last corner and the
-(N, V) int16 predecessors of node i's shortest paths (11 bytes a node pair in all; the penalty
-mode keeps the lengths too).  Building adds only the (N, V) Dijkstra distances and blocks of
+Memory, for N nodes and V corners: the (N, N) costs the router reads (float64; float32 above
+:data:`.float32.FLOAT32_NODES` nodes), the (N, N) bool ``straight`` and, in visibility mode, an
+(N, N) int16 table of each detour's last corner and the (N, V) int16 predecessors of node i's
+shortest paths (11 bytes a node pair in all, 7 with float32 costs: less than one float64 table;
+the penalty mode keeps the lengths too).  Building adds only the (N, V) Dijkstra distances and blocks of
 ``BLOCK_PAIRS``: distances go a block of rows at a time, Dijkstra a block of nodes at a time,
 and the detours overwrite the blocked pairs' distances in place.
 
@@ -40,6 +41,7 @@ from scipy.sparse.csgraph import shortest_path
 from ..errors import InternalError, UserInputError
 from ..geometry import polygon_parts
 from . import _visibility as V
+from .float32 import cost_dtype, prepare_float32
 
 # Corners are pushed this far (nmi) off the inflated obstacle so that legs between them
 # touch no obstacle edge; orientation tests stay robust at coordinates of a few hundred nmi.
@@ -209,6 +211,17 @@ class CostMatrix:
     corners: np.ndarray  # (V, 2)
     _last_corner: np.ndarray | None  # (N, N) CORNER_ID: corner before j on the path i->j, -1 if straight or none
     _pred: np.ndarray | None  # (N, V) CORNER_ID: predecessor of each corner on node i's shortest paths (FROM_NODE: i)
+    alpha: float = 1.0  # penalty mode: a blocked leg's cost is alpha times its length
+
+    def exact_cost(self, i: int, j: int) -> float:
+        """The cost of the leg i -> j in float64: ``cost[i, j]`` itself when the matrix is
+        float64, else measured again from the coordinates (the corners flown, or alpha times the
+        straight length for a blocked leg in penalty mode), so float32 storage rounds no figure."""
+        if self.cost.dtype == np.float64 or not np.isfinite(self.cost[i, j]):
+            return float(self.cost[i, j])
+        path = np.vstack([self.xy[i], self.leg(i, j), self.xy[j]])
+        d = float(np.hypot(*np.diff(path, axis=0).T).sum())
+        return d if self.length is self.cost or self.straight[i, j] else self.alpha * d
 
     def leg(self, i: int, j: int) -> np.ndarray:
         """The detour corners (k, 2) flown between node i and node j (empty if straight)."""
@@ -245,8 +258,11 @@ def build_cost_matrix(
     mode: str = "visibility",
     alpha: float = 5.0,
     n_points: int | None = None,
+    dtype=None,
 ) -> CostMatrix:
     """Costs between all nodes ``xy`` (n, 2).  Raises UserInputError for a node inside an obstacle.
+
+    ``dtype``: of the costs; by default float64, float32 above FLOAT32_NODES nodes (see :mod:`.float32`).
 
     With ``area`` (a polygon), everything outside it is one more obstacle, so detours keep inside
     the sea area and its margin too (an island touching the coast leaves no passage behind it).
@@ -261,7 +277,8 @@ def build_cost_matrix(
             what = f"point {i}" if i < n_points else f"start {tuple(xy[i])}"
             raise UserInputError(f"{what} at ({xy[i, 0]:g}, {xy[i, 1]:g}) lies outside the sea area", key="points")
         obstacles = with_area_outside(obstacles, area, margin_nmi)
-    euclid = distances(xy)
+    dtype = np.dtype(cost_dtype(n) if dtype is None else dtype)
+    euclid = distances(xy, dtype)
     obs = prepare_obstacles(obstacles, margin_nmi)
     if obs.empty:
         return CostMatrix(xy, euclid, euclid, n_points, np.ones((n, n), dtype=bool), np.zeros((0, 2)), None, None)
@@ -283,7 +300,8 @@ def build_cost_matrix(
     if mode == "penalty":
         cost = euclid.copy()
         np.multiply(cost, alpha, out=cost, where=blocked)
-        return CostMatrix(xy, cost, euclid, n_points, np.logical_not(blocked, out=blocked), np.zeros((0, 2)), None, None)
+        return CostMatrix(xy, cost, euclid, n_points, np.logical_not(blocked, out=blocked), np.zeros((0, 2)), None, None,
+                          float(alpha))
     if mode != "visibility":
         raise UserInputError(f"unknown cost mode {mode!r}", key="cost_mode")
 
@@ -304,16 +322,19 @@ def build_cost_matrix(
     # The detours overwrite the blocked pairs' distances in place: one (N, N) float table in all.
     cost = euclid
     last = np.full((n, n), NO_PATH, dtype=CORNER_ID)
+    if dtype == np.float32:
+        prepare_float32((V.KERNELS,))
     V.detour_costs(blocked, reach, pred, indptr, idx, dist, cost, last)
     del reach
     return CostMatrix(xy, cost, cost, n_points, np.logical_not(blocked, out=blocked), corners, last, pred)
 
 
-def distances(xy: np.ndarray) -> np.ndarray:
-    """(n, n) Euclidean distances, computed a block of rows at a time (no (n, n, 2) differences)."""
+def distances(xy: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """(n, n) Euclidean distances, computed (in float64) a block of rows at a time (no (n, n, 2)
+    differences), stored as ``dtype``."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     n = len(xy)
-    out = np.empty((n, n))
+    out = np.empty((n, n), dtype=dtype)
     x, y = xy[:, 0], xy[:, 1]
     rows = max(1, BLOCK_PAIRS // max(1, n))
     for a in range(0, n, rows):

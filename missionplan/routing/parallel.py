@@ -24,7 +24,7 @@ class SubTask:
 
     restart: int
     sub: int
-    D: np.ndarray  # (n, n) travel costs among the sub-problem's points
+    D: np.ndarray  # (n, n) travel costs among the sub-problem's points, or (n, N): a cost matrix's first rows
     Ds: np.ndarray  # (m, n) from each vehicle's start (its lead included)
     inv_speed: np.ndarray
     dwell: np.ndarray

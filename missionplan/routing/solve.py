@@ -29,8 +29,9 @@ from ..scenario import PlannerParams
 from . import _kernels as K
 from . import _search_kernels as S
 from . import _visibility as V
-from .costs import CostMatrix, build_cost_matrix
+from .costs import BLOCK_PAIRS, CostMatrix, build_cost_matrix
 from .decompose import connected_kmeans
+from .float32 import prepare_float32
 from ..executors import local_process_pool, results_in_order
 from .jit import CompileStats, KernelPreparation, KernelSet, Report, prepare_kernels
 from .parallel import SubOutcome, SubTask, best_per_sub, task_seed
@@ -165,16 +166,23 @@ def _vehicle_arrays(problem: RoutingProblem, vids, objective: str, use_endurance
 
 
 def neighbour_lists(D: np.ndarray, k: int) -> np.ndarray:
-    """(n, k) the k nearest other points of each point by travel cost (ties by index)."""
+    """(n, k) the k nearest other points of each point by travel cost (ties by index).  ``D`` is
+    (n, n) or wider (columns from n on are ignored); it goes a block of rows at a time, so the
+    copies and the partition's indices stay small beside it."""
     n = D.shape[0]
     k = max(0, min(k, n - 1))
     if k == 0:
         return np.zeros((n, 0), dtype=np.int64)
-    d = D.copy()
-    np.fill_diagonal(d, np.inf)
-    part = np.argpartition(d, k - 1, axis=1)[:, :k]
-    order = np.argsort(np.take_along_axis(d, part, axis=1), axis=1, kind="stable")
-    return np.ascontiguousarray(np.take_along_axis(part, order, axis=1).astype(np.int64))
+    out = np.empty((n, k), dtype=np.int64)
+    rows = max(1, BLOCK_PAIRS // n)
+    for a in range(0, n, rows):
+        b = min(n, a + rows)
+        d = D[a:b, :n].copy()
+        d[np.arange(b - a), np.arange(a, b)] = np.inf
+        part = np.argpartition(d, k - 1, axis=1)[:, :k]
+        order = np.argsort(np.take_along_axis(d, part, axis=1), axis=1, kind="stable")
+        out[a:b] = np.take_along_axis(part, order, axis=1)
+    return out
 
 
 def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed) -> float:
@@ -423,6 +431,15 @@ class _Costs:
     def cost(self, a, b) -> np.ndarray:
         return self.cm.cost[np.ix_(self.rows(a), self.rows(b))]
 
+    def block(self, pts) -> np.ndarray:
+        """The costs among ``pts``, C-contiguous, column j < n for pts[j]: when ``pts`` are the
+        matrix's first n nodes in order (as :func:`_cost_matrices` puts a sub-problem's), its first
+        n rows themselves, (n, N) and no copy; else an (n, n) copy."""
+        r = self.rows(pts)
+        if np.array_equal(r, np.arange(len(r))):
+            return self.cm.cost[:len(r)]
+        return np.ascontiguousarray(self.cm.cost[np.ix_(r, r)])
+
     def straight(self, a, b) -> np.ndarray:
         return self.cm.straight[np.ix_(self.rows(a), self.rows(b))]
 
@@ -430,31 +447,27 @@ class _Costs:
         return self.cm.xy[self.rows(nodes)]
 
     def pair(self, i: int, j: int) -> float:
-        return float(self.cm.cost[self.local[i], self.local[j]])
+        return self.cm.exact_cost(int(self.local[i]), int(self.local[j]))
 
     def leg(self, i: int, j: int) -> np.ndarray:
         return self.cm.leg(int(self.local[i]), int(self.local[j]))
 
 
-def _cost_matrices(problem: RoutingProblem, xy: np.ndarray, start_node: np.ndarray) -> list[_Costs]:
-    """One cost matrix per vehicle (shared): over every node when no vehicle has obstacles of its
-    own, else one per set of own obstacles, over the points those vehicles may visit and their starts."""
-    n = problem.n_points
+def _cost_matrices(problem: RoutingProblem, xy: np.ndarray, start_node: np.ndarray,
+                   subs: list[SubProblem]) -> list[_Costs]:
+    """One cost matrix per vehicle (shared): one per sub-problem and set of own obstacles, over
+    the sub-problem's points, in its order, then its vehicles' starts.  No pair of points that no
+    vehicle flies between is computed, and a sub-problem's costs are its matrix's first rows."""
+    sub_of = {vid: k for k, s in enumerate(subs) for vid in s.vehicles}
     groups: dict[tuple, list[int]] = {}
     for i, v in enumerate(problem.vehicles):
-        groups.setdefault(tuple(id(o) for o in v.obstacles), []).append(i)
+        groups.setdefault((sub_of[i], tuple(id(o) for o in v.obstacles)), []).append(i)
     out: list[_Costs | None] = [None] * len(problem.vehicles)
-    for vids in groups.values():
+    for (k, _own), vids in groups.items():
         extra = problem.vehicles[vids[0]].obstacles
-        if len(groups) == 1 and not extra:
-            nodes = np.arange(len(xy))
-        else:
-            pts = set()
-            for i in vids:
-                a = problem.vehicles[i].allowed
-                pts.update(range(n) if a is None else a.tolist())
-            nodes = np.array(sorted(pts) + sorted({int(start_node[i]) for i in vids}), dtype=np.int64)
-        n_pts = int((nodes < n).sum())
+        pts = subs[k].points
+        nodes = np.concatenate([pts, sorted({int(start_node[i]) for i in vids})]).astype(np.int64)
+        n_pts = len(pts)
         cm = build_cost_matrix(xy[nodes], tuple(problem.obstacles) + tuple(extra), area=problem.area,
                                margin_nmi=problem.safety_margin_nmi, mode=problem.cost_mode,
                                alpha=problem.penalty_alpha, n_points=n_pts)
@@ -529,6 +542,8 @@ def run_sub_task(task: SubTask, progress_cb: Callable[..., None] | None = None,
     """Solves one task; a fresh worker process loads the compiled kernels first.  ``stop``: the
     caller's, when the task runs in its process (a worker has its own, with the budget only)."""
     prepare_routing(task.params, obstacles=False)  # the travel costs come computed
+    if task.D.dtype == np.float32:
+        prepare_float32(kernel_sets(task.params, obstacles=False))
     rng = np.random.default_rng(task.seed)
     stop = stop if stop is not None else StopRule()
     deadline = None if task.budget_s is None else stop.now() + task.budget_s
@@ -619,7 +634,10 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     if progress is not None:
         progress(0, n, "travel costs around the obstacles")
     subs = _sub_problems(problem)
-    costs = _cost_matrices(problem, xy, start_node)
+    costs = _cost_matrices(problem, xy, start_node, subs)
+    if any(c.cm.cost.dtype == np.float32 for c in costs):
+        prepare_float32(kernel_sets(params, obstacles=False),
+                        None if progress is None else (lambda line: progress(0, n, line)))
     for s in subs:
         _unreachable_check(s, costs, start_node, problem)
     decomposition = params.decomposition
@@ -633,7 +651,7 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     for s in subs:
         pts = s.points
         cm = costs[s.vehicles[0]]
-        D = np.ascontiguousarray(cm.cost(pts, pts))
+        D = cm.block(pts)  # no copy for a sub-problem of its own matrix (not one of k-means' clusters)
         # a vehicle's lead is a constant on its first leg, whichever point that leg goes to
         lead = np.array([problem.vehicles[v].lead_nmi for v in s.vehicles])
         Ds = np.ascontiguousarray(cm.cost(start_node[list(s.vehicles)], pts) + lead[:, None])
@@ -675,6 +693,8 @@ def solve_tsp_baseline(points, start, params: PlannerParams | None = None, seed:
     rng = np.random.default_rng(seed)
     xy = np.vstack([pts, np.asarray(start, dtype=float).reshape(1, 2)])
     cm = build_cost_matrix(xy, (), n_points=len(pts))
+    if cm.cost.dtype == np.float32:
+        prepare_float32((K.KERNELS,))
     n = len(pts)
     D = np.ascontiguousarray(cm.cost[:n, :n])
     Ds = np.ascontiguousarray(cm.cost[n:, :n])
