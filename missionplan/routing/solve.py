@@ -166,7 +166,7 @@ def _vehicle_arrays(problem: RoutingProblem, vids, objective: str, use_endurance
 
 
 def neighbour_lists(D: np.ndarray, k: int) -> np.ndarray:
-    """(n, k) the k nearest other points of each point by travel cost (ties by index).  ``D`` is
+    """(n, k) the k nearest other points of each point by travel cost, nearest first.  ``D`` is
     (n, n) or wider (columns from n on are ignored); it goes a block of rows at a time, so the
     copies and the partition's indices stay small beside it."""
     n = D.shape[0]
