@@ -4,6 +4,9 @@ block at a time, a sub-problem's costs read in place, and what routing allocates
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import textwrap
 import tracemalloc
 from dataclasses import replace
 from pathlib import Path
@@ -131,3 +134,26 @@ def test_routing_holds_little_besides_the_cost_matrix(irregular, monkeypatch):
     v = len(costs.prepare_obstacles(list(costs.with_area_outside(problem.obstacles, problem.area, 0.25)),
                                     problem.safety_margin_nmi).corners)
     assert peak < 12 * n * n + 12 * n * v + 2**23, peak / (n * n)
+
+
+def test_a_normal_run_compiles_no_float32_kernel():
+    """In a fresh process, routing a problem below the threshold leaves every kernel with its one
+    float64 signature: the float32 variants are compiled only for a problem that large."""
+    code = textwrap.dedent("""
+        import numpy as np
+        import shapely
+        from missionplan.routing import _kernels as K, _search_kernels as S, _visibility as V, float32
+        from missionplan.routing.problem import RouteVehicle, RoutingProblem
+        from missionplan.routing.solve import solve_routes
+        from missionplan.scenario import PlannerParams
+        pts = np.random.default_rng(1).uniform(-9, 9, size=(60, 2))
+        pts = pts[~shapely.contains_xy(shapely.box(-2, -2, 2, 2), pts[:, 0], pts[:, 1])]
+        problem = RoutingProblem(pts, (RouteVehicle("a", (-9.5, 0.0)), RouteVehicle("b", (9.5, 0.0))),
+                                 (shapely.box(-1, -1, 1, 1),), safety_margin_nmi=0.1, objective="distance")
+        solve_routes(problem, PlannerParams(generations=5, population=8, elite=1), seed=0)
+        counts = {len(d.signatures) for s in (K.KERNELS, S.KERNELS, V.KERNELS) for d, _ in s.kernels}
+        print(sorted(counts), sorted(float32._ready))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[0] == "[1] []", out.stdout
