@@ -168,9 +168,15 @@ def _one_case_instances():
     return (BenchInstance(inst.group, inst.name, inst.scenario_path, ("paper",), inst.paper),)
 
 
-def test_any_executor_gives_the_same_results():
+@pytest.fixture(scope="module")
+def inline():
+    """The one case of _one_case_instances, 2 runs, seed 5, in this process: what every executor must match
+    (run once here for the executor tests below)."""
+    return run_bench(_one_case_instances(), runs=2, jobs=1, seed=5, planner_overrides=TINY)
+
+
+def test_any_executor_gives_the_same_results(inline):
     instances = _one_case_instances()
-    inline = run_bench(instances, runs=2, jobs=1, seed=5, planner_overrides=TINY)
     counting = _CountingExecutor()
     custom = run_bench(instances, runs=2, executor=counting, seed=5, planner_overrides=TINY)
     with ThreadPoolExecutor(2) as pool:
@@ -186,13 +192,12 @@ def test_any_executor_gives_the_same_results():
     assert ex["modes"]["paper"]["path_std"][0] == pytest.approx(np.mean(pstd), abs=1e-3)
 
 
-def test_a_dask_cluster_runs_the_bench_as_the_readme_says(dask_client):
+def test_a_dask_cluster_runs_the_bench_as_the_readme_says(dask_client, inline):
     """`run_bench(..., executor=client.get_executor())` on a real distributed.LocalCluster (two
     worker processes): the same cases, the same results as the local run for the same seeds."""
     import distributed
 
     instances = _one_case_instances()
-    inline = run_bench(instances, runs=2, jobs=1, seed=5, planner_overrides=TINY)
     workers = set(dask_client.scheduler_info()["workers"])
     with distributed.get_task_stream(dask_client) as stream:
         dask = run_bench(instances, runs=2, executor=dask_client.get_executor(), seed=5, planner_overrides=TINY)
@@ -204,11 +209,9 @@ def test_a_dask_cluster_runs_the_bench_as_the_readme_says(dask_client):
     assert [r.points for r in dask.results] == [r.points for r in inline.results]
 
 
-def test_process_pool_runs_cases_in_parallel():
-    instances = _one_case_instances()
-    res = run_bench(instances, runs=2, jobs=2, seed=5, planner_overrides=TINY)
+def test_process_pool_runs_cases_in_parallel(inline):
+    res = run_bench(_one_case_instances(), runs=2, jobs=2, seed=5, planner_overrides=TINY)
     assert res.workers.startswith("ProcessPoolExecutor") and not res.failures
-    inline = run_bench(instances, runs=2, jobs=1, seed=5, planner_overrides=TINY)
     assert [r.paths for r in res.results] == [r.paths for r in inline.results]
 
 
