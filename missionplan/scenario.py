@@ -565,6 +565,10 @@ class PlannerParams:
     # Independent starts of the router (seeds derived from the plan's seed); each sub-problem keeps
     # its best.  Several run on local processes, or on a Dask cluster (missionplan.executors).
     restarts: int = 1
+    # The default method may leave a vehicle at its start, with no points, when that shortens the
+    # longest mission (many vehicles, few points, own starts); true: every vehicle gets at least one.
+    # The paper's method gives every vehicle a point, as published.
+    use_every_vehicle: bool = False
 
     def __post_init__(self) -> None:
         for name, allowed in (
@@ -605,8 +609,9 @@ class PlannerParams:
             raise ScenarioError(f"must lie in (0, 1], got {v!r}", key="planner.min_coverage")
         if self.time_limit_s is not None:
             _positive(self.time_limit_s, "planner.time_limit_s")
-        if not isinstance(self.local_search, bool):
-            raise ScenarioError(f"must be true or false, got {self.local_search!r}", key="planner.local_search")
+        for name in ("local_search", "use_every_vehicle"):
+            if not isinstance(getattr(self, name), bool):
+                raise ScenarioError(f"must be true or false, got {getattr(self, name)!r}", key=f"planner.{name}")
 
 
 def with_restarts(params: PlannerParams, restarts: int, key: str = "--restarts") -> PlannerParams:
@@ -1247,6 +1252,7 @@ _PLANNER_KINDS = {
     "crossover_probability": float, "mutation_probability": float, "elite": int,
     "local_search": bool, "layout_spacing": float, "safety_margin_nmi": float,
     "coverage_grid_nmi": float, "min_coverage": float, "time_limit_s": float, "restarts": int,
+    "use_every_vehicle": bool,
 }
 
 

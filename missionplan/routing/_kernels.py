@@ -8,7 +8,10 @@ the mission time in hours (or the length, with inv_speed 1 and dwell 0), with a 
 for a route longer than the vehicle's endurance.
 
 An individual of the dual-chromosome GA is a permutation ``seq`` of the n points and m-1 split
-points ``splits`` (strictly increasing in 1..n-1): vehicle k visits seq[splits[k-1]:splits[k]].
+points ``splits`` (non-decreasing in 0..n): vehicle k visits seq[splits[k-1]:splits[k]].  The
+paper's method keeps them strictly increasing in 1..n-1 (every vehicle visits a point); the
+default method's kernels take ``empty_ok``: a vehicle may then be left with an empty route (it
+stays at its start) where that lowers the objective.
 
 Random numbers come from a small xorshift64* generator whose state (a uint64[1]) the caller
 seeds from its numpy Generator, so one seed gives one result.
@@ -294,10 +297,11 @@ def split_mutation(seq, splits, D, Ds, inv, dwell, endur, closed, fk, state):
         splits[i] = s
 
 
-@KERNELS.kernel(void(I1, I1, F2, F2, F1, F1, F1, b1, F1))
-def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
+@KERNELS.kernel(void(I1, I1, F2, F2, F1, F1, F1, b1, F1, b1))
+def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref, empty_ok):
     """Moves each split point, within SPLIT_WINDOW points, to where the larger of its two
-    neighbouring routes is least (prefix sums make each candidate O(1)); a few rounds."""
+    neighbouring routes is least (prefix sums make each candidate O(1)); a few rounds.
+    ``empty_ok``: a split may move onto its neighbour's (one of the two routes left empty)."""
     m = Ds.shape[0]
     n = seq.shape[0]
     if m < 2:
@@ -313,12 +317,19 @@ def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref):
             best_s = splits[i]
             best_max = 1e300
             best_sum = 1e300
-            for s in range(max(a + 1, splits[i] - SPLIT_WINDOW), min(e, splits[i] + SPLIT_WINDOW + 1)):
-                L1 = Ds[i, seq[a]] + pref[s - 1] - pref[a]
-                L2 = Ds[i + 1, seq[s]] + pref[e - 1] - pref[s]
-                if closed:
-                    L1 += Ds[i, seq[s - 1]]
-                    L2 += Ds[i + 1, seq[e - 1]]
+            lo = a if empty_ok else a + 1
+            hi = e + 1 if empty_ok else e
+            for s in range(max(lo, splits[i] - SPLIT_WINDOW), min(hi, splits[i] + SPLIT_WINDOW + 1)):
+                L1 = 0.0
+                if s > a:
+                    L1 = Ds[i, seq[a]] + pref[s - 1] - pref[a]
+                    if closed:
+                        L1 += Ds[i, seq[s - 1]]
+                L2 = 0.0
+                if e > s:
+                    L2 = Ds[i + 1, seq[s]] + pref[e - 1] - pref[s]
+                    if closed:
+                        L2 += Ds[i + 1, seq[e - 1]]
                 f1 = fval(L1, s - a, i, inv, dwell, endur)
                 f2 = fval(L2, e - s, i + 1, inv, dwell, endur)
                 mx = f1 if f1 > f2 else f2
@@ -354,17 +365,18 @@ def _pick_tournament(obj, state):
     return a if obj[a] <= obj[b] else b
 
 
-@KERNELS.kernel(void(I2, I2, F1, F2, F2, F1, F1, F1, b1, i8, i8, f8, f8, i8, U1, F1, F1, F1, i8))
+@KERNELS.kernel(void(I2, I2, F1, F2, F2, F1, F1, F1, b1, i8, i8, f8, f8, i8, U1, F1, F1, F1, i8, b1))
 def ga_generations(
     pop_seq, pop_split, pop_obj, D, Ds, inv, dwell, endur, closed,
-    n_gens, elite, pc, pm, style, state, hist_best, hist_mean, hist_worst, g0,
+    n_gens, elite, pc, pm, style, state, hist_best, hist_mean, hist_worst, g0, empty_ok,
 ):
     """Runs n_gens generations in place on the population; records statistics from g0 on.
 
     style 0: the paper (roulette selection on fitness 1/(max C_k + 1e-8), neighbourhood-constrained
     crossover, inversion and directed split mutation); style 1: this project's default (the same
     operators with binary tournaments and a split descent after each child); style 2: the
-    baseline single-vehicle TSP GA (tournament, OX1, swap or inversion mutation).
+    baseline single-vehicle TSP GA (tournament, OX1, swap or inversion mutation).  ``empty_ok``
+    (style 1): the split descent may leave a vehicle's route empty.
     """
     P, n = pop_seq.shape
     m = Ds.shape[0]
@@ -410,7 +422,7 @@ def ga_generations(
             if m > 1 and rand_float(state) < pm:
                 split_mutation(child, new_split[c], D, Ds, inv, dwell, endur, closed, fk, state)
             if style == 1:
-                split_descent(child, new_split[c], D, Ds, inv, dwell, endur, closed, pref)
+                split_descent(child, new_split[c], D, Ds, inv, dwell, endur, closed, pref, empty_ok)
             new_obj[c] = evaluate(child, new_split[c], D, Ds, inv, dwell, endur, closed, fk)
         lo = np.inf
         hi = -np.inf

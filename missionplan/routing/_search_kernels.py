@@ -176,10 +176,11 @@ def _try_head_reversal(R, cnt, k, D, Ds, closed, active):
     return False
 
 
-@KERNELS.kernel(UniTuple(i8, 2)(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1))
-def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active):
+@KERNELS.kernel(UniTuple(i8, 2)(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1))
+def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active, empty_ok):
     """Moves a segment of 1-3 points that begins or ends at u next to one of u's neighbours,
-    in u's route or another; returns the routes changed (a, b) or (-1, -1)."""
+    in u's route or another (``empty_ok``: even its last points); returns the routes changed
+    (a, b) or (-1, -1)."""
     a = route_of[u]
     i = pos_of[u]
     ca = cnt[a]
@@ -204,7 +205,7 @@ def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, e
                 j = pos_of[v]
                 if b == a and i0 <= j < i0 + s:
                     continue
-                if b != a and ca - s < 1:
+                if b != a and ca - s < 1 and not empty_ok:
                     continue
                 for side in range(2):
                     if side == 0:  # after v
@@ -280,10 +281,10 @@ def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur
     return -1
 
 
-@KERNELS.kernel(i8(I2, I1, i8, I2, I1, I1, F2, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1))
-def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active):
+@KERNELS.kernel(i8(I2, I1, i8, I2, I1, I1, F2, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1))
+def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active, empty_ok):
     """2-opt*: u's route keeps its points up to u and continues with a neighbour v and the rest
-    of v's route; v's route continues with what followed u."""
+    of v's route; v's route continues with what followed u (``empty_ok``: even with nothing)."""
     a = route_of[u]
     i = pos_of[u]
     ca = cnt[a]
@@ -294,7 +295,7 @@ def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell,
             continue
         j = pos_of[v]
         cb = cnt[b]
-        if j == 0 and i + 1 >= ca:
+        if j == 0 and i + 1 >= ca and not empty_ok:
             continue  # b would be left empty
         La = pre[a, i] + D[u, v] + (pre[b, cb - 1] - pre[b, j])
         last_a = R[b, cb - 1]
@@ -302,12 +303,16 @@ def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell,
             tail = pre[a, ca - 1] - pre[a, i + 1]
             Lb = (pre[b, j - 1] + D[R[b, j - 1], R[a, i + 1]] if j >= 1 else Ds[b, R[a, i + 1]]) + tail
             last_b = R[a, ca - 1]
-        else:
+        elif j >= 1:
             Lb = pre[b, j - 1]
             last_b = R[b, j - 1]
+        else:  # b is left empty
+            Lb = 0.0
+            last_b = -1
         if closed:
             La += Ds[a, last_a]
-            Lb += Ds[b, last_b]
+            if last_b >= 0:
+                Lb += Ds[b, last_b]
         na = i + 1 + cb - j
         nb = j + ca - i - 1
         fa = fval(La, na, a, inv, dwell, endur)
@@ -328,15 +333,15 @@ def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell,
     return -1
 
 
-@KERNELS.kernel(f8(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, B1))
-def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes, active):
+@KERNELS.kernel(f8(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, B1, b1))
+def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes, active, empty_ok):
     """Granular local search (moves that make a point adjacent to one of its nearest
     neighbours): 2-opt and segment relocation (or-opt) within a route, relocation, swap and
     tail exchange (2-opt*) between routes, until a whole pass finds nothing.  Moves between
     routes are accepted when they shorten the longer of the two routes (or keep it and
     shorten their sum).  Only points flagged in ``active`` are examined, and points next to a
-    change are flagged again (don't-look bits).  Works in place; returns the largest objective
-    value."""
+    change are flagged again (don't-look bits).  ``empty_ok``: a move may take a route's last
+    points.  Works in place; returns the largest objective value."""
     m = Ds.shape[0]
     n = seq.shape[0]
     R = np.zeros((m, n), dtype=seq.dtype)
@@ -366,7 +371,8 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
                 if route_of[v] == route_of[u] and _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
                     _refresh(R, cnt, route_of[u], pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     improved = True
-            a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active)
+            a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active,
+                                  empty_ok)
             if a >= 0:
                 _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                 if b != a:
@@ -380,7 +386,8 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     improved = True
                 a = route_of[u]
-                b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active)
+                b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active,
+                               empty_ok)
                 if b >= 0:
                     _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
@@ -395,12 +402,13 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
     return worst
 
 
-@KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1))
-def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active):
+@KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1, b1))
+def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active, empty_ok):
     """A random kick for iterated local search: a local double bridge (segments of at most
     ``DOUBLE_BRIDGE_SPAN`` points) inside the worst route, and ``strength`` random points of it
     moved next to one of their nearest neighbours that another vehicle visits (or to a random
-    place in another route).  Flags the points next to each change in ``active``."""
+    place in another route; ``empty_ok``: even its last point).  Flags the points next to each
+    change in ``active``."""
     m = Ds.shape[0]
     n = seq.shape[0]
     fk = np.empty(m)
@@ -443,7 +451,7 @@ def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state,
         route_of = np.empty(n, dtype=np.int64)
         pos_of = np.empty(n, dtype=np.int64)
         for _ in range(strength):
-            if cnt[w] <= 1:
+            if cnt[w] < 1 or (cnt[w] == 1 and not empty_ok):
                 break
             for k in range(m):
                 for t in range(cnt[k]):
@@ -472,10 +480,11 @@ def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state,
     from_routes(R, cnt, seq, splits)
 
 
-@KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1))
-def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, state, active):
+@KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1, b1))
+def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, state, active, empty_ok):
     """A kick for iterated local search: take a point and up to ``size`` - 1 of its nearest
-    neighbours out of their routes (no route is emptied), and put them back one by one, in
+    neighbours out of their routes (no route is emptied unless ``empty_ok``; an empty route is a
+    place to put points back too), and put them back one by one, in
     random order, where the largest route objective grows least (then the length grows least).
     Flags the moved points and their new neighbours in ``active``."""
     m = Ds.shape[0]
@@ -497,7 +506,7 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
                 route_of[R[k, p]] = k
                 pos_of[R[k, p]] = p
         k = route_of[u]
-        if cnt[k] <= 1:
+        if cnt[k] <= 1 and not empty_ok:
             continue
         _wake(active, _at(R, cnt, k, pos_of[u] - 1), _at(R, cnt, k, pos_of[u] + 1), -1, -1)
         _remove_segment(R, cnt, k, pos_of[u], 1)

@@ -122,7 +122,9 @@ class VehicleRoute:
     (start, detection points, detour vertices around obstacles, the start again if closed), with
     ``kinds`` naming each vertex.  ``length_nmi`` is the geometric length of ``path_xy``;
     ``cost`` is what the optimiser saw (equal to the length except in the paper's penalty mode),
-    the vehicle's lead included; ``time_h`` includes the lead too.
+    the vehicle's lead included; ``time_h`` includes the lead too.  An idle vehicle (the default
+    method leaves one at its start where that shortens the longest route) has an empty ``order``,
+    a path of its start alone, and no length, lead or time.
     """
 
     name: str
@@ -140,6 +142,11 @@ class VehicleRoute:
         object.__setattr__(self, "order", tuple(int(i) for i in self.order))
         object.__setattr__(self, "path_xy", readonly_array(self.path_xy, float))
         object.__setattr__(self, "kinds", tuple(self.kinds))
+
+    @property
+    def idle(self) -> bool:
+        """No points assigned: the vehicle stays at its start."""
+        return not self.order
 
 
 @dataclass(frozen=True, eq=False)

@@ -100,13 +100,13 @@ class StopRule:
     def request(self) -> None:
         self.requested = True
 
-    def due(self, limit: float | None) -> bool:
+    def due(self, limit: float | None, now: float | None = None) -> bool:
         """True when the search must stop now: a request, or ``limit`` (a deadline on this clock,
-        None for none) has passed."""
+        None for none) has passed; ``now``: a reading of the clock just taken (else it is read)."""
         if self.requested:
             self.reached = STOPPED_INTERRUPTED
             return True
-        if limit is not None and self.now() > limit:
+        if limit is not None and (self.now() if now is None else now) > limit:
             self.reached = self.reached or STOPPED_TIME_LIMIT
             return True
         return False
@@ -152,6 +152,13 @@ def prepare_routing(params: PlannerParams | None = None, report: Report = None, 
     return prepare_kernels(sets, report)
 
 
+def empty_routes_allowed(params: PlannerParams, style: int = STYLE_DEFAULT) -> bool:
+    """Whether the router may leave a vehicle with an empty route (at its start, idle): the default
+    method does where that lowers the objective, unless ``planner.use_every_vehicle``; the paper's
+    method keeps its m-1 split points strictly increasing (every vehicle visits a point), as published."""
+    return style == STYLE_DEFAULT and params.routing == "default" and not params.use_every_vehicle
+
+
 def _vehicle_arrays(problem: RoutingProblem, vids, objective: str, use_endurance: bool):
     vs = [problem.vehicles[i] for i in vids]
     if objective == "time":
@@ -185,27 +192,45 @@ def neighbour_lists(D: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed) -> float:
-    """Local search from every point, in place; returns the objective."""
-    active = np.ones(len(seq), dtype=np.bool_)
-    return float(S.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
+def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, stop=None, deadline=None,
+            active=None) -> float:
+    """Local search from every point (or the points flagged in ``active``), in place; returns the
+    objective.  With a ``deadline`` (on ``stop``'s clock) it runs one pass at a time and stops
+    after the pass that ends past it (a first search from a greedy tour at 2000 points and
+    50 vehicles takes tens of seconds); passes are the kernel's own, so the result is the same as
+    one call's when the deadline does not cut it.  ``active`` then holds the points still to look at."""
+    if active is None:
+        active = np.ones(len(seq), dtype=np.bool_)
+    if deadline is None or stop is None:
+        return float(S.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active, empty_ok))
+    val = math.inf
+    for _ in range(LS_MAX_PASSES):
+        before_seq, before_spl = seq.copy(), spl.copy()
+        val = float(S.local_search(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, 1, active, empty_ok))
+        # a pass that changed nothing is the kernel's last one; an improving pass is always a change
+        if np.array_equal(seq, before_seq) and np.array_equal(spl, before_spl):
+            active[:] = False
+            break
+        if stop.due(deadline):
+            break
+    return val
 
 
-def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, state):
+def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, state):
     """One iterated-local-search step on a copy: a kick (ruin-and-recreate or a double bridge with
     moves), then local search around the changes."""
     s2, p2 = seq.copy(), spl.copy()
     active = np.zeros(len(seq), dtype=np.bool_)
     if len(seq) > RUIN_SIZE and K.rand_int(state, 2) == 0:  # half the kicks
-        S.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active)
+        S.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active, empty_ok)
     else:
-        S.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active)
-    val = float(S.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active))
+        S.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active, empty_ok)
+    val = float(S.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active, empty_ok))
     return s2, p2, val
 
 
-def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, rng, state, stop, deadline,
-                           on_kick=None):
+def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, rng, state, stop,
+                           deadline, on_kick=None):
     """Record-to-record travel over kicks: the walk accepts a kicked-and-repaired solution
     within ILS_DEVIATION of the best one found; stops after a share of the kicks without a new best.
     ``on_kick(k, kicks)`` is called before kick k (progress)."""
@@ -221,7 +246,8 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
             on_kick(k, kicks)
         if stall >= patience or stop.due(deadline):
             break
-        s2, p2, val = _kick(cur_seq, cur_spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed, state)
+        s2, p2, val = _kick(cur_seq, cur_spl, 1 + int(rng.integers(3)), D, Ds, nbr, inv, dwell, endur, closed,
+                            empty_ok, state)
         if val < best - 1e-9:
             seq, spl, best, stall = s2, p2, val, 0
         else:
@@ -231,38 +257,58 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
     return seq, spl, best
 
 
-def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state, local_search,
-                        stop=None, deadline=None):
+def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, style, rng, state, local_search,
+                        stop=None, deadline=None, seeds=None):
+    """P random individuals (default method: the first ones greedy tours from the starts, their
+    splits descended, a few polished).  ``seeds``: a dict kept across the rounds of one time limit,
+    which holds the greedy tours as polished so far (and the points their polish has still to look
+    at): a later round takes them from there instead of building and polishing the same tours again."""
     pop_seq = np.empty((P, n), dtype=np.int64)
     pop_split = np.empty((P, max(m - 1, 0)), dtype=np.int64)
     even = np.round(np.linspace(0, n, m + 1)[1:-1]).astype(np.int64)
-    even = np.maximum(even, np.arange(1, m))  # strictly increasing, at least one point each
-    even = np.minimum(even, n - m + np.arange(1, m))
+    if not empty_ok:
+        even = np.maximum(even, np.arange(1, m))  # strictly increasing, at least one point each
+        even = np.minimum(even, n - m + np.arange(1, m))
     for i in range(P):
         pop_seq[i] = rng.permutation(n)
         pop_split[i] = even
     pref = np.empty(n)
     fk = np.empty(m)
     if style == STYLE_DEFAULT:
-        firsts = np.arange(m)
-        if stop is not None and stop.use_all_time and deadline is not None:
-            # spending a time limit: one greedy tour from each distinct start (vehicles that share
-            # a start would give copies, each polished at length)
-            firsts = np.sort(np.unique(Ds, axis=0, return_index=True)[1])
-        seeds = []
-        for k in firsts:
-            if seeds and stop is not None and stop.due(deadline):
-                break  # out of time: the tours made so far will do
-            seeds.append(K.nearest_neighbour_tour(D, Ds, int(k)))
-        for i, s in enumerate(seeds[: min(len(seeds), P)]):
-            pop_seq[i] = s
-        for i in range(P):
-            K.split_descent(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, pref)
-        if local_search:
-            for i in range(min(P, max(SEEDS_POLISHED, len(seeds)))):
-                if i >= 1 and stop is not None and stop.due(deadline):
-                    break  # out of time: the seeds polished so far will do
-                _polish(pop_seq[i], pop_split[i], D, Ds, nbr, inv, dwell, endur, closed)
+        cached = seeds.get("tours") if seeds is not None else None
+        if cached is None:
+            firsts = np.arange(m)
+            if stop is not None and stop.use_all_time and deadline is not None:
+                # spending a time limit: one greedy tour from each distinct start (vehicles that share
+                # a start would give copies, each polished at length)
+                firsts = np.sort(np.unique(Ds, axis=0, return_index=True)[1])
+            tours = []
+            for k in firsts:
+                if tours and stop is not None and stop.due(deadline):
+                    break  # out of time: the tours made so far will do
+                tours.append(K.nearest_neighbour_tour(D, Ds, int(k)))
+            count = min(len(tours), P)
+            for i, t in enumerate(tours[:count]):
+                pop_seq[i] = t
+            for i in range(P):
+                K.split_descent(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, pref, empty_ok)
+            polish = min(P, max(SEEDS_POLISHED, count)) if local_search else 0
+            todo = [np.ones(n, dtype=np.bool_) for _ in range(polish)]
+        else:
+            polish = len(cached)
+            for i, (t, sp, _left) in enumerate(cached):
+                pop_seq[i], pop_split[i] = t, sp
+            for i in range(polish, P):
+                K.split_descent(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, pref, empty_ok)
+            todo = [left.copy() for _t, _sp, left in cached]
+        for i in range(polish):
+            if i >= 1 and stop is not None and stop.due(deadline):
+                break  # out of time: the seeds polished so far will do (a later round goes on with them)
+            if todo[i].any():
+                _polish(pop_seq[i], pop_split[i], D, Ds, nbr, inv, dwell, endur, closed, empty_ok, stop, deadline,
+                        todo[i])
+        if seeds is not None and polish:
+            seeds["tours"] = [(pop_seq[i].copy(), pop_split[i].copy(), todo[i]) for i in range(polish)]
     pop_obj = np.array([K.evaluate(pop_seq[i], pop_split[i], D, Ds, inv, dwell, endur, closed, fk) for i in range(P)])
     return pop_seq, pop_split, pop_obj
 
@@ -279,15 +325,16 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
     the time allows, and the best of these rounds is returned (the history is the first round's)."""
     state = np.array([rng.integers(1, 2**63 - 1)], dtype=np.uint64)
     nbr = neighbour_lists(D, NEIGHBOURS)
+    seeds: dict = {}  # the greedy tours as polished so far, shared by the rounds
     seq, spl, best, hb, hm, hw = _search_round(D, Ds, nbr, inv, dwell, endur, closed, params, style, rng, state, stop,
-                                               deadline, progress_cb, share)
+                                               deadline, progress_cb, share, seeds)
     if stop.use_all_time and deadline is not None and style == STYLE_DEFAULT:
         for r in range(2, MAX_ROUNDS + 1):
             if stop.due(deadline):
                 break
             cb = None if progress_cb is None else (lambda f, phase="", _r=r: progress_cb(f, f"round {_r}, {phase}"))
             s2, p2, v2, *_ = _search_round(D, Ds, nbr, inv, dwell, endur, closed, params, style, rng, state, stop,
-                                           deadline, cb, share)
+                                           deadline, cb, share, seeds)
             if v2 < best - 1e-9:
                 seq, spl, best = s2, p2, v2
         if len(hb):
@@ -296,7 +343,7 @@ def _solve_sub(D, Ds, inv, dwell, endur, closed, params: PlannerParams, style: i
 
 
 def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, style: int, rng, state,
-                  stop: StopRule, deadline, progress_cb, share):
+                  stop: StopRule, deadline, progress_cb, share, seeds=None):
     """One search from a fresh population: the GA, then (default method) the final walks.
     Returns seq, splits, the best objective and the history."""
     n = D.shape[0]
@@ -305,6 +352,7 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
     P = params.population
     elite = min(params.elite, P - 1)
     local_search = params.local_search and style == STYLE_DEFAULT
+    empty_ok = empty_routes_allowed(params, style)
     ga_share = 0.5 if local_search else 1.0
     ga_deadline = deadline
     spend = local_search and deadline is not None and stop.use_all_time
@@ -314,40 +362,46 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
         ga_short, ga_full = ga_deadline, now + GA_FULL_SHARE * max(0.0, deadline - now)
     if progress_cb is not None:
         progress_cb(0.0, "initial population")
-    pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, style, rng, state,
-                                                      local_search, stop, ga_deadline)
+    pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, style,
+                                                      rng, state, local_search, stop, ga_deadline, seeds)
     hb, hm, hw = np.empty(G), np.empty(G), np.empty(G)
     # In the default method the incumbent gets an iterated-local-search step every so often.
     ls_every = max(1, G // GA_KICKS)
     done = 0
     per_generation = None  # seconds, measured under a deadline so that a chunk does not overrun it
+    now = None if ga_deadline is None else stop.now()  # one reading of the clock a chunk (two after a kick)
     while done < G:
         step = min(CHUNK_GENERATIONS, G - done)
         if local_search:
             step = min(step, ls_every - done % ls_every)
         if ga_deadline is not None:  # chunks only split the same sequence of generations: same results
-            left = ga_deadline - stop.now()
+            left = ga_deadline - now
             step = 1 if per_generation is None else max(1, min(step, int(left / max(per_generation, 1e-9))))
-            t_chunk = stop.now()
+            t_chunk = now
         K.ga_generations(pop_seq, pop_split, pop_obj, D, Ds, inv, dwell, endur, closed, step, elite,
-                         params.crossover_probability, params.mutation_probability, style, state, hb, hm, hw, done)
+                         params.crossover_probability, params.mutation_probability, style, state, hb, hm, hw, done,
+                         empty_ok)
         done += step
         if ga_deadline is not None:
-            per_generation = max(0.0, stop.now() - t_chunk) / step
+            now = stop.now()
+            per_generation = max(0.0, now - t_chunk) / step
             if spend:  # all the generations if they fit into the larger share, else the small one
-                ga_deadline = ga_full if stop.now() + (G - done) * per_generation <= ga_full else ga_short
+                ga_deadline = ga_full if now + (G - done) * per_generation <= ga_full else ga_short
         if local_search and done % ls_every == 0:
             b = int(np.argmin(pop_obj))
-            seq, spl, val = _kick(pop_seq[b], pop_split[b], 2, D, Ds, nbr, inv, dwell, endur, closed, state)
+            seq, spl, val = _kick(pop_seq[b], pop_split[b], 2, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, state)
             w = int(np.argmax(pop_obj))
             if val <= pop_obj[b] + 1e-9:
                 pop_seq[w], pop_split[w], pop_obj[w] = seq, spl, val
             # the incumbent itself, polished in place
-            pop_obj[b] = _polish(pop_seq[b], pop_split[b], D, Ds, nbr, inv, dwell, endur, closed)
+            pop_obj[b] = _polish(pop_seq[b], pop_split[b], D, Ds, nbr, inv, dwell, endur, closed, empty_ok, stop,
+                                 ga_deadline)
             hb[done - 1] = pop_obj.min()
+            if ga_deadline is not None:
+                now = stop.now()
         if progress_cb is not None:
             progress_cb(ga_share * done / G)
-        if stop.due(ga_deadline):
+        if stop.due(ga_deadline, now):
             break
     hb, hm, hw = hb[:done], hm[:done], hw[:done]
     b = int(np.argmin(pop_obj))
@@ -374,9 +428,9 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
                 now = stop.now()
                 walk_deadline = now + max(0.0, deadline - now) / (len(starts) - w)
             s0, p0 = pop_seq[i].copy(), pop_split[i].copy()
-            v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed)
+            v0 = _polish(s0, p0, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, stop, walk_deadline)
             s0, p0, v0 = _iterated_local_search(s0, p0, v0, share * G / len(starts), D, Ds, nbr, inv, dwell,
-                                                endur, closed, rng, state, stop, walk_deadline,
+                                                endur, closed, empty_ok, rng, state, stop, walk_deadline,
                                                 on_kick if progress_cb is not None else None)
             if v0 < best - 1e-9:
                 seq, spl, best = s0, p0, v0
@@ -385,8 +439,9 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
     return seq, spl, best, hb, hm, hw
 
 
-def _sub_problems(problem: RoutingProblem) -> list[SubProblem]:
-    """Vehicles with the same allowed points share them; the point sets must not overlap."""
+def _sub_problems(problem: RoutingProblem, every_vehicle: bool = True) -> list[SubProblem]:
+    """Vehicles with the same allowed points share them; the point sets must not overlap.
+    ``every_vehicle``: each vehicle needs at least one point (else a group may have fewer points than vehicles)."""
     n = problem.n_points
     groups: dict[object, list[int]] = {}
     for i, v in enumerate(problem.vehicles):
@@ -407,10 +462,11 @@ def _sub_problems(problem: RoutingProblem) -> list[SubProblem]:
         owner[pts] = gi
         if len(pts) == 0:
             raise UserInputError(f"vehicle {problem.vehicles[vids[0]].name} is allowed no points", key="vehicles")
-        if len(pts) < len(vids):
+        if every_vehicle and len(pts) < len(vids):
             names = ", ".join(problem.vehicles[i].name for i in vids)
             raise UserInputError(f"{len(vids)} vehicles ({names}) share only {len(pts)} point(s): every vehicle "
-                                 "needs at least one point; use fewer vehicles", key="vehicles")
+                                 "needs at least one point (the paper's method, k-means clusters or "
+                                 "planner.use_every_vehicle); use fewer vehicles", key="vehicles")
         subs.append(SubProblem(np.asarray(pts, dtype=np.int64), tuple(vids)))
     orphan = np.flatnonzero(owner < 0)
     if len(orphan):
@@ -505,20 +561,24 @@ def _unreachable_check(sub: SubProblem, costs: list[_Costs], start_node, problem
 
 
 def _assemble(problem: RoutingProblem, cm: _Costs, start_node, vid: int, order: np.ndarray) -> VehicleRoute:
+    """A vehicle's route through ``order``; with no points it is idle: it stays at its start
+    (a path of the start alone, no lead, no time)."""
     v = problem.vehicles[vid]
     s = int(start_node[vid])
-    nodes = [s] + [int(p) for p in order] + ([s] if problem.closed else [])
-    cost = float(v.lead_nmi)
+    idle = len(order) == 0
+    nodes = [s] + [int(p) for p in order] + ([s] if problem.closed and not idle else [])
+    lead = 0.0 if idle else float(v.lead_nmi)
+    cost = lead
     for a, b in zip(nodes[:-1], nodes[1:]):
         cost += cm.pair(a, b)
     path, kinds = path_through(nodes, cm.xy(nodes), cm.leg)
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
-    travel = length + v.lead_nmi
+    travel = length + lead
     time_h = travel / v.speed_kn + v.dwell_s * len(order) / 3600.0
     return VehicleRoute(
         name=v.name, order=tuple(int(p) for p in order), path_xy=path, kinds=tuple(kinds), length_nmi=length,
         time_h=time_h, feasible=bool(travel <= v.endurance_nmi * (1 + 1e-12)), endurance_nmi=v.endurance_nmi,
-        cost=cost, lead_nmi=float(v.lead_nmi),
+        cost=cost, lead_nmi=lead,
     )
 
 
@@ -633,16 +693,17 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     xy = np.vstack([problem.points, np.array(starts, dtype=float)])
     if progress is not None:
         progress(0, n, "travel costs around the obstacles")
-    subs = _sub_problems(problem)
+    decomposition = params.decomposition
+    if decomposition == "auto":
+        decomposition = "kmeans" if params.routing == "paper" else "joint"
+    # k-means makes one cluster per vehicle: every vehicle gets points
+    subs = _sub_problems(problem, not empty_routes_allowed(params, style) or decomposition == "kmeans")
     costs = _cost_matrices(problem, xy, start_node, subs)
     if any(c.cm.cost.dtype == np.float32 for c in costs):
         prepare_float32(kernel_sets(params, obstacles=False),
                         None if progress is None else (lambda line: progress(0, n, line)))
     for s in subs:
         _unreachable_check(s, costs, start_node, problem)
-    decomposition = params.decomposition
-    if decomposition == "auto":
-        decomposition = "kmeans" if params.routing == "paper" else "joint"
     if decomposition == "kmeans":
         lead = np.array([v.lead_nmi for v in problem.vehicles])
         subs = [c for s in subs for c in _decompose(s, costs[s.vehicles[0]], start_node, lead, rng)]
