@@ -46,6 +46,8 @@ def cmd_upload(args: argparse.Namespace) -> int:
 def _print_upload(args: argparse.Namespace, report) -> int:
     for w in report.warnings:
         print(f"dispatch: warning: {w}", file=sys.stderr)
+    for n in report.notes:
+        print(f"dispatch: note: {n}", file=sys.stderr)
     for v in report.vehicles:
         print(v.line())
     done = "verified" if not args.no_verify else "uploaded"

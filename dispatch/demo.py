@@ -80,7 +80,10 @@ def demo_fleet(result, out: Path, *, loss: float = 0.0, record: str | None = Non
         mocks = {}
         for i, vp in enumerate(result.vehicles):
             cls = vp.vehicle.vehicle_class
-            lat, lon = vp.mission.home[:2] if vp.mission.home else (0.0, 0.0)
+            if vp.mission is None:  # idle in the plan: it waits at its start
+                lon, lat = result.scenario.frame.xy_to_lonlat_array(vp.route.path_xy[:1])[0]
+            else:
+                lat, lon = vp.mission.home[:2] if vp.mission.home else (0.0, 0.0)
             # its own cruise speed is the class's: ArduSub drives at WPNAV_SPEED, not at a mission's DO_CHANGE_SPEED
             mock = MockVehicle(system_id=i + 1, port=0, flavour=FLAVOURS[cls.firmware], mav_type=cls.mav_type,
                                faults=faults, seed=result.seed + i, home=(lat, lon, 0.0), loop=loop,

@@ -108,6 +108,13 @@ class Fleet:
                                  file=self.source, key="--only")
         return Fleet(tuple(known[n] for n in names), self.gcs_system_id, self.source)
 
+    def without(self, names) -> "Fleet":
+        """The fleet less the vehicles named (e.g. those a plan leaves idle)."""
+        drop = set(names)
+        if not drop & set(self.by_name()):
+            return self
+        return Fleet(tuple(v for v in self.vehicles if v.name not in drop), self.gcs_system_id, self.source)
+
 
 def parse_connection(text: str, *, file: object = None, key: str | None = None) -> Endpoint:
     """``udpin:HOST:PORT`` and friends, as pymavlink spells them; ``udp:`` is refused as ambiguous."""

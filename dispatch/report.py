@@ -67,6 +67,7 @@ class FleetReport:
     backend: str
     warnings: tuple[str, ...] = ()
     skipped: tuple[str, ...] = field(default=())  # plan vehicles without a fleet entry (not uploaded)
+    notes: tuple[str, ...] = field(default=())  # e.g. fleet vehicles the plan leaves idle (nothing to upload)
 
     @property
     def ok(self) -> bool:
@@ -86,6 +87,7 @@ class FleetReport:
             "seconds": round(self.seconds, 4),
             "warnings": list(self.warnings),
             "skipped": list(self.skipped),
+            "notes": list(self.notes),
             "vehicles": [dict(asdict(v), verified=v.verified, notes=list(v.notes), seconds=round(v.seconds, 4))
                          for v in self.vehicles],
         }

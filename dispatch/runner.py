@@ -64,15 +64,34 @@ def _as_fleet(fleet: Fleet | str | Path) -> Fleet:
 
 # --- plan folders ---------------------------------------------------------------------------------
 def load_plan_dir(plan_dir: str | Path) -> dict[str, Mission]:
-    """The missions of a ``missionplan plan -o OUT`` folder, by vehicle name (from summary.json)."""
-    from missionplan.errors import MissionFileError
+    """The missions of a ``missionplan plan -o OUT`` folder, by vehicle name (from summary.json).
+    A vehicle the plan leaves idle (no points assigned) has no mission and is not in it: see
+    :func:`idle_in_plan`."""
     from missionplan.files import read_mission
+
+    return {name: read_mission(path) for name, path in _plan_files(plan_dir)[0].items()}
+
+
+def idle_in_plan(plan_dir: str | Path) -> tuple[str, ...]:
+    """The vehicles of a plan folder that the plan leaves idle at their start (summary.json
+    ``"idle": true``): they get no mission, and uploading or running the plan skips them."""
+    return _plan_files(plan_dir)[1]
+
+
+def idle_note(name: str) -> str:
+    return f"{name} is idle in the plan (no points assigned): nothing to upload, it stays at its start"
+
+
+def _plan_files(plan_dir: str | Path) -> tuple[dict[str, Path], tuple[str, ...]]:
+    """(mission file by vehicle name, idle vehicles) of a plan folder."""
+    from missionplan.errors import MissionFileError
 
     plan_dir = Path(plan_dir)
     if not plan_dir.is_dir():
         raise MissionFileError("plan folder not found", file=plan_dir)
     summary_path = plan_dir / "summary.json"
     files: dict[str, Path] = {}
+    idle: list[str] = []
     if summary_path.exists():
         try:
             summary = json.loads(summary_path.read_text(encoding="utf-8"))
@@ -88,6 +107,9 @@ def load_plan_dir(plan_dir: str | Path) -> dict[str, Mission]:
             except (TypeError, KeyError, AttributeError):
                 raise MissionFileError("needs name and files.plan", file=summary_path,
                                        key=f"vehicles[{i}]") from None
+            if v.get("idle") is True:
+                idle.append(str(name))
+                continue
             if not rel:
                 raise MissionFileError("names no plan or waypoints file", file=summary_path,
                                        key=f"vehicles[{i}].files")
@@ -96,7 +118,7 @@ def load_plan_dir(plan_dir: str | Path) -> dict[str, Mission]:
         files = {p.stem: p for p in sorted(plan_dir.glob("*.plan"))}
         if not files:
             raise MissionFileError("no summary.json and no .plan files", file=plan_dir)
-    return {name: read_mission(path) for name, path in files.items()}
+    return files, tuple(idle)
 
 
 # --- upload ---------------------------------------------------------------------------------------
@@ -392,10 +414,15 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     """
     fleet = _as_fleet(fleet).only(only)
     source = None
+    idle: tuple[str, ...] = ()
     if not isinstance(missions, Mapping):
         source = missions
         missions = load_plan_dir(missions)
-    check_fleet_matches_plan(fleet, list(missions), plan_source=source)
+        idle = idle_in_plan(source)
+    check_fleet_matches_plan(fleet, list(missions) + list(idle), plan_source=source)
+    # a vehicle the plan leaves idle is not an error: it is skipped, and the report says so
+    notes = tuple(idle_note(link.name) for link in fleet.vehicles if link.name in idle)
+    fleet = fleet.without(idle)
     if timeout <= 0:
         raise FleetFileError("must be positive", key="--timeout")
     if retries < 0:
@@ -417,7 +444,7 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
                                                                                      0.0)
                         for r, link in zip(results, fleet.vehicles))
         warnings = _cross_link_warnings(fleet, session)
-    return FleetReport(reports, time.perf_counter() - t0, backend, tuple(warnings), skipped)
+    return FleetReport(reports, time.perf_counter() - t0, backend, tuple(warnings), skipped, notes)
 
 
 def check_plans_fit(missions: Mapping[str, Mission], fleet: Fleet, *, plan_source: object = None) -> None:

@@ -36,7 +36,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from .executors import executor_for
-    from .pipeline import check_output_dir, plan
+    from .pipeline import IDLE_NOTE, check_output_dir, plan
     from .scenario import load_scenario, with_restarts
 
     scenario = load_scenario(args.scenario)
@@ -50,7 +50,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     print(f"{'vehicle':<12} {'class':<10} {'points':>6} {'path nmi':>9} {'time h':>7}  files")
     for v in result.vehicles:
         print(f"{v.name:<12} {v.vehicle.vehicle_class.name:<10} {v.detection_points:>6} {v.path_nmi:>9.1f} "
-              f"{v.mission_time_h:>7.2f}  {out / (v.name + '.plan')}")
+              f"{v.mission_time_h:>7.2f}  {IDLE_NOTE if v.idle else out / (v.name + '.plan')}")
     print(f"longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi; "
           f"wrote {out}")
     return 0

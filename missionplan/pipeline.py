@@ -31,17 +31,26 @@ if TYPE_CHECKING:  # imported for the annotations only: the router loads numba, 
     from .routing import RoutingResult, VehicleRoute
 
 
+IDLE_NOTE = "idle: no points assigned"
+
+
 @dataclass(frozen=True, eq=False)
 class VehiclePlan:
-    """One vehicle's share of the plan: its route and the mission built from it (compared by identity)."""
+    """One vehicle's share of the plan: its route and the mission built from it (compared by identity).
+    An idle vehicle (the router gave it no points: the longest mission is shorter without it) has
+    no mission (None) and gets no mission files."""
 
     vehicle: Vehicle
     route: VehicleRoute
-    mission: Mission
+    mission: Mission | None
 
     @property
     def name(self) -> str:
         return self.vehicle.name
+
+    @property
+    def idle(self) -> bool:
+        return self.mission is None
 
     @property
     def detection_points(self) -> int:
@@ -114,12 +123,14 @@ class Plan:
                     "detection_radius_nmi": v.vehicle.vehicle_class.detection_radius_nmi,
                     "firmware": v.vehicle.vehicle_class.firmware,
                     "detection_points": v.detection_points,
-                    "mission_items": len(v.mission.items),
+                    "idle": v.idle,
+                    **({"note": IDLE_NOTE} if v.idle else {}),
+                    "mission_items": 0 if v.mission is None else len(v.mission.items),
                     "path_nmi": round(v.path_nmi, 3),
                     "mission_time_h": round(v.mission_time_h, 4),
                     "endurance_nmi": _json_number(v.vehicle.vehicle_class.endurance_nmi),
                     "feasible": v.feasible,
-                    "files": {"plan": f"{v.name}.plan", "waypoints": f"{v.name}.waypoints"},
+                    "files": {} if v.idle else {"plan": f"{v.name}.plan", "waypoints": f"{v.name}.waypoints"},
                 }
                 for v in self.vehicles
             ],
@@ -147,6 +158,8 @@ class Plan:
         beat = contextlib.nullcontext() if quiet else Heartbeat(lambda s: note(f"writing {what}: {s:.0f} s"))
         with beat, atomic_output_dir(out_dir) as tmp:
             for v in self.vehicles:
+                if v.mission is None:
+                    continue  # idle: nothing to upload
                 files.write_plan(v.mission, safe_child(tmp, f"{v.name}.plan"))
                 files.write_wpl(v.mission, safe_child(tmp, f"{v.name}.waypoints"))
             (tmp / "plan.geojson").write_text(json.dumps(self.geojson(), indent=1))
@@ -195,6 +208,10 @@ class Plan:
                                  radius_nmi=float(self.layout.radius[i])))
         for v in self.vehicles:
             path = frame.xy_to_lonlat_array(v.route.path_xy)
+            if v.idle:
+                feats.append(feature({"type": "Point", "coordinates": path[0].tolist()}, kind="start", vehicle=v.name,
+                                     idle=True, note=IDLE_NOTE))
+                continue
             feats.append(feature({"type": "LineString", "coordinates": path.tolist()}, kind="route", vehicle=v.name,
                                  path_nmi=round(v.path_nmi, 3)))
             for (lon, lat), kind in zip(path, v.route.kinds):
@@ -283,11 +300,14 @@ def plan(
 
     t = time.perf_counter()
     by_name = {r.name: r for r in routing.routes}
-    fences, fence_notes = fit_fences(scenario, {name: r.path_xy for name, r in by_name.items()})
+    fences, fence_notes = fit_fences(scenario, {name: r.path_xy for name, r in by_name.items() if not r.idle})
     fence_of = {name: f for names, f in fences for name in names}
     vehicles = []
     for v in scenario.vehicles:
         route = by_name[v.name]
+        if route.idle:
+            vehicles.append(VehiclePlan(v, route, None))
+            continue
         fence = fence_of[v.name]
         check_routes_inside(fence, [(v.name, route.path_xy)])
         mission = build_mission(scenario, v, route.path_xy, route.kinds, fence=(fence.polygons, fence.circles))
@@ -299,6 +319,11 @@ def plan(
     result = Plan(scenario, layout, routing, tuple(vehicles), seed, seconds, pre.notes + tuple(fence_notes))
     note(f"routing: longest path {result.longest_path_nmi:.1f} nmi, total {result.total_path_nmi:.1f} nmi, "
          f"longest mission {result.longest_mission_time_h:.2f} h ({seconds['routing']:.1f}s)", quiet=quiet)
+    idle = [v.name for v in vehicles if v.idle]
+    if idle:
+        note(f"routing: {len(idle)} vehicle(s) left idle at their start (no points assigned: the longest mission "
+             f"is shorter without them; planner.use_every_vehicle = true gives each a point): {', '.join(idle)}",
+             quiet=quiet)
     for v in vehicles:
         if not v.feasible:
             note(f"warning: {v.name}'s route ({v.path_nmi:.1f} nmi) exceeds its endurance "

@@ -54,6 +54,11 @@ class SearchVehicle:
     item_points: tuple[int | None, ...]  # mission item index (no home item) -> detection point, or None
 
     @property
+    def idle(self) -> bool:
+        """No mission: the plan left the vehicle at its start (no points assigned)."""
+        return not self.item_points
+
+    @property
     def points(self) -> tuple[int, ...]:
         """Its detection points in the order it visits them."""
         return tuple(p for p in self.item_points if p is not None)
@@ -161,6 +166,9 @@ class SearchPlan:
         sc = plan.scenario
         vehicles = []
         for vp in plan.vehicles:
+            if vp.mission is None:  # idle: no mission, no items; its start and class stay for a re-plan
+                vehicles.append(SearchVehicle(vp.name, vp.vehicle.vehicle_class, tuple(vp.vehicle.start), ()))
+                continue
             item_points: list[int | None] = [None] * len(vp.mission.items)
             order = iter(vp.route.order)
             # item 0 is the speed change, then one waypoint per route vertex (see missions.build_mission)
@@ -193,7 +201,8 @@ class SearchPlan:
                         "value_class": self.value_class[i], "radius_nmi": float(self.radius[i])}
                        for i, (x, y) in enumerate(self.points)],
             "vehicles": [{"name": v.name, "class": v.vehicle_class.name, "start": list(v.start),
-                          "item_points": list(v.item_points)} for v in self.vehicles],
+                          "item_points": list(v.item_points), **({"idle": True} if v.idle else {})}
+                         for v in self.vehicles],
         }
 
     def to_json(self) -> str:

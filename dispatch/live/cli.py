@@ -20,6 +20,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                         heartbeat_timeout=args.heartbeat_timeout, boot_wait=args.boot_wait,
                         max_seconds=args.max_time, seed=args.seed,
                         view=None if args.quiet else LiveView(sys.stderr))
+    for note in op.notes:
+        print(f"dispatch: note: {note}", file=sys.stderr)
     if not args.arm and not args.resume and not args.quiet:
         print("dispatch: without --arm the vehicles are not started: start them by hand; this run follows them",
               file=sys.stderr)

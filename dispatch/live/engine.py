@@ -38,7 +38,7 @@ from ..convert import mission_from_wire
 from ..fleet import Fleet, FleetFileError, check_fleet_matches_plan, fleet_from_dict, read_fleet_toml
 from ..jobs import JobFailed, JobPool
 from ..report import VehicleReport
-from ..runner import _upload_one, load_plan_dir
+from ..runner import _upload_one, idle_in_plan, idle_note, load_plan_dir
 from .commands import download_job, start_job, switch_job
 from .events import (FleetEvent, ItemReached, MissionSwitched, ReplanFinished, ReplanStarted, RunEnded, RunStarted,
                      SearchComplete, StartResult, StatusChanged, UploadFinished, UploadStarted, item_row)
@@ -154,17 +154,19 @@ class FleetOperation:
         self.plan_label = str(plan_label if plan_label is not None else plan_dir)
         self.search: SearchPlan = load_search_plan(self.plan_dir)
         self.missions: dict[str, Mission] = load_plan_dir(self.plan_dir)
-        unknown = sorted(set(self.missions) ^ {v.name for v in self.search.vehicles})
+        # a vehicle the plan leaves idle (no points) has no mission: the run leaves it out, and says so
+        self.idle = idle_in_plan(self.plan_dir)
+        unknown = sorted((set(self.missions) | set(self.idle)) ^ {v.name for v in self.search.vehicles})
         if unknown:
             raise RunLogError(f"items.json and the mission files disagree about vehicle {unknown[0]}",
                               file=self.plan_dir)
         fleet_toml = None  # the fleet file, read once for its vehicles and its [operations]
-        if isinstance(fleet, Fleet):
-            self.fleet = fleet
-        else:
+        if not isinstance(fleet, Fleet):
             fleet_toml = read_fleet_toml(fleet)
-            self.fleet = fleet_from_dict(fleet_toml, source=fleet)
-        check_fleet_matches_plan(self.fleet, list(self.missions), plan_source=self.plan_dir)
+            fleet = fleet_from_dict(fleet_toml, source=fleet)
+        check_fleet_matches_plan(fleet, list(self.missions) + list(self.idle), plan_source=self.plan_dir)
+        self.notes = tuple(idle_note(link.name) for link in fleet.vehicles if link.name in self.idle)
+        self.fleet = fleet.without(self.idle)
         if settings is None:
             if fleet_toml is None:
                 fleet_toml = read_fleet_toml(self.fleet.source) if self.fleet.source else {}

@@ -249,15 +249,22 @@ def scene_from_plan(plan, *, title: str | None = None) -> MapScene:
     """A whole plan's map: everything of the layout's map, plus each vehicle's route and fences."""
     scenario, layout = plan.scenario, plan.layout
     base = _base(scenario, layout, _segment_length(scenario))
-    tracks = tuple(_track(v) for v in plan.vehicles)
+    busy = [v for v in plan.vehicles if not v.idle]  # an idle vehicle has no track, only its start
+    tracks = tuple(_track(v) for v in busy)
     owner = base["owner"]
-    for k, v in enumerate(plan.vehicles):
+    for k, v in enumerate(busy):
         owner[np.asarray(v.route.order, dtype=np.int64)] = k
-    starts = _shared_starts([(t.name, t.path[0]) for t in tracks if len(t.path)])
+    frame = scenario.frame
+    starts = _shared_starts([(t.name, t.path[0]) for t in tracks if len(t.path)]
+                            + [(f"{v.name} (idle)", frame.xy_to_lonlat_array(v.route.path_xy[:1])[0])
+                               for v in plan.vehicles if v.idle])
     hours = plan.longest_mission_time_h
+    idle = len(plan.vehicles) - len(busy)
+    n = len(plan.vehicles)
     return MapScene(
-        title=title or f"{scenario.name}: plan for {len(tracks)} vehicle{'s' if len(tracks) != 1 else ''}",
+        title=title or f"{scenario.name}: plan for {n} vehicle{'s' if n != 1 else ''}",
         subtitle=(f"{len(layout.points)} detection points, longest path {plan.longest_path_nmi:.1f} nmi, "
-                  f"total {plan.total_path_nmi:.1f} nmi, longest mission {hours:.1f} h"),
-        starts=starts, tracks=tracks, fences=_mission_fences(v.mission for v in plan.vehicles), **base,
+                  f"total {plan.total_path_nmi:.1f} nmi, longest mission {hours:.1f} h"
+                  + (f", {idle} idle (no points)" if idle else "")),
+        starts=starts, tracks=tracks, fences=_mission_fences(v.mission for v in busy), **base,
     )
