@@ -29,7 +29,8 @@ from ..limits import MAX_DETECTION_POINTS, MAX_ROUTING_BYTES
 from ..preflight import routing_bytes
 from ..scenario import PlannerParams
 from .problem import RouteVehicle, RoutingProblem, RoutingResult
-from .solve import STOPPED_INTERRUPTED, STOPPED_TIME_LIMIT, Progress, StopRule, prepare_routing, solve_routes
+from .solve import (STOPPED_INTERRUPTED, STOPPED_TIME_LIMIT, Progress, StopRule, empty_routes_allowed, prepare_routing,
+                    solve_routes)
 
 
 MAX_CSV_BYTES = 64 * MAX_DETECTION_POINTS + 1024
@@ -94,10 +95,10 @@ def route_points(points, vehicles: int, *, start=(0.0, 0.0), starts=None, closed
     if len(starts) != vehicles:
         raise UserInputError(f"{len(starts)} start(s) for {vehicles} vehicles: give one start for all of them or "
                              "one per vehicle", key="--start")
-    if vehicles > len(pts):
-        raise UserInputError(f"{vehicles} vehicles but only {len(pts)} point(s): every vehicle needs a point",
-                             key="vehicles")
     params = params or replace(PlannerParams(), decomposition="joint")
+    if vehicles > len(pts) and (not empty_routes_allowed(params) or params.decomposition == "kmeans"):
+        raise UserInputError(f"{vehicles} vehicles but only {len(pts)} point(s): every vehicle needs a point "
+                             "(the paper's method, k-means clusters or use_every_vehicle)", key="vehicles")
     need = routing_bytes(len(pts) + 1, 0, 0, params.population, len(pts))
     if need > MAX_ROUTING_BYTES:
         raise UserInputError(f"routing {len(pts):,} points with a population of {params.population:,} needs about "
@@ -112,8 +113,9 @@ def result_json(result: RoutingResult, *, start, closed: bool, seed: int, starts
     start apart.  ``stopped`` says why the search ended early ("time limit", "interrupted"), or is
     null when it ran to its end."""
     doc = {
-        "routes": [list(r.order) for r in result.routes],
+        "routes": [list(r.order) for r in result.routes],  # an idle vehicle's is [] (it stays at its start)
         "lengths": [round(r.length_nmi, 9) for r in result.routes],
+        "idle": [i for i, r in enumerate(result.routes) if r.idle],
         "longest": round(result.longest_nmi, 9),
         "total": round(result.total_nmi, 9),
         **({"starts": [list(s) for s in starts]} if starts is not None else {"start": list(start)}),
@@ -205,7 +207,9 @@ def cmd_route(args) -> int:
         why = f"; stopped at the time limit ({args.time_limit:g} s): the best routes found"
     elif result.stopped == STOPPED_INTERRUPTED:
         why = "; interrupted (Ctrl-C): the best routes found so far"
-    print(f"{len(pts)} points, {args.vehicles} vehicle(s): longest {result.longest_nmi:.3f}, "
+    idle = sum(1 for r in result.routes if r.idle)
+    idle_text = f" ({idle} idle: no points assigned, they stay at their start)" if idle else ""
+    print(f"{len(pts)} points, {args.vehicles} vehicle(s){idle_text}: longest {result.longest_nmi:.3f}, "
           f"total {result.total_nmi:.3f} in {result.seconds:.1f}s{why} -> {args.output}")  # a result: not for --quiet
     return 0
 
