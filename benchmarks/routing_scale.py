@@ -16,12 +16,18 @@ they see the same machine load; the load average is printed with the table.
     benchmarks/routing_vs_peers.py, each of its 8 steps with an equal share of the budget; integer
     distances in 1/1000 of a unit.  The bisection starts from PyVRP's own unconstrained solution
     (upper bound) and the larger of two lower bounds: the farthest point from its nearest start,
-    and 95% of that solution's total divided among the vehicles.
+    and 95% of that solution's total divided among the vehicles.  Each step after the first starts
+    from the best routes found so far (PyVRP's warm start), and each stops at its share of the
+    deadline, its own set-up counted: PyVRP's ``MaxRuntime`` starts counting only after the
+    solve has built its first solution (a local search from a random one, which at 2000 points
+    takes tens of seconds on a loaded machine), so with a fresh start every step and
+    ``MaxRuntime`` the bisection ran well past its budget.  What is left of an overrun is the
+    first solve's set-up, which nothing can interrupt: ``s PyVRP`` shows it.
 Every result is checked (every point visited exactly once, one route per vehicle) and measured
 with the same float distances.  ``gap`` is (ours - PyVRP) / PyVRP of the mean longest route:
-negative means ours is shorter.  The project's router gives every vehicle at least one point;
-PyVRP may leave vehicles idle, which with one start per vehicle and few points per vehicle can
-be shorter: ``idle`` is the most vehicles PyVRP left without a point in any seed.
+negative means ours is shorter.  Both may leave vehicles idle (no point; the
+project's router does where that shortens the longest route): ``idle`` is the most vehicles each
+left without a point in any seed, ours / PyVRP's.
 
     python benchmarks/routing_scale.py --time-limit 10 --seeds 0 1 \
         --points 50 200 1000 2000 5000 --vehicles 2 16 50
@@ -102,9 +108,19 @@ def _pyvrp_routes(sol, m: int, vehicle_of_type):
     return routes
 
 
+def _until(deadline: float):
+    """A PyVRP stopping criterion: stop once ``deadline`` (perf_counter) has passed."""
+    return lambda _best_cost: time.perf_counter() >= deadline
+
+
+def _warm_start(pyvrp, data, routes, vehicle_start, n_depots: int):
+    """``routes`` (point indices per vehicle) as a PyVRP solution of ``data``."""
+    return pyvrp.Solution(data, [pyvrp.Route(data, [n_depots + p for p in r], int(vehicle_start[v]))
+                                 for v, r in enumerate(routes) if r])
+
+
 def run_pyvrp(pts, starts, closed: bool, time_limit: float, seed: int):
     import pyvrp
-    from pyvrp.stop import MaxRuntime
 
     m = len(starts)
     uniq, vehicle_start = np.unique(starts, axis=0, return_inverse=True)
@@ -138,8 +154,9 @@ def run_pyvrp(pts, starts, closed: bool, time_limit: float, seed: int):
             distance_matrices=[D],
             duration_matrices=[np.zeros_like(D)],
         )
-        res = pyvrp.solve(data, stop=MaxRuntime(left / (BISECTION_STEPS - step)), seed=seed * 100 + step,
-                          display=False)
+        init = None if best is None else _warm_start(pyvrp, data, best[1], vehicle_start, n_depots)
+        res = pyvrp.solve(data, stop=_until(time.perf_counter() + left / (BISECTION_STEPS - step)),
+                          seed=seed * 100 + step, display=False, initial_solution=init)
         sol = res.best
         if sol.is_feasible():
             routes = _pyvrp_routes(sol, m, vehicle_of_type)
@@ -165,6 +182,7 @@ def measure(solver: str, n, m, closed, per_vehicle, seed, time_limit):
     secs = time.perf_counter() - t
     if routes is None:
         return math.nan, secs, 0
+    # our router returns every vehicle's route, an idle one's empty; PyVRP's unused vehicles get [] too
     check_routes(routes, n, m)
     return max(route_lengths(pts, starts, routes, closed)), secs, sum(1 for r in routes if not r)
 
@@ -174,29 +192,30 @@ def grid(args) -> list[tuple]:
     print(f"load average {os.getloadavg()[0]:.2f} at start; budget {args.time_limit:g} s per solver and case; "
           f"seeds {' '.join(map(str, args.seeds))}", flush=True)
     print(f"{'points':>6s} {'veh':>4s} {'paths':6s} {'starts':8s} {'ours':>9s} {'PyVRP':>9s} {'gap':>7s} "
-          f"{'s ours':>7s} {'s PyVRP':>7s} {'load':>5s} {'idle':>4s}", flush=True)
+          f"{'s ours':>7s} {'s PyVRP':>7s} {'load':>5s} {'idle':>5s}", flush=True)
     for n, m, closed, per_vehicle in itertools.product(args.points, args.vehicles, args.closed, args.starts):
         if m > n:
             continue
         res = {s: [] for s in SOLVERS}
         secs = {s: [] for s in SOLVERS}
-        idle = 0
+        idle = {s: 0 for s in SOLVERS}
         for seed in args.seeds:
             for s in SOLVERS:
                 v, sec, empty = measure(s, n, m, closed == "closed", per_vehicle == "each", seed, args.time_limit)
                 res[s].append(v)
                 secs[s].append(sec)
-                idle = max(idle, empty if s == "pyvrp" else 0)
+                idle[s] = max(idle[s], empty)
+        idle = f"{idle['ours']}/{idle['pyvrp']}"
         a, b = float(np.mean(res["ours"])), float(np.mean(res["pyvrp"]))
         row = (n, m, closed, "common" if per_vehicle == "common" else "each", a, b, (a - b) / b,
                max(secs["ours"]), max(secs["pyvrp"]), os.getloadavg()[0], idle)
         rows.append(row)
         print(f"{row[0]:6d} {row[1]:4d} {row[2]:6s} {row[3]:8s} {a:9.2f} {b:9.2f} {100 * row[6]:+6.2f}% "
-              f"{row[7]:7.1f} {row[8]:7.1f} {row[9]:5.2f} {idle:4d}", flush=True)
+              f"{row[7]:7.1f} {row[8]:7.1f} {row[9]:5.2f} {idle:>5s}", flush=True)
     lost = [r for r in rows if r[6] > 0]
     print(f"ours shorter or equal in {len(rows) - len(lost)} of {len(rows)} cases" +
           ("" if not lost else "; behind in: " + ", ".join(f"{r[0]}x{r[1]} {r[2]} {r[3]} ({100 * r[6]:+.2f}%"
-                                                           + (f", PyVRP left {r[10]} idle)" if r[10] else ")")
+                                                           + f", idle ours/PyVRP {r[10]})"
                                                            for r in lost)))
     return rows
 

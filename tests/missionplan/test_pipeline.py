@@ -265,8 +265,10 @@ def test_a_bad_scenario_exits_2_with_one_line_and_writes_nothing(tmp_path, capsy
 
 
 def test_a_fleet_the_layout_cannot_share_out_exits_2_after_planning_started_and_writes_nothing(tmp_path, capsys):
-    # 150 vehicles for the ~140 high-value points: the router refuses (every vehicle needs a point).
-    bad = quick_toml(tmp_path, edits={'count = 2\nnames = ["uuv1", "uuv2"]': "count = 150"})
+    # 150 vehicles for the ~140 high-value points, each to be used: the router refuses (every vehicle
+    # needs a point).  Without use_every_vehicle the router would leave some of them idle.
+    bad = quick_toml(tmp_path, edits={'count = 2\nnames = ["uuv1", "uuv2"]': "count = 150",
+                                      "penalty_alpha = 5.0": "penalty_alpha = 5.0\nuse_every_vehicle = true"})
     out = tmp_path / "out"
     assert main(["plan", str(bad), "-o", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err

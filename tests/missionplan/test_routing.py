@@ -35,12 +35,15 @@ def path_length(xy) -> float:
     return float(np.sqrt((np.diff(xy, axis=0) ** 2).sum(axis=1)).sum())
 
 
-def brute_force_minmax(pts, vehicles, closed, objective):
-    """Every assignment of points to vehicles (each gets one at least) and every order."""
+def brute_force_minmax(pts, vehicles, closed, objective, every_vehicle=True):
+    """Every assignment of points to vehicles (each gets one at least, unless not ``every_vehicle``:
+    then a vehicle may get none and costs nothing) and every order."""
     n = len(pts)
 
     def best_route(k, subset):
         v = vehicles[k]
+        if not subset:
+            return 0.0
         best = math.inf
         for perm in itertools.permutations(subset):
             xy = [v.start, *pts[list(perm)]] + ([v.start] if closed else [])
@@ -53,7 +56,7 @@ def brute_force_minmax(pts, vehicles, closed, objective):
     memo = {}
     best = math.inf
     for labels in itertools.product(range(m), repeat=n):
-        if len(set(labels)) < m:
+        if every_vehicle and len(set(labels)) < m:
             continue
         worst = 0.0
         for k in range(m):
@@ -70,8 +73,12 @@ def check_routes(problem, result):
     seen = sorted(p for r in result.routes for p in r.order)
     assert seen == list(range(problem.n_points))
     for v, r in zip(problem.vehicles, result.routes):
-        assert r.name == v.name and len(r.order) >= 1
+        assert r.name == v.name
         assert np.allclose(r.path_xy[0], v.start) and r.kinds[0] == "start"
+        if r.idle:  # it stays at its start: no legs, no time
+            assert r.order == () and r.kinds == ("start",) and r.path_xy.shape == (1, 2)
+            assert r.length_nmi == 0.0 and r.time_h == 0.0 and r.feasible
+            continue
         det = [i for i, k in enumerate(r.kinds) if k == "detection"]
         assert np.allclose(r.path_xy[det], problem.points[list(r.order)])
         if problem.closed:
@@ -106,8 +113,13 @@ def test_heterogeneous_time_objective_matches_brute_force():
         RouteVehicle("fast", (30.0, 30.0), speed_kn=6.0, dwell_s=0.0),
     )
     problem = RoutingProblem(pts, vehicles, objective="time")
-    opt = brute_force_minmax(pts, vehicles, False, "time")
+    # the slow vehicle with its long dwell is best left at home
+    opt = brute_force_minmax(pts, vehicles, False, "time", every_vehicle=False)
     res = solve_routes(problem, replace(FAST, decomposition="joint"), seed=2)
+    check_routes(problem, res)
+    assert res.longest_time_h == pytest.approx(opt, abs=1e-7)
+    opt = brute_force_minmax(pts, vehicles, False, "time")
+    res = solve_routes(problem, replace(FAST, decomposition="joint", use_every_vehicle=True), seed=2)
     check_routes(problem, res)
     assert res.longest_time_h == pytest.approx(opt, abs=1e-7)
 
@@ -193,11 +205,74 @@ def test_endurance_is_honoured_when_possible_and_reported_when_not():
     assert not res.feasible and res.notes and all(not r.feasible for r in res.routes)
 
 
-def test_more_vehicles_than_points_is_reported():
+def test_more_vehicles_than_points_leave_some_idle_unless_every_vehicle_is_to_be_used():
     problem = RoutingProblem(np.array([[1.0, 1.0], [2.0, 2.0]]),
                              tuple(RouteVehicle(f"v{i}", (0.0, 0.0)) for i in range(3)))
-    with pytest.raises(UserInputError, match="at least one point"):
-        solve_routes(problem, FAST)
+    res = solve_routes(problem, FAST)
+    check_routes(problem, res)
+    assert sum(r.idle for r in res.routes) >= 1
+    # one vehicle each: the farther point from the start is the longest route
+    assert res.longest_nmi == pytest.approx(math.hypot(2.0, 2.0))
+    for params in (replace(FAST, use_every_vehicle=True), replace(FAST, routing="paper"),
+                   replace(FAST, decomposition="kmeans")):
+        with pytest.raises(UserInputError, match="at least one point"):
+            solve_routes(problem, params)
+
+
+def _far_starts_problem(seed, closed):
+    """Six points around two near starts, two more vehicles far off: using those makes the
+    longest route longer, so at the optimum they stay at home."""
+    rng = np.random.default_rng(seed)
+    pts = np.vstack([rng.uniform(-3, 3, (3, 2)), rng.uniform(-3, 3, (3, 2)) + (12.0, 0.0)])
+    vehicles = (RouteVehicle("near_a", (0.0, 0.0)), RouteVehicle("far_b", (60.0, 45.0)),
+                RouteVehicle("near_c", (12.0, 1.0)), RouteVehicle("far_d", (-50.0, -40.0)))
+    return RoutingProblem(pts, vehicles, closed=closed, objective="distance")
+
+
+@pytest.mark.parametrize("closed", [False, True])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_idle_vehicles_where_they_shorten_the_longest_route_match_the_brute_force_optimum(closed, seed):
+    problem = _far_starts_problem(seed, closed)
+    free = brute_force_minmax(problem.points, problem.vehicles, closed, "distance", every_vehicle=False)
+    every = brute_force_minmax(problem.points, problem.vehicles, closed, "distance")
+    assert free < every - 1.0  # the instance is one where idle vehicles are optimal
+    res = solve_routes(problem, replace(FAST, decomposition="joint"), seed=seed)
+    check_routes(problem, res)
+    assert res.longest_nmi == pytest.approx(free, abs=1e-7)
+    assert {r.name for r in res.routes if r.idle} == {"far_b", "far_d"}
+    # asked to use every vehicle, the router does, and reaches that optimum
+    used = solve_routes(problem, replace(FAST, decomposition="joint", use_every_vehicle=True), seed=seed)
+    check_routes(problem, used)
+    assert not any(r.idle for r in used.routes)
+    assert used.longest_nmi == pytest.approx(every, abs=1e-7)
+    # the paper's method keeps its published split points: every vehicle gets a point
+    paper = solve_routes(problem, replace(FAST, decomposition="joint", routing="paper"), seed=seed)
+    check_routes(problem, paper)
+    assert not any(r.idle for r in paper.routes) and paper.longest_nmi >= every - 1e-9
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_own_starts_and_as_many_vehicles_as_points_match_the_brute_force_optimum(seed):
+    # random points and starts, 5 vehicles for 6 points: whatever the optimum leaves idle
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 20, (6, 2))
+    vehicles = tuple(RouteVehicle(f"v{i}", tuple(rng.uniform(0, 20, 2))) for i in range(5))
+    problem = RoutingProblem(pts, vehicles, objective="distance")
+    opt = brute_force_minmax(pts, vehicles, False, "distance", every_vehicle=False)
+    res = solve_routes(problem, replace(FAST, decomposition="joint"), seed=seed)
+    check_routes(problem, res)
+    assert res.longest_nmi == pytest.approx(opt, abs=1e-7)
+
+
+def test_idle_vehicles_are_reproducible_and_time_objective_counts_no_lead_for_them():
+    problem = _far_starts_problem(2, False)
+    vehicles = tuple(replace(v, lead_nmi=5.0, dwell_s=60.0) for v in problem.vehicles)
+    problem = RoutingProblem(problem.points, vehicles, objective="time")
+    a = solve_routes(problem, replace(FAST, decomposition="joint"), seed=9)
+    b = solve_routes(problem, replace(FAST, decomposition="joint"), seed=9)
+    assert [r.order for r in a.routes] == [r.order for r in b.routes]
+    idle = [r for r in a.routes if r.idle]
+    assert idle and all(r.lead_nmi == 0.0 and r.cost == 0.0 and r.time_h == 0.0 for r in idle)
 
 
 def test_connected_kmeans_never_straddles_a_wall():
