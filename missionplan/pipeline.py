@@ -300,7 +300,7 @@ def plan(
 
     t = time.perf_counter()
     by_name = {r.name: r for r in routing.routes}
-    fences, fence_notes = fit_fences(scenario, {name: r.path_xy for name, r in by_name.items() if not r.idle})
+    fences, fence_notes = fit_fences(scenario, {name: r.path_xy for name, r in by_name.items()})  # idle: its start
     fence_of = {name: f for names, f in fences for name in names}
     vehicles = []
     for v in scenario.vehicles:

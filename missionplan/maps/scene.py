@@ -265,6 +265,7 @@ def scene_from_plan(plan, *, title: str | None = None) -> MapScene:
         title=title or f"{scenario.name}: plan for {n} vehicle{'s' if n != 1 else ''}",
         subtitle=(f"{len(layout.points)} detection points, longest path {plan.longest_path_nmi:.1f} nmi, "
                   f"total {plan.total_path_nmi:.1f} nmi, longest mission {hours:.1f} h"
-                  + (f", {idle} idle (no points)" if idle else "")),
+                  + (f", {idle} idle (no points): " + ", ".join(v.name for v in plan.vehicles if v.idle)
+                     if idle else "")),
         starts=starts, tracks=tracks, fences=_mission_fences(v.mission for v in busy), **base,
     )

@@ -171,7 +171,7 @@ def cmd_route(args) -> int:
     check_output_file(args.output)  # before the routing, not after it
     pts = read_points_csv(args.points)
     start, starts = read_starts(args, args.vehicles)
-    kw = {"decomposition": args.decomposition}
+    kw = {"decomposition": args.decomposition, "use_every_vehicle": args.use_every_vehicle}
     if args.generations is not None:
         kw["generations"] = args.generations
     if args.population is not None:
@@ -254,6 +254,9 @@ def add_route_parser(sub) -> None:
                         "Ctrl-C also ends the search early with the best routes so far")
     p.add_argument("--restarts", type=int, help="independent starts (seeds from --seed), the best kept (default 1)")
     add_scheduler_argument(p, "the starts")
+    p.add_argument("--use-every-vehicle", action="store_true",
+                   help="give every vehicle at least one point (else a vehicle may stay at its start, idle, "
+                        "where that shortens the longest route)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress on stderr")
     p.add_argument("-o", "--output", required=True, help="output JSON file")
     p.set_defaults(func=cmd_route)

@@ -75,7 +75,7 @@ def test_missing_file_and_bad_start(tmp_path, capsys):
     assert main(["route", str(tmp_path / "none.csv"), "-m", "2", "-o", str(tmp_path / "o.json")]) == 2
     src = write_csv(tmp_path / "p.csv", [(1, 2), (3, 4)])
     assert main(["route", str(src), "-m", "2", "--start", "1;2", "-o", str(tmp_path / "o.json")]) == 2
-    assert main(["route", str(src), "-m", "3", "-o", str(tmp_path / "o.json")]) == 2  # more vehicles than points
+    assert main(["route", str(src), "-m", "3", "--use-every-vehicle", "-o", str(tmp_path / "o.json")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(e.startswith("missionplan: error:") for e in err)
     assert not (tmp_path / "o.json").exists()
@@ -85,3 +85,15 @@ def test_read_points_csv_skips_blank_lines(tmp_path):
     src = tmp_path / "p.csv"
     src.write_text("x, y\n1,2\n\n 3 , 4 \n")
     assert read_points_csv(src).tolist() == [[1.0, 2.0], [3.0, 4.0]]
+
+
+def test_more_vehicles_than_points_leave_the_others_idle_and_the_output_says_so(tmp_path, capsys):
+    src = write_csv(tmp_path / "p.csv", [(1, 2), (3, 4)])
+    out = tmp_path / "o.json"
+    assert main(["route", str(src), "-m", "3", "-o", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    # each point to a vehicle of its own (the longest route is then the farther point alone)
+    assert sorted(len(r) for r in doc["routes"]) == [0, 1, 1]
+    assert doc["idle"] == [i for i, r in enumerate(doc["routes"]) if not r]
+    assert doc["lengths"][doc["idle"][0]] == 0.0
+    assert "1 idle" in capsys.readouterr().out
