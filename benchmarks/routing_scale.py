@@ -113,10 +113,9 @@ def _until(deadline: float):
     return lambda _best_cost: time.perf_counter() >= deadline
 
 
-def _warm_start(pyvrp, data, routes, vehicle_start, n_depots: int):
-    """``routes`` (point indices per vehicle) as a PyVRP solution of ``data``."""
-    return pyvrp.Solution(data, [pyvrp.Route(data, [n_depots + p for p in r], int(vehicle_start[v]))
-                                 for v, r in enumerate(routes) if r])
+def _warm_start(pyvrp, data, routes, vehicle_start):
+    """``routes`` (point indices per vehicle: PyVRP's client numbers) as a PyVRP solution of ``data``."""
+    return pyvrp.Solution(data, [pyvrp.Route(data, list(r), int(vehicle_start[v])) for v, r in enumerate(routes) if r])
 
 
 def run_pyvrp(pts, starts, closed: bool, time_limit: float, seed: int):
@@ -154,7 +153,7 @@ def run_pyvrp(pts, starts, closed: bool, time_limit: float, seed: int):
             distance_matrices=[D],
             duration_matrices=[np.zeros_like(D)],
         )
-        init = None if best is None else _warm_start(pyvrp, data, best[1], vehicle_start, n_depots)
+        init = None if best is None else _warm_start(pyvrp, data, best[1], vehicle_start)
         res = pyvrp.solve(data, stop=_until(time.perf_counter() + left / (BISECTION_STEPS - step)),
                           seed=seed * 100 + step, display=False, initial_solution=init)
         sol = res.best
