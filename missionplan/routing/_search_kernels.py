@@ -179,11 +179,18 @@ def _try_head_reversal(R, cnt, k, D, Ds, closed, active):
 @KERNELS.kernel(UniTuple(i8, 2)(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1))
 def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active, empty_ok):
     """Moves a segment of 1-3 points that begins or ends at u next to one of u's neighbours,
-    in u's route or another (``empty_ok``: even its last points); returns the routes changed
-    (a, b) or (-1, -1)."""
+    in u's route or another (``empty_ok``: even its last points, and into an empty route: an
+    idle vehicle has no point to be a neighbour); returns the routes changed (a, b) or (-1, -1)."""
     a = route_of[u]
     i = pos_of[u]
     ca = cnt[a]
+    m = cnt.shape[0]
+    idle = False
+    if empty_ok:
+        for k in range(m):
+            if cnt[k] == 0:
+                idle = True
+                break
     for s in range(1, 4):
         for end in range(2):
             if s == 1 and end == 1:
@@ -243,6 +250,25 @@ def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, e
                     q = jr + 1 if side == 0 else jr
                     _remove_segment(R, cnt, a, i0, s)
                     _insert_segment(R, cnt, b, q, seg, s)
+                    return a, b
+            if not idle:
+                continue
+            for b in range(m):  # the segment alone, either way round, in an idle vehicle's route
+                if cnt[b] != 0:
+                    continue
+                for rv in range(2 if s > 1 else 1):
+                    h = l if rv == 1 else f
+                    tl = f if rv == 1 else l
+                    fa = fval(Lk[a] + rem, ca - s, a, inv, dwell, endur)
+                    fb = fval(link(-1, h, b, D, Ds, closed) + seg_len + link(tl, -1, b, D, Ds, closed), s, b,
+                              inv, dwell, endur)
+                    if not better(max(fa, fb), fa + fb, max(fk[a], fk[b]), fk[a] + fk[b]):
+                        continue
+                    for t in range(s):
+                        seg[t] = R[a, i0 + s - 1 - t] if rv == 1 else R[a, i0 + t]
+                    _wake(active, prev, nxt, f, l)
+                    _remove_segment(R, cnt, a, i0, s)
+                    _insert_segment(R, cnt, b, 0, seg, s)
                     return a, b
     return -1, -1
 
