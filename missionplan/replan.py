@@ -181,6 +181,12 @@ def replan_remaining(request: ReplanRequest, params: PlannerParams = REPLAN_PARA
         result = solve_routes(problem, params, seed=request.seed)
         notes.extend(result.notes)
         for r in result.routes:
+            if r.idle:  # the router left it no points: it only ends the leg it is on, as the survivors left over above
+                s = by_name[r.name]
+                routes.append(PlannedRoute(r.name, (), r.path_xy, r.kinds,
+                                           time_h=s.lead_nmi / classes[s.vehicle_class].speed_kn,
+                                           length_nmi=s.lead_nmi, feasible=s.lead_nmi <= s.endurance_left_nmi))
+                continue
             routes.append(PlannedRoute(r.name, tuple(points[i] for i in r.order), r.path_xy, r.kinds,
                                        time_h=r.time_h, length_nmi=r.length_nmi + r.lead_nmi, feasible=r.feasible))
     order = {s.name: i for i, s in enumerate(request.survivors)}
