@@ -8,12 +8,13 @@ at home (checked from items.json, independently of the summary's word).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import tomllib
 
 import pytest
 
-from conftest import free_udp_port
 from dispatch import Fleet, VehicleLink, upload_fleet
 from dispatch.live.engine import FleetOperation
 from dispatch_helpers import holds_plan
@@ -24,6 +25,7 @@ from missionplan.searchplan import load_search_plan
 from sitl_mocks import MockFleet
 
 FINE = ["uuv1", "uuv2", "uuv5", "uuv6"]
+NOWHERE = 9  # links to the discard port and above: an idle vehicle's is never opened
 TEXT = (SMALL.replace("FIRMWARE", "ardupilot").replace("detection_radius_nmi = 4.0", "detection_radius_nmi = 12.0")
         .replace("detection_radius_nmi = 6.0", "detection_radius_nmi = 12.0")
         .replace('count = 2\nnames = ["uuv1", "uuv2"]', f'count = 4\nnames = {json.dumps(FINE)}'))
@@ -31,18 +33,20 @@ TEXT = (SMALL.replace("FIRMWARE", "ardupilot").replace("detection_radius_nmi = 4
 
 @pytest.fixture(scope="module")
 def idle_plan(tmp_path_factory):
+    """(plan folder, the table ``missionplan plan`` printed)."""
     folder = tmp_path_factory.mktemp("idle")
     scenario = folder / "idle.toml"
     scenario.write_text(TEXT)
     out = folder / "plan"
-    return scenario, out
+    table = io.StringIO()
+    with contextlib.redirect_stdout(table):
+        assert missionplan_main(["plan", str(scenario), "-o", str(out), "--quiet"]) == 0
+    return out, table.getvalue()
 
 
-def test_the_plan_leaves_a_vehicle_idle_and_says_so_everywhere(idle_plan, capsys):
-    scenario, out = idle_plan
+def test_the_plan_leaves_a_vehicle_idle_and_says_so_everywhere(idle_plan):
+    out, table = idle_plan
     assert tomllib.loads(TEXT)["vehicle_classes"][0]["count"] == 4
-    assert missionplan_main(["plan", str(scenario), "-o", str(out), "--quiet"]) == 0
-    table = capsys.readouterr().out
     sp = load_search_plan(out)
     high = [i for i, vc in enumerate(sp.value_class) if vc == "high"]
     assert 0 < len(high) < len(FINE)  # fewer points than fine vehicles: one at least must stay home
@@ -76,15 +80,13 @@ def _idle_names(out):
 
 
 def test_upload_skips_the_idle_vehicle_with_a_note(idle_plan, capsys):
-    _scenario, out = idle_plan
-    if not (out / "summary.json").exists():
-        pytest.skip("needs the plan of the test before")
+    out, _table = idle_plan
     idle = _idle_names(out)
     busy = [v["name"] for v in json.loads((out / "summary.json").read_text())["vehicles"] if not v["idle"]]
     with MockFleet(n=len(busy), seed=5) as mocks:
         # the idle vehicle's link leads nowhere: touching it would fail the upload
         links = [VehicleLink(n, m.connection, m.system_id) for n, m in zip(busy, mocks.vehicles)]
-        links += [VehicleLink(n, f"udpout:127.0.0.1:{free_udp_port()}", 90 + k) for k, n in enumerate(idle)]
+        links += [VehicleLink(n, f"udpout:127.0.0.1:{NOWHERE + k}", 90 + k) for k, n in enumerate(idle)]
         fleet = Fleet(tuple(links))
         report = upload_fleet(out, fleet, adaptive=True, timeout=0.5, heartbeat_timeout=3.0)
         assert report.ok, [v.line() for v in report.failed()]
@@ -96,7 +98,7 @@ def test_upload_skips_the_idle_vehicle_with_a_note(idle_plan, capsys):
     fleet_toml = out.parent / "fleet.toml"
     with MockFleet(n=len(busy), seed=6) as mocks:
         rows = [(n, m.connection, m.system_id) for n, m in zip(busy, mocks.vehicles)]
-        rows += [(n, f"udpout:127.0.0.1:{free_udp_port()}", 90 + k) for k, n in enumerate(idle)]
+        rows += [(n, f"udpout:127.0.0.1:{NOWHERE + k}", 90 + k) for k, n in enumerate(idle)]
         fleet_toml.write_text("".join(f'[vehicles.{n}]\nconnection = "{c}"\nsystem_id = {s}\n' for n, c, s in rows))
         from dispatch.cli import main as dispatch_main
 
@@ -107,12 +109,10 @@ def test_upload_skips_the_idle_vehicle_with_a_note(idle_plan, capsys):
 
 
 def test_run_leaves_the_idle_vehicle_out_with_a_note(idle_plan):
-    _scenario, out = idle_plan
-    if not (out / "summary.json").exists():
-        pytest.skip("needs the plan of the first test")
+    out, _table = idle_plan
     idle = _idle_names(out)
     names = [v["name"] for v in json.loads((out / "summary.json").read_text())["vehicles"]]
-    fleet = Fleet(tuple(VehicleLink(n, f"udpout:127.0.0.1:{free_udp_port()}", k + 1) for k, n in enumerate(names)))
+    fleet = Fleet(tuple(VehicleLink(n, f"udpout:127.0.0.1:{NOWHERE + k}", k + 1) for k, n in enumerate(names)))
     op = FleetOperation(out, fleet)  # not opened: nothing is sent
     assert sorted(v.name for v in op.fleet.vehicles) == sorted(set(names) - set(idle))
     assert sorted(op.missions) == sorted(set(names) - set(idle))
