@@ -31,6 +31,8 @@ left without a point in any seed, ours / PyVRP's.
 
     python benchmarks/routing_scale.py --time-limit 10 --seeds 0 1 \
         --points 50 200 1000 2000 5000 --vehicles 2 16 50
+    python benchmarks/routing_scale.py --overrun --time-limit 10 --seeds 0 --points 2000 5000 --vehicles 2 16 50
+        # ours only: how far past the time limit each case ends, and its set-up before the search
     python benchmarks/routing_scale.py --curve --curve-budgets 2 5 10 20 30 --seeds 0 1
         # quality against time for 2000 points x 16 vehicles: a table and routing_scale_curve.png
 """
@@ -89,10 +91,10 @@ def check_routes(routes, n: int, m: int) -> None:
 
 
 # ------------------------------------------------------------------ solvers
-def run_ours(pts, starts, closed: bool, time_limit: float, seed: int):
+def run_ours(pts, starts, closed: bool, time_limit: float, seed: int, progress=None):
     params = replace(PlannerParams(), decomposition="joint", time_limit_s=time_limit)
     res = route_points(pts, len(starts), starts=[tuple(s) for s in starts], closed=closed, seed=seed, params=params,
-                       stop=StopRule(use_all_time=True))
+                       stop=StopRule(use_all_time=True), progress=progress)
     return [list(r.order) for r in res.routes]
 
 
@@ -219,6 +221,32 @@ def grid(args) -> list[tuple]:
     return rows
 
 
+def overrun(args) -> None:
+    """Ours only: how far the wall time of each case of the grid goes past ``--time-limit``, and the
+    part of it spent before the search (the cost matrix and the problem's arrays, which do not look
+    at the clock): the first progress report after the "travel costs" one marks the search's start."""
+    print(f"time limit {args.time_limit:g} s, ours only; seeds {' '.join(map(str, args.seeds))}; "
+          f"load average {os.getloadavg()[0]:.2f} at start", flush=True)
+    print(f"{'points':>6s} {'veh':>4s} {'paths':6s} {'starts':8s} {'wall s':>7s} {'over s':>7s} {'set-up s':>8s} "
+          f"{'CPU s':>6s} {'load':>5s}", flush=True)
+    for n, m, closed, per_vehicle in itertools.product(args.points, args.vehicles, args.closed, args.starts):
+        for seed in args.seeds:
+            pts, starts = make_instance(n, m, per_vehicle == "each", seed)
+            marks: list[float] = []
+
+            def progress(done, total, text=""):
+                if len(marks) < 2 and not (marks and text.startswith("travel costs")):
+                    marks.append(time.perf_counter())
+
+            t0, c0 = time.perf_counter(), time.process_time()
+            routes = run_ours(pts, starts, closed == "closed", args.time_limit, seed, progress)
+            wall = time.perf_counter() - t0
+            check_routes(routes, n, m)
+            setup = marks[1] - t0 if len(marks) > 1 else math.nan
+            print(f"{n:6d} {m:4d} {closed:6s} {per_vehicle:8s} {wall:7.2f} {wall - args.time_limit:+7.2f} {setup:8.2f} "
+                  f"{time.process_time() - c0:6.2f} {os.getloadavg()[0]:5.2f}", flush=True)
+
+
 def curve(args) -> None:
     n, m = args.curve_case
     print(f"gap curve, {n} points x {m} vehicles, open paths, common start; seeds {' '.join(map(str, args.seeds))}; "
@@ -263,6 +291,8 @@ def main(argv=None) -> int:
     ap.add_argument("--closed", nargs="+", choices=("open", "closed"), default=["open", "closed"])
     ap.add_argument("--starts", nargs="+", choices=("common", "each"), default=["common", "each"])
     ap.add_argument("--curve", action="store_true", help="the gap curve instead of the grid")
+    ap.add_argument("--overrun", action="store_true",
+                    help="ours only: each case's wall time against --time-limit, and its set-up before the search")
     ap.add_argument("--curve-case", type=int, nargs=2, default=[2000, 16], metavar=("POINTS", "VEHICLES"))
     ap.add_argument("--curve-budgets", type=float, nargs="+", default=[2, 5, 10, 20, 30])
     ap.add_argument("--png", default="routing_scale_curve.png", help="where --curve writes its plot")
@@ -274,7 +304,9 @@ def main(argv=None) -> int:
         print("PyVRP is not installed: pip install pyvrp (or the project's bench extra)", file=sys.stderr)
         return 2
     prepare_routing(PlannerParams())  # the kernels' compile (first run after an install) is not in a budget
-    if args.curve:
+    if args.overrun:
+        overrun(args)
+    elif args.curve:
         curve(args)
     else:
         grid(args)
