@@ -55,7 +55,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from missionplan.routing.solve import StopRule, prepare_routing  # noqa: E402
+from missionplan.routing.float32 import FLOAT32_NODES, prepare_float32  # noqa: E402
+from missionplan.routing.solve import StopRule, kernel_sets, prepare_routing  # noqa: E402
 from missionplan.routing.standalone import route_points  # noqa: E402
 from missionplan.scenario import PlannerParams  # noqa: E402
 
@@ -304,6 +305,8 @@ def main(argv=None) -> int:
         print("PyVRP is not installed: pip install pyvrp (or the project's bench extra)", file=sys.stderr)
         return 2
     prepare_routing(PlannerParams())  # the kernels' compile (first run after an install) is not in a budget
+    if max(args.points + [args.curve_case[0]]) + max(args.vehicles) > FLOAT32_NODES:  # nor that of their float32 variants
+        prepare_float32(kernel_sets(PlannerParams(), obstacles=False))
     if args.overrun:
         overrun(args)
     elif args.curve:
