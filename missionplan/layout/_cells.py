@@ -63,7 +63,9 @@ def _enclosing_circles(xy, index, n):
     ``xy`` (K, 2) and ``index`` (K,) are ``shapely.get_coordinates(geoms, return_index=True)``:
     the vertices of geometry ``index[k]``, grouped by geometry.  A geometry without vertices
     gets NaN."""
-    out = np.full((n, 3), np.nan)
+    out = np.empty((n, 3), dtype=np.float64)  # a loop, not np.full: numba compiles less
+    for g in range(n):
+        out[g, 0] = out[g, 1] = out[g, 2] = np.nan
     k = 0
     total = len(index)
     while k < total:

@@ -380,13 +380,14 @@ def ga_generations(
     """
     P, n = pop_seq.shape
     m = Ds.shape[0]
-    new_seq = np.empty_like(pop_seq)
-    new_split = np.empty_like(pop_split)
-    new_obj = np.empty_like(pop_obj)
+    # One np.empty per dtype and rank throughout the kernels: numba compiles each variant it meets.
+    new_seq = np.empty((P, n), dtype=np.int64)
+    new_split = np.empty((P, pop_split.shape[1]), dtype=np.int64)
+    new_obj = np.empty(P, dtype=np.float64)
     used = np.zeros(n, dtype=np.bool_)
-    fk = np.empty(m)
-    pref = np.empty(n)
-    cum = np.empty(P)
+    fk = np.empty(m, dtype=np.float64)
+    pref = np.empty(n, dtype=np.float64)
+    cum = np.empty(P, dtype=np.float64)
     for g in range(n_gens):
         order = argsort(pop_obj)
         for e in range(elite):

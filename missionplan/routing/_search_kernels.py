@@ -370,16 +370,16 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
     points.  Works in place; returns the largest objective value."""
     m = Ds.shape[0]
     n = seq.shape[0]
-    R = np.zeros((m, n), dtype=seq.dtype)
+    R = np.zeros((m, n), dtype=np.int64)
     cnt = np.zeros(m, dtype=np.int64)
     to_routes(seq, splits, R, cnt)
-    Lk = np.empty(m)
-    fk = np.empty(m)
-    pre = np.empty((m, n))
+    Lk = np.empty(m, dtype=np.float64)
+    fk = np.empty(m, dtype=np.float64)
+    pre = np.empty((m, n), dtype=np.float64)
     route_of = np.empty(n, dtype=np.int64)
     pos_of = np.empty(n, dtype=np.int64)
-    seg = np.empty(3, dtype=seq.dtype)
-    tmp = np.empty(n, dtype=seq.dtype)
+    seg = np.empty(3, dtype=np.int64)
+    tmp = np.empty(n, dtype=np.int64)
     for k in range(m):
         _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
     for _pass in range(max_passes):
@@ -437,16 +437,16 @@ def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state,
     change in ``active``."""
     m = Ds.shape[0]
     n = seq.shape[0]
-    fk = np.empty(m)
+    fk = np.empty(m, dtype=np.float64)
     evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk)
-    R = np.zeros((m, n), dtype=seq.dtype)
+    R = np.zeros((m, n), dtype=np.int64)
     cnt = np.zeros(m, dtype=np.int64)
     to_routes(seq, splits, R, cnt)
     w = 0
     for k in range(m):
         if fk[k] > fk[w]:
             w = k
-    seg = np.empty(3, dtype=seq.dtype)
+    seg = np.empty(3, dtype=np.int64)
     c = cnt[w]
     if c >= 8:
         # double bridge: A B C D -> A C B D on the worst route
@@ -457,7 +457,7 @@ def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state,
         if p[2] < c:
             for t in range(3):
                 _wake(active, R[w, p[t] - 1], R[w, p[t]], -1, -1)
-            tmp = np.empty(c, dtype=seq.dtype)
+            tmp = np.empty(c, dtype=np.int64)
             o = 0
             for t in range(p[0]):
                 tmp[o] = R[w, t]
@@ -515,12 +515,12 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
     Flags the moved points and their new neighbours in ``active``."""
     m = Ds.shape[0]
     n = seq.shape[0]
-    R = np.zeros((m, n), dtype=seq.dtype)
+    R = np.zeros((m, n), dtype=np.int64)
     cnt = np.zeros(m, dtype=np.int64)
     to_routes(seq, splits, R, cnt)
     route_of = np.empty(n, dtype=np.int64)
     pos_of = np.empty(n, dtype=np.int64)
-    removed = np.empty(size, dtype=seq.dtype)
+    removed = np.empty(size, dtype=np.int64)
     nrem = 0
     c = rand_int(state, n)
     for t in range(-1, nbr.shape[1]):
@@ -541,12 +541,12 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
     for t in range(nrem - 1, 0, -1):  # shuffle
         j = rand_int(state, t + 1)
         removed[t], removed[j] = removed[j], removed[t]
-    Lk = np.empty(m)
-    fk = np.empty(m)
+    Lk = np.empty(m, dtype=np.float64)
+    fk = np.empty(m, dtype=np.float64)
     for k in range(m):
         Lk[k] = route_length(R, cnt, k, D, Ds, closed)
         fk[k] = fval(Lk[k], cnt[k], k, inv, dwell, endur)
-    seg = np.empty(1, dtype=seq.dtype)
+    seg = np.empty(1, dtype=np.int64)
     for t in range(nrem):
         u = removed[t]
         cur_max = fk[0]

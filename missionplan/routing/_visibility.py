@@ -94,9 +94,13 @@ def _file_edges(cx0, cx1, cy0, cy1, nx, ny):
         for iy in range(cy0[e], cy1[e] + 1):
             for ix in range(cx0[e], cx1[e] + 1):
                 counts[iy * nx + ix + 1] += 1
-    start = np.cumsum(counts)
-    items = np.empty(start[-1], dtype=np.int64)
-    fill = start[:-1].copy()
+    for c in range(1, nx * ny + 1):  # loops, not np.cumsum and slices: numba compiles less
+        counts[c] += counts[c - 1]
+    start = counts
+    items = np.empty(start[nx * ny], dtype=np.int64)
+    fill = np.empty(nx * ny, dtype=np.int64)
+    for c in range(nx * ny):
+        fill[c] = start[c]
     for e in range(len(cx0)):
         for iy in range(cy0[e], cy1[e] + 1):
             for ix in range(cx0[e], cx1[e] + 1):
@@ -210,11 +214,14 @@ def node_corner_visibility(x, y, shape, cx, cy, arms, ex0, ey0, ex1, ey1, eshape
             if not segment_blocked(x[i], y[i], cx[w], cy[w], shape[i], -1, ex0, ey0, ex1, ey1, eshape, eraw,
                                    gx0, gy0, cell, nx, ny, cstart, citems):
                 seen[i, w] = True
-    counts = seen.sum(axis=1)
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    indptr[1:] = np.cumsum(counts)
-    idx = np.empty(indptr[-1], dtype=np.int64)
-    dist = np.empty(indptr[-1], dtype=np.float64)
+    indptr = np.zeros(n + 1, dtype=np.int64)  # loops, not sum(axis=1) and np.cumsum: numba compiles less
+    for i in range(n):
+        c = 0
+        for w in range(v):
+            c += seen[i, w]
+        indptr[i + 1] = indptr[i] + c
+    idx = np.empty(indptr[n], dtype=np.int64)
+    dist = np.empty(indptr[n], dtype=np.float64)
     for i in range(n):
         t = indptr[i]
         for w in range(v):
@@ -239,7 +246,10 @@ def corner_pairs(cx, cy, arms, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell,
             if not segment_blocked(cx[u], cy[u], cx[w], cy[w], -1, -1, ex0, ey0, ex1, ey1, eshape, eraw,
                                    gx0, gy0, cell, nx, ny, cstart, citems):
                 keep[u, w] = True
-    m = keep.sum()
+    m = 0
+    for u in range(v):
+        for w in range(u + 1, v):
+            m += keep[u, w]
     a = np.empty(m, dtype=np.int64)
     b = np.empty(m, dtype=np.int64)
     d = np.empty(m, dtype=np.float64)
