@@ -27,14 +27,14 @@ KERNELS = KernelSet("layout cells", about_s=2)
 f8, i8 = float64, int64
 
 
-@KERNELS.kernel(boolean(f8, f8, f8, f8, f8), inline="always")
+@KERNELS.kernel(boolean(f8, f8, f8, f8, f8), inner=True, inline="always")
 def _outside(x, y, cx, cy, r):
     dx, dy = x - cx, y - cy
     lim = r * (1.0 + _INSIDE_REL) + _INSIDE_ABS
     return dx * dx + dy * dy > lim * lim
 
 
-@KERNELS.kernel(UniTuple(f8, 3)(f8, f8, f8, f8, f8, f8))
+@KERNELS.kernel(UniTuple(f8, 3)(f8, f8, f8, f8, f8, f8), inner=True)
 def _circle3(ax, ay, bx, by, px, py):
     """The circle through three points; for (nearly) collinear ones the circle on the farthest pair."""
     bxa, bya = bx - ax, by - ay

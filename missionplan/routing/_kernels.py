@@ -44,7 +44,7 @@ KERNELS = KernelSet("GA", about_s=6)
 
 
 # ---------------------------------------------------------------- random numbers
-@KERNELS.kernel(uint64(U1))
+@KERNELS.kernel(uint64(U1), inner=True)
 def _next(state):
     x = state[0]
     x ^= x >> np.uint64(12)
@@ -60,13 +60,13 @@ def rand_int(state, n):
     return np.int64((_next(state) >> np.uint64(11)) % np.uint64(n))
 
 
-@KERNELS.kernel(f8(U1))
+@KERNELS.kernel(f8(U1), inner=True)
 def rand_float(state):
     return np.float64(_next(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 # ---------------------------------------------------------------- costs
-@KERNELS.kernel(f8(f8, i8, i8, F1, F1, F1))
+@KERNELS.kernel(f8(f8, i8, i8, F1, F1, F1), inner=True)
 def fval(L, c, k, inv, dwell, endur):
     f = L * inv[k] + dwell[k] * c
     if L > endur[k]:
@@ -74,7 +74,7 @@ def fval(L, c, k, inv, dwell, endur):
     return f
 
 
-@KERNELS.kernel(f8(I1, i8, i8, i8, F2, F2, b1))
+@KERNELS.kernel(f8(I1, i8, i8, i8, F2, F2, b1), inner=True)
 def segment_length(seq, a, e, k, D, Ds, closed):
     """Length of vehicle k's route over seq[a:e]."""
     if e <= a:
@@ -105,7 +105,7 @@ def evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk):
     return worst
 
 
-@KERNELS.kernel(b1(f8, f8, f8, f8))
+@KERNELS.kernel(b1(f8, f8, f8, f8), inner=True)
 def better(new_max, new_sum, old_max, old_sum):
     """Lexicographic (largest, sum) comparison: the longest route first, then the rest."""
     if new_max < old_max - EPS:
@@ -114,7 +114,7 @@ def better(new_max, new_sum, old_max, old_sum):
 
 
 # ---------------------------------------------------------------- sorting
-@KERNELS.kernel(b1(f8, f8))
+@KERNELS.kernel(b1(f8, f8), inner=True)
 def _sorts_before(a, b):
     """a < b, NaN after every number (numba's order for floats)."""
     return a < b or (np.isnan(b) and not np.isnan(a))
@@ -186,14 +186,14 @@ def argsort(a):
 
 
 # ---------------------------------------------------------------- GA operators
-@KERNELS.kernel(void(I1, I1))
+@KERNELS.kernel(void(I1, I1), inner=True)
 def _copy(src, dst):
     """dst[:] = src (a loop: numba's slice assignment compiles its broadcasting and error messages)."""
     for t in range(src.shape[0]):
         dst[t] = src[t]
 
 
-@KERNELS.kernel(void(I1, I1, I1, B1, U1))
+@KERNELS.kernel(void(I1, I1, I1, B1, U1), inner=True)
 def nc_crossover(p1, p2, child, used, state):
     """The paper's neighbourhood-constrained crossover: keep P1[x1:x2] in place, fill the
     vacant positions left to right with the other points in P2's order."""
@@ -222,7 +222,7 @@ def nc_crossover(p1, p2, child, used, state):
             pos += 1
 
 
-@KERNELS.kernel(void(I1, I1, I1, B1, U1))
+@KERNELS.kernel(void(I1, I1, I1, B1, U1), inner=True)
 def order_crossover(p1, p2, child, used, state):
     """Davis' order crossover OX1 (the baseline): keep P1[x1:x2], fill from x2 on, cyclically,
     with P2's points taken cyclically from x2."""
@@ -248,7 +248,7 @@ def order_crossover(p1, p2, child, used, state):
             pos = (pos + 1) % n
 
 
-@KERNELS.kernel(void(I1, U1))
+@KERNELS.kernel(void(I1, U1), inner=True)
 def invert_segment(seq, state):
     n = seq.shape[0]
     if n < 2:
@@ -263,7 +263,7 @@ def invert_segment(seq, state):
         j -= 1
 
 
-@KERNELS.kernel(void(I1, U1))
+@KERNELS.kernel(void(I1, U1), inner=True)
 def swap_two(seq, state):
     n = seq.shape[0]
     if n < 2:
@@ -344,7 +344,7 @@ def split_descent(seq, splits, D, Ds, inv, dwell, endur, closed, pref, empty_ok)
             break
 
 
-@KERNELS.kernel(i8(F1, U1))
+@KERNELS.kernel(i8(F1, U1), inner=True)
 def _pick_roulette(cum, state):
     r = rand_float(state) * cum[-1]
     lo = 0
@@ -358,7 +358,7 @@ def _pick_roulette(cum, state):
     return lo
 
 
-@KERNELS.kernel(i8(F1, U1))
+@KERNELS.kernel(i8(F1, U1), inner=True)
 def _pick_tournament(obj, state):
     a = rand_int(state, obj.shape[0])
     b = rand_int(state, obj.shape[0])

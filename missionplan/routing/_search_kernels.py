@@ -19,7 +19,7 @@ DOUBLE_BRIDGE_SPAN = 12
 KERNELS = KernelSet("local search", about_s=10)
 
 
-@KERNELS.kernel(f8(i8, i8, i8, F2, F2, b1))
+@KERNELS.kernel(f8(i8, i8, i8, F2, F2, b1), inner=True)
 def link(a, b, k, D, Ds, closed):
     """Cost of the leg a->b of vehicle k's route; -1 stands for the start (in front) or the end."""
     if a >= 0 and b >= 0:
@@ -32,7 +32,7 @@ def link(a, b, k, D, Ds, closed):
 
 
 # ---------------------------------------------------------------- local search
-@KERNELS.kernel(void(I1, I1, I2, I1))
+@KERNELS.kernel(void(I1, I1, I2, I1), inner=True)
 def to_routes(seq, splits, R, cnt):
     m = R.shape[0]
     n = seq.shape[0]
@@ -45,7 +45,7 @@ def to_routes(seq, splits, R, cnt):
         a = e
 
 
-@KERNELS.kernel(void(I2, I1, I1, I1))
+@KERNELS.kernel(void(I2, I1, I1, I1), inner=True)
 def from_routes(R, cnt, seq, splits):
     m = R.shape[0]
     p = 0
@@ -57,7 +57,7 @@ def from_routes(R, cnt, seq, splits):
             splits[k] = p
 
 
-@KERNELS.kernel(f8(I2, I1, i8, F2, F2, b1))
+@KERNELS.kernel(f8(I2, I1, i8, F2, F2, b1), inner=True)
 def route_length(R, cnt, k, D, Ds, closed):
     c = cnt[k]
     if c == 0:
@@ -70,7 +70,7 @@ def route_length(R, cnt, k, D, Ds, closed):
     return L
 
 
-@KERNELS.kernel(i8(I2, I1, i8, i8))
+@KERNELS.kernel(i8(I2, I1, i8, i8), inner=True)
 def _at(R, cnt, k, t):
     """Route k's node at position t, -1 beyond either end (the start or the end)."""
     if t < 0 or t >= cnt[k]:
@@ -78,7 +78,7 @@ def _at(R, cnt, k, t):
     return R[k, t]
 
 
-@KERNELS.kernel(void(I2, I1, i8, i8, i8))
+@KERNELS.kernel(void(I2, I1, i8, i8, i8), inner=True)
 def _remove_segment(R, cnt, k, i, s):
     c = cnt[k]
     for t in range(i, c - s):
@@ -86,7 +86,7 @@ def _remove_segment(R, cnt, k, i, s):
     cnt[k] = c - s
 
 
-@KERNELS.kernel(void(I2, I1, i8, i8, I1, i8))
+@KERNELS.kernel(void(I2, I1, i8, i8, I1, i8), inner=True)
 def _insert_segment(R, cnt, k, q, seg, s):
     c = cnt[k]
     for t in range(c - 1, q - 1, -1):
@@ -96,7 +96,7 @@ def _insert_segment(R, cnt, k, q, seg, s):
     cnt[k] = c + s
 
 
-@KERNELS.kernel(void(I2, i8, i8, i8))
+@KERNELS.kernel(void(I2, i8, i8, i8), inner=True)
 def _reverse(R, k, i, j):
     while i < j:
         R[k, i], R[k, j] = R[k, j], R[k, i]
@@ -104,7 +104,7 @@ def _reverse(R, k, i, j):
         j -= 1
 
 
-@KERNELS.kernel(void(I2, I1, i8, F2, F1, F1, I1, I1, F2, F2, F1, F1, F1, b1))
+@KERNELS.kernel(void(I2, I1, i8, F2, F1, F1, I1, I1, F2, F2, F1, F1, F1, b1), inner=True)
 def _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed):
     """Positions, prefix lengths, length and objective value of route k after a change."""
     c = cnt[k]
@@ -121,7 +121,7 @@ def _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur,
     fk[k] = fval(L, c, k, inv, dwell, endur)
 
 
-@KERNELS.kernel(void(B1, i8, i8, i8, i8))
+@KERNELS.kernel(void(B1, i8, i8, i8, i8), inner=True)
 def _wake(active, a, b, c, d):
     """Don't-look bits: points next to a change are examined again."""
     if a >= 0:
@@ -134,7 +134,7 @@ def _wake(active, a, b, c, d):
         active[d] = True
 
 
-@KERNELS.kernel(b1(I2, I1, i8, i8, I1, I1, F2, F2, b1, B1))
+@KERNELS.kernel(b1(I2, I1, i8, i8, I1, I1, F2, F2, b1, B1), inner=True)
 def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
     """Reversal in u's route that makes u and its neighbour v adjacent; returns True if applied."""
     k = route_of[u]
@@ -159,7 +159,7 @@ def _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
     return False
 
 
-@KERNELS.kernel(b1(I2, I1, i8, F2, F2, b1, B1))
+@KERNELS.kernel(b1(I2, I1, i8, F2, F2, b1, B1), inner=True)
 def _try_head_reversal(R, cnt, k, D, Ds, closed, active):
     """Reverses a leading part of route k where the start then sees a nearer first point."""
     c = cnt[k]
@@ -176,7 +176,7 @@ def _try_head_reversal(R, cnt, k, D, Ds, closed, active):
     return False
 
 
-@KERNELS.kernel(UniTuple(i8, 2)(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1))
+@KERNELS.kernel(UniTuple(i8, 2)(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1), inner=True)
 def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active, empty_ok):
     """Moves a segment of 1-3 points that begins or ends at u next to one of u's neighbours,
     in u's route or another (``empty_ok``: even its last points, and into an empty route: an
@@ -273,7 +273,7 @@ def _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, e
     return -1, -1
 
 
-@KERNELS.kernel(i8(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, B1))
+@KERNELS.kernel(i8(I2, I1, i8, I2, I1, I1, F1, F1, F2, F2, F1, F1, F1, b1, B1), inner=True)
 def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, active):
     """Exchanges u with the point before or after a neighbour v in another route."""
     a = route_of[u]
@@ -307,7 +307,7 @@ def _try_swap(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur
     return -1
 
 
-@KERNELS.kernel(i8(I2, I1, i8, I2, I1, I1, F2, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1))
+@KERNELS.kernel(i8(I2, I1, i8, I2, I1, I1, F2, F1, F1, F2, F2, F1, F1, F1, b1, I1, B1, b1), inner=True)
 def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active, empty_ok):
     """2-opt*: u's route keeps its points up to u and continues with a neighbour v and the rest
     of v's route; v's route continues with what followed u (``empty_ok``: even with nothing)."""

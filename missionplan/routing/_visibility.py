@@ -110,12 +110,12 @@ def _file_edges(cx0, cx1, cy0, cy1, nx, ny):
     return start, items
 
 
-@KERNELS.kernel(f8(f8, f8, f8, f8, f8, f8), inline="always")
+@KERNELS.kernel(f8(f8, f8, f8, f8, f8, f8), inner=True, inline="always")
 def _orient(px, py, qx, qy, rx, ry):
     return (qx - px) * (ry - py) - (qy - py) * (rx - px)
 
 
-@KERNELS.kernel(b1(f8, f8, f8, f8, i8, i8, *GRID))
+@KERNELS.kernel(b1(f8, f8, f8, f8, i8, i8, *GRID), inner=True)
 def segment_blocked(px, py, qx, qy, kp, kq, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell, nx, ny, cstart, citems):
     """Does segment p-q properly cross an edge it must respect?  kp, kq: the shape each end lies
     inside (-1: none)."""
@@ -193,7 +193,7 @@ def pairs_blocked(x, y, shape, ex0, ey0, ex1, ey1, eshape, eraw, gx0, gy0, cell,
     return out
 
 
-@KERNELS.kernel(b1(f8, f8, f8, f8, f8, f8, f8, f8), inline="always")
+@KERNELS.kernel(b1(f8, f8, f8, f8, f8, f8, f8, f8), inner=True, inline="always")
 def _tangent(px, py, cx, cy, ax, ay, bx, by):
     """Is the line p-c tangent to the obstacle at corner c (its neighbours a, b on one side)?"""
     return _orient(px, py, cx, cy, ax, ay) * _orient(px, py, cx, cy, bx, by) >= 0.0

@@ -8,6 +8,10 @@ progress; from then on a kernel refuses other argument types (numba's "No matchi
 TypeError) rather than compile a variant.  :class:`KernelPreparation` does the same in a
 background thread, so that the compile overlaps other work (the layout).
 
+A kernel that only other kernels call is declared ``inner=True``: numba then makes it no
+wrapper for calls from Python (unboxing every argument: about a fifth of the compile for
+helpers with many array arguments), and a call from Python raises a TypeError.
+
 numba keeps the machine code in its cache: ``NUMBA_CACHE_DIR`` when that is set, else the
 ``__pycache__`` beside the module when it is writable, else the user's cache folder
 (``~/.cache/numba``): numba's own search order.  An entry is keyed on a hash of the module's
@@ -26,6 +30,7 @@ from typing import Callable, Sequence
 
 from numba import njit
 from numba.core import event
+from numba.core.dispatcher import Dispatcher
 
 from ..progress import HEARTBEAT_S, Heartbeat
 
@@ -49,9 +54,12 @@ class KernelSet:
         self.cached = True  # False when numba found no writable cache folder
         self.ready = False
 
-    def kernel(self, signature, **options):
+    def kernel(self, signature, *, inner: bool = False, **options):
         """Decorator: ``@KERNELS.kernel(f8(I1, i8))`` makes a numba kernel compiled for that signature
-        only; ``options`` go to numba's njit (``inline="always"`` for a small helper)."""
+        only; ``inner=True`` for one that only other kernels call (no wrapper for Python);
+        ``options`` go to numba's njit (``inline="always"`` for a small helper)."""
+        if inner:
+            options = dict(options, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
         def decorate(py_func):
             try:
@@ -59,6 +67,8 @@ class KernelSet:
             except RuntimeError:  # numba: "cannot cache function ...: no locator available"
                 self.cached = False
                 dispatcher = njit(**options)(py_func)
+            if inner and isinstance(dispatcher, Dispatcher):  # not under NUMBA_DISABLE_JIT
+                dispatcher.__class__ = _InnerKernel
             self.kernels.append((dispatcher, signature))
             return dispatcher
 
@@ -66,6 +76,14 @@ class KernelSet:
 
     def __repr__(self) -> str:
         return f"KernelSet({self.name!r}, {len(self.kernels)} kernels, ready={self.ready})"
+
+
+class _InnerKernel(Dispatcher):
+    """A kernel compiled without numba's wrapper for Python: a call from Python would jump to a
+    wrapper that is not there, so it raises instead (calls from other kernels never come here)."""
+
+    def __call__(self, *args, **kwargs):
+        raise TypeError(f"{self.py_func.__qualname__} is an inner kernel: only other kernels call it")
 
 
 @dataclass(frozen=True)

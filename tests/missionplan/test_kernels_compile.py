@@ -52,7 +52,7 @@ def _tiny_set(cache_dir, monkeypatch) -> KernelSet:
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(cache_dir))  # read when a kernel is declared
     ks = KernelSet("tiny", about_s=1)
     i8 = numba.int64
-    _add_one_k = ks.kernel(i8(i8))(_add_one)
+    _add_one_k = ks.kernel(i8(i8), inner=True)(_add_one)  # only _both calls it: no wrapper for Python
     _twice_k = ks.kernel(i8(i8))(_twice)
     both = ks.kernel(i8(i8[::1]))(_both)
     return ks, both
@@ -71,6 +71,9 @@ def test_a_cold_set_says_it_compiles_then_compiles_each_kernel_once_and_a_warm_o
     assert both(np.arange(4, dtype=np.int64)) == 2 * (1 + 2 + 3 + 4)
     with pytest.raises(TypeError):  # no variant for other types: it says so instead
         both(np.arange(4, dtype=np.int32))
+    assert _twice_k(3) == 6
+    with pytest.raises(TypeError, match="inner kernel"):  # it has no wrapper to jump to: it says so
+        _add_one_k(3)
     assert prepare_kernels([ks], lines.append).kernels == 0  # ready: nothing to do
 
     warm, _ = _tiny_set(tmp_path, monkeypatch)  # a new process would declare them again
