@@ -1,6 +1,14 @@
 """The first run after install against a warm one: numba compile time, and the longest silence.
 
-    python benchmarks/first_run.py [SCENARIO] [--only plan|demo] [--warm-repeat 1] [--json OUT]
+    python benchmarks/first_run.py [SCENARIO] [--only plan|demo] [--warm-repeat 1] [--install] [--json OUT]
+
+``--install``: first installs this checkout as a user does (``pip install --no-deps --target``, in
+pip's isolated build environment), once without and once with the install-time compile
+(``MISSIONPLAN_PREBUILD=0`` / default), prints the wall and CPU time of both, and then runs the
+commands from that install (outside the checkout) instead.  Without it the runs use the checkout
+with the installed kernel cache switched off (``MISSIONPLAN_KERNEL_CACHE=off``): a cold run then
+compiles every kernel at run time, which is what this script measured before kernels were
+compiled at install time, and what a failed install-time compile falls back to.
 
 Runs, each in a fresh process, ``missionplan plan SCENARIO -o TMP`` and then
 ``dispatch demo SCENARIO -o TMP``, first with an empty numba cache (``NUMBA_CACHE_DIR`` set to
@@ -65,15 +73,37 @@ sys.exit(getattr(__import__(module, fromlist=[func]), func)())
 ENTRY = {"missionplan": "missionplan.cli:main", "dispatch": "dispatch.cli:main"}
 
 
-def run(argv: list[str], cache_dir: Path) -> dict:
-    """Runs one command in a fresh process; returns wall time, compile records and stderr timing."""
+def install(target: Path, prebuild: bool) -> dict:
+    """``pip install --no-deps --target TARGET`` of this checkout; returns its wall and CPU seconds."""
+    env = dict(os.environ, MISSIONPLAN_PREBUILD="1" if prebuild else "0")
+    env.pop("NUMBA_CACHE_DIR", None)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target), str(ROOT)],
+                   env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cached = len(list((target / "missionplan" / "_kernel_cache").glob("*.nbc")))
+    return {"wall": wall, "cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+            "cached_kernels": cached}
+
+
+def run(argv: list[str], cache_dir: Path, site: Path | None = None) -> dict:
+    """Runs one command in a fresh process (from the install in ``site``, else from the checkout
+    without the installed kernel cache); returns wall time, compile records and stderr timing."""
     with tempfile.TemporaryDirectory(prefix="first_run.events.") as tmp:
         events = Path(tmp) / "events.json"
         env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir), FIRST_RUN_EVENTS=str(events))
+        if site is None:
+            env["MISSIONPLAN_KERNEL_CACHE"] = "off"
+            cwd = ROOT
+        else:
+            env["PYTHONPATH"] = str(site)  # the install (the dependencies come from this interpreter's)
+            cwd = site.parent  # not the checkout: its missionplan/ would come first
         cmd = [sys.executable, "-c", CHILD, argv[0], ENTRY[argv[0]], *argv[1:]]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=cwd)
         stamps: list[tuple[float, str]] = []
         out: list[str] = []
         reader = threading.Thread(target=lambda: out.extend(proc.stdout), daemon=True)
@@ -133,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=("plan", "demo"), default=None, help="time only this command")
     ap.add_argument("--warm-repeat", type=int, default=1, help="warm runs per command; the fastest is shown")
     ap.add_argument("--top", type=int, default=8, help="kernels listed per cold run (default 8)")
+    ap.add_argument("--install", action="store_true",
+                    help="install this checkout first (without, then with the install-time compile) and run from it")
     ap.add_argument("--json", type=Path, default=None, help="also write every run's figures and compile records here")
     args = ap.parse_args(argv)
     scenario = str(args.scenario.resolve())
@@ -140,6 +172,13 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="first_run.") as tmp:
         tmp = Path(tmp)
+        site = None
+        if args.install:
+            for prebuild in (False, True):
+                site = tmp / ("site" if prebuild else "site-plain")
+                results[f"install{'' if prebuild else ' without compile'}"] = r = install(site, prebuild)
+                print(f"pip install --target, {'with' if prebuild else 'without'} the install-time compile: "
+                      f"{r['wall']:.1f} s wall, {r['cpu']:.1f} s CPU, {r['cached_kernels']} kernels in its cache")
         commands = {
             "plan": ["missionplan", "plan", scenario, "-o", str(tmp / "plan")],
             "demo": ["dispatch", "demo", scenario, "-o", str(tmp / "demo")],
@@ -151,12 +190,12 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             cache = tmp / f"numba-cache-{name}"
             cache.mkdir()
-            results[f"{name} cold"] = cold = run(argv_, cache)
+            results[f"{name} cold"] = cold = run(argv_, cache, site)
             print_run(f"{name} cold", cold)
-            warm = min((run(argv_, cache) for _ in range(max(1, args.warm_repeat))), key=lambda r: r["wall"])
+            warm = min((run(argv_, cache, site) for _ in range(max(1, args.warm_repeat))), key=lambda r: r["wall"])
             results[f"{name} warm"] = warm
             print_run(f"{name} warm", warm)
-            print(f"{'':<12}cold / warm = {cold['wall'] / warm['wall']:.2f}")
+            print(f"{'':<12}cold / warm = {cold['wall'] / warm['wall']:.2f} (wall), {cold['cpu'] / warm['cpu']:.2f} (CPU)")
     print("wall = the whole process, cpu = its user + system CPU seconds; compile = wall and CPU seconds inside "
           "numba compilations (nested ones counted once), compiled = functions numba compiled (its own helpers "
           "included); silence = longest time with no new stderr line")

@@ -12,24 +12,32 @@ A kernel that only other kernels call is declared ``inner=True``: numba then mak
 wrapper for calls from Python (unboxing every argument: about a fifth of the compile for
 helpers with many array arguments), and a call from Python raises a TypeError.
 
-numba keeps the machine code in its cache: ``NUMBA_CACHE_DIR`` when that is set, else the
-``__pycache__`` beside the module when it is writable, else the user's cache folder
-(``~/.cache/numba``): numba's own search order.  An entry is keyed on a hash of the module's
-source, numba's version and the CPU, so an edit or a numba upgrade compiles afresh.  Where no
-folder is writable at all the kernels are compiled without a cache, in every run, and the
-report says so.
+numba keeps the machine code in its cache.  An install fills one on the installing machine
+(``setup.py`` runs :mod:`.prebuild` into ``missionplan/_kernel_cache``); while that folder
+exists and is writable, :class:`InstalledKernelCache` points numba there for the kernel modules
+(:data:`KERNEL_SOURCES`).  Otherwise numba's own search order: ``NUMBA_CACHE_DIR`` when that is
+set, else the ``__pycache__`` beside the module when it is writable, else the user's cache folder
+(``~/.cache/numba``).  An entry is keyed on numba's version, the CPU and a hash of the source
+(for the installed cache: of all the kernel modules together, since a kernel's machine code holds
+the kernels it calls from other modules), so an edit, a numba upgrade or another machine
+compiles afresh (and writes the cache again).  ``MISSIONPLAN_KERNEL_CACHE=off`` ignores the
+installed cache.  Where no folder is writable at all the kernels are compiled without a cache,
+in every run, and the report says so.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import os
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable, Sequence
 
 from numba import njit
-from numba.core import event
+from numba.core import caching, event
 from numba.core.dispatcher import Dispatcher
 
 from ..progress import HEARTBEAT_S, Heartbeat
@@ -38,6 +46,57 @@ Report = Callable[[str], None] | None
 
 # One set at a time: a background preparation and the router's own call never compile side by side.
 _COMPILE_LOCK = threading.RLock()
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]  # missionplan/
+INSTALLED_CACHE_DIR = PACKAGE_DIR / "_kernel_cache"  # filled at install time by .prebuild
+# The modules whose kernels the installed cache holds (paths inside the package).
+KERNEL_SOURCES = ("routing/jit.py", "routing/_kernels.py", "routing/_search_kernels.py", "routing/_visibility.py",
+                  "layout/_cells.py")
+
+
+class InstalledKernelCache(caching._CacheLocator):
+    """numba cache locator: the kernel modules' entries in ``missionplan/_kernel_cache``, stamped with
+    a hash of all of :data:`KERNEL_SOURCES` (not a file's time: an install copies the files)."""
+
+    _stamps: dict[tuple, str] = {}
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+
+    def get_cache_path(self) -> str:
+        return str(INSTALLED_CACHE_DIR)
+
+    def get_source_stamp(self) -> str:
+        files = [PACKAGE_DIR / name for name in KERNEL_SOURCES]
+        key = tuple((f.stat().st_mtime_ns, f.stat().st_size) for f in files)  # hash again after an edit
+        if key not in self._stamps:
+            digest = hashlib.sha256()
+            for f in files:
+                digest.update(f.read_bytes())
+            self._stamps[key] = digest.hexdigest()
+        return self._stamps[key]
+
+    def get_disambiguator(self) -> str:
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if os.environ.get("MISSIONPLAN_KERNEL_CACHE", "").lower() in ("off", "0", "no"):
+            return None
+        if not INSTALLED_CACHE_DIR.is_dir() or not any(Path(py_file).resolve() == PACKAGE_DIR / name
+                                                       for name in KERNEL_SOURCES):
+            return None  # numba's own locators
+        self = cls(py_func, py_file)
+        try:
+            self.ensure_cache_path()  # writable: an entry that does not match is compiled and written again
+        except OSError:
+            return None
+        return self
+
+
+if InstalledKernelCache not in caching.CacheImpl._locator_classes:
+    caching.CacheImpl._locator_classes.insert(0, InstalledKernelCache)
 
 
 class KernelSet:
