@@ -86,3 +86,48 @@ def test_every_bench_instance_loads_from_the_installed_package(site, tmp_path):
     assert all(Path(path).is_relative_to(site) for _, path, _ in rows)
     assert {key for key, _, _ in rows if key.startswith("four/")} == {"four/circular", "four/rectangular",
                                                                      "four/irregular"}
+
+
+KERNEL_MODULES = ("routing/_kernels.py", "routing/_search_kernels.py", "routing/_visibility.py", "layout/_cells.py")
+PREPARE_ALL = ("import json, sys\n"
+               "from missionplan.routing.jit import prepare_kernels\n"
+               "from missionplan.routing import _kernels, _search_kernels, _visibility\n"
+               "from missionplan.layout import _cells\n"
+               "sets = [m.KERNELS for m in (_kernels, _search_kernels, _visibility, _cells) if m.__name__.endswith(sys.argv[1])]\n"
+               "s = prepare_kernels(sets)\n"
+               "print(json.dumps({'kernels': s.kernels, 'compiled': s.compiled, 'cache_dir': s.cache_dir}))\n")
+
+
+def _declared_kernels(package: Path, modules=KERNEL_MODULES) -> int:
+    """Kernels declared in the sources, counted from the text (one decorator each)."""
+    return sum((package / m).read_text().count("@KERNELS.kernel(") for m in modules)
+
+
+def test_the_wheel_holds_numbas_cache_of_every_kernel_and_the_first_run_compiles_none(site, tmp_path):
+    """The install-time compile (setup.py, missionplan/routing/prebuild.py): the first run of a fresh
+    install, with an empty NUMBA_CACHE_DIR, loads every kernel from the installed cache."""
+    cache = site / "missionplan" / "_kernel_cache"
+    declared = _declared_kernels(site / "missionplan")
+    assert declared >= 43
+    assert len(list(cache.glob("*.nbi"))) == declared and len(list(cache.glob("*.nbc"))) == declared
+    (tmp_path / "numba").mkdir()
+    proc = run_installed(site, tmp_path, "-c", PREPARE_ALL, "", NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    stats = json.loads(proc.stdout)
+    assert stats == {"kernels": declared, "compiled": 0, "cache_dir": str(cache)}
+    assert not list((tmp_path / "numba").rglob("*.nbi"))  # nothing written where numba would cache otherwise
+
+
+def test_an_edited_kernel_module_is_compiled_again_into_the_installed_cache(site, tmp_path):
+    """The installed cache's stamp is the kernel modules' content: after an edit the entries no longer
+    match, numba compiles and writes them again; the next run loads them."""
+    copy = tmp_path / "site"
+    shutil.copytree(site, copy)
+    cells = copy / "missionplan" / "layout" / "_cells.py"
+    cells.write_text(cells.read_text() + "\n# edited after the install\n")
+    declared = _declared_kernels(copy / "missionplan", ("layout/_cells.py",))
+    for compiled in (declared, 0):
+        proc = run_installed(copy, tmp_path, "-c", PREPARE_ALL, "_cells", NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        stats = json.loads(proc.stdout)
+        assert stats == {"kernels": declared, "compiled": compiled, "cache_dir": str(copy / "missionplan" / "_kernel_cache")}
