@@ -23,7 +23,7 @@ _INSIDE_REL = 1e-12
 _INSIDE_ABS = 1e-12
 
 # Compiled once for their one signature each (see missionplan.routing.jit), on first use.
-KERNELS = KernelSet("layout cells", about_s=2)
+KERNELS = KernelSet("layout cells", about_s=1)
 f8, i8 = float64, int64
 
 

@@ -40,7 +40,7 @@ I1, I2 = int64[::1], int64[:, ::1]
 F1, F2 = float64[::1], float64[:, ::1]
 B1, U1 = boolean[::1], uint64[::1]
 
-KERNELS = KernelSet("GA", about_s=6)
+KERNELS = KernelSet("GA", about_s=7)
 
 
 # ---------------------------------------------------------------- random numbers

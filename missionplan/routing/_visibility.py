@@ -37,7 +37,7 @@ TARGET_EDGES_PER_CELL = 2.0
 
 # The kernels, each compiled once for its one signature (see .jit); about_s as
 # benchmarks/first_run.py measures the set's compile.
-KERNELS = KernelSet("visibility", about_s=15)
+KERNELS = KernelSet("visibility", about_s=5)
 i8, f8, b1 = int64, float64, boolean
 I1, F1, F2, B1 = int64[::1], float64[::1], float64[:, ::1], boolean[::1]
 B2, H2 = boolean[:, ::1], int16[:, ::1]
