@@ -33,17 +33,16 @@ def _bare_packages(root: Path) -> None:
         sys.modules[name] = pkg
 
 
-def prebuild(report=None) -> float:
-    """Compiles every kernel set into the installed cache; returns the seconds taken."""
+def prebuild(report=None) -> tuple[float, str | None, Path]:
+    """Compiles every kernel set into the installed cache; returns the seconds taken, where numba
+    put them, and where they belong."""
     t0 = time.perf_counter()
     jit = importlib.import_module("missionplan.routing.jit")
     shutil.rmtree(jit.INSTALLED_CACHE_DIR, ignore_errors=True)  # filled afresh: no stale entries
     jit.INSTALLED_CACHE_DIR.mkdir()  # before the kernels are declared: numba picks its folder then
     sets = [importlib.import_module(name).KERNELS for name in MODULES]
     stats = jit.prepare_kernels(sets, report)
-    if stats.cache_dir is None or Path(stats.cache_dir).resolve() != jit.INSTALLED_CACHE_DIR:
-        raise RuntimeError(f"numba cached the kernels in {stats.cache_dir}, not in {jit.INSTALLED_CACHE_DIR}")
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, stats.cache_dir, jit.INSTALLED_CACHE_DIR
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,10 +50,14 @@ def main(argv: list[str] | None = None) -> int:
     if argv:
         _bare_packages(Path(argv[0]).resolve())
     try:
-        took = prebuild(lambda line: print(line, file=sys.stderr, flush=True))
+        took, cache_dir, wanted = prebuild(lambda line: print(line, file=sys.stderr, flush=True))
     except Exception as exc:  # the install goes on: the kernels then compile on first use
         print(f"missionplan: the kernels were not compiled at install time ({type(exc).__name__}: {exc}); "
               "they compile on first use", file=sys.stderr)
+        return 1
+    if cache_dir is None or Path(cache_dir).resolve() != wanted:
+        print(f"missionplan: numba cached the kernels in {cache_dir}, not in {wanted}; they compile on first use",
+              file=sys.stderr)
         return 1
     print(f"missionplan: kernels compiled into the installed cache in {took:.1f} s", file=sys.stderr)
     return 0
