@@ -225,7 +225,7 @@ class _CompileProgress(event.Listener):
             if self.report is not None:
                 about = sum(s.about_s for s in self.sets)
                 self.report(f"compiling the routing kernels ({', '.join(s.name for s in self.sets)}): "
-                            f"once after installing, about {about:.0f} s of CPU")
+                            f"once on this machine (not in the installed cache), about {about:.0f} s of CPU")
 
     def on_end(self, ev) -> None:
         pass

@@ -64,7 +64,7 @@ def test_a_cold_set_says_it_compiles_then_compiles_each_kernel_once_and_a_warm_o
     stats = prepare_kernels([ks], lines.append, after_kernel=lambda done, total: after.append((done, total)))
     assert after == [(1, 3), (2, 3), (3, 3)]
     assert stats.kernels == 3 and stats.compiled == 3 and ks.ready
-    assert lines[0].startswith("compiling the routing kernels (tiny): once after installing, about 1 s")
+    assert lines[0].startswith("compiling the routing kernels (tiny): once on this machine (not in the installed cache), about 1 s")
     assert lines[-1].startswith("routing kernels compiled in") and str(tmp_path) in lines[-1]
     for dispatcher, signature in ks.kernels:  # the declared signature and no other
         assert dispatcher.signatures == [signature.args]
