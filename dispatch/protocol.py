@@ -52,6 +52,9 @@ ADAPTIVE_FLOOR_S = 0.01
 # (the vehicle's requests may be what was lost); more only load a slow link further.
 SEND_AHEAD_MAX = 2
 ADAPTIVE_CEILING_S = 30.0
+# TIMESYNC probe batches (of three) sent while nothing is measured before a vehicle that answered none is
+# measured by its mission requests instead (see MissionClient._request_rtt_is_clean).
+PROBE_BATCHES = 3
 
 ProgressFn = Callable[[str, int, int], None]  # (phase, done, total)
 
@@ -205,24 +208,42 @@ class MissionClient:
         self.deadline = deadline
         self.stats = TransferStats()
         self._probes: dict[int, float] = {}  # TIMESYNC ts1 -> when sent
+        self._probe_batches = 0  # sent while nothing was measured
         # An upload whose final MISSION_ACK never came: the vehicle may still be waiting for its last
         # item (and deny a download meanwhile, as ArduPilot does) until it gets it.
         self._pending: WireItem | None = None
 
     # --- a first round trip -------------------------------------------------------------------
-    def _probe_rtt(self) -> None:
-        """With no round trip measured yet: TIMESYNC requests alongside the first message.
+    def _probe_rtt(self, *, again: bool = False) -> None:
+        """With no round trip measured yet: TIMESYNC requests alongside the first message, and
+        (``again``) once more at each later round while none has been answered.
 
         ArduPilot and PX4 answer a TIMESYNC request (tc1 = 0) at once, echoing ts1, so its
         answer is a clean round trip.  Without one, a lost first MISSION_COUNT or REQUEST_LIST
         would cost the whole configured timeout; with it, the timer knows the link before then.
-        Three requests, so that a lossy link still answers one."""
-        if self.timer.samples or self._probes:
+        Three requests, so that a lossy link still answers one; again when all three were lost
+        (one time in eight at 30 % loss each way), for the configured timeout is then the wait,
+        longer than ArduPilot's 1 s re-request, and the upload would go at the vehicle's pace."""
+        if self.timer.samples or (self._probes and not again):
             return
+        if len(self._probes) >= 3 * PROBE_BATCHES:
+            self._probes.clear()  # bounded; a probe that old is no use
+        self._probe_batches += 1
         stamp = time.monotonic_ns()
         for k in range(3):
             self._probes[stamp + k] = time.monotonic()
             self.ch.send(mavlink2.MAVLink_timesync_message(0, stamp + k))
+
+    def _request_rtt_is_clean(self) -> bool:
+        """Whether a vehicle's request can be sampled as the round trip of the item before it.
+
+        Not while nothing is measured and the vehicle may still answer a probe: the wait is then
+        the configured timeout, longer than the vehicle's own re-request (ArduPilot's 1 s), and a
+        request that comes after that long may be its second, the first lost.  Taken as a round
+        trip it would set the pace (the slowest sample sets a floor) to the vehicle's re-request,
+        and every further lost request would keep it there.  A vehicle that ignores TIMESYNC
+        (``PROBE_BATCHES`` unanswered) is measured by its requests after all."""
+        return bool(self.timer.samples) or self._probe_batches >= PROBE_BATCHES
 
     def _timesync(self, msg) -> bool:
         """Takes a TIMESYNC answer to one of our probes as a round-trip sample; True if ``msg`` was TIMESYNC."""
@@ -309,6 +330,7 @@ class MissionClient:
         timeouts_in_row = 0
         progress_at = started  # when the vehicle last asked for a new item
         deadline = started + self.timer.value
+        waiting_since = started  # when the wait that ends at ``deadline`` began
         while True:
             now = time.monotonic()
             if now >= give_up_at:
@@ -339,6 +361,7 @@ class MissionClient:
                                         f"(vehicle stopped requesting after {timeouts_in_row - 1} retries)",
                                         "timeout", at_item=highest_requested + 1)
                 self.stats.retries += 1
+                self._probe_rtt(again=True)
                 if highest_requested < 0:
                     self.ch.send(count_msg)
                     resent.add(-1)
@@ -357,12 +380,14 @@ class MissionClient:
                         resent.add(seq)
                         sent_at.setdefault(seq, now)
                 deadline = now + self.timer.value
+                waiting_since = now
                 continue
             if not self._is_from_vehicle(msg):
                 continue
             if self._timesync(msg):
-                if highest_requested < 0:  # still waiting for the first request: wait as long as the link needs
-                    deadline = max(sent_at[-1] + self.timer.value, now)
+                # A probe's answer: wait as long as the link needs from when this wait began (the
+                # configured timeout it replaces may be longer than the vehicle's re-request).
+                deadline = max(waiting_since + self.timer.value, now)
                 continue
             mtype = msg.get_type()
             if getattr(msg, "mission_type", 0) != mission_type:
@@ -374,10 +399,12 @@ class MissionClient:
                                         f"upload", "protocol", at_item=seq)
                 asked[seq] = asked.get(seq, 0) + 1
                 if seq > highest_requested:
-                    if seq == highest_requested + 1 and seq - 1 in sent_at and seq - 1 not in resent:
+                    if seq == highest_requested + 1 and seq - 1 in sent_at and seq - 1 not in resent \
+                            and self._request_rtt_is_clean():
                         self.timer.sample(now - sent_at[seq - 1])
                     else:
                         self.timer.answered()
+                        self._probe_rtt(again=True)
                     highest_requested = seq
                     timeouts_in_row = 0
                     progress_at = now
@@ -397,7 +424,13 @@ class MissionClient:
                 if seq in sent_at:
                     resent.add(seq)
                 sent_at[seq] = now
-                deadline = now + self.timer.value
+                if seq == highest_requested and asked[seq] == 1:
+                    deadline = now + self.timer.value
+                    waiting_since = now
+                # else a repeated request: answered, but the wait for progress runs on.  Were it
+                # restarted, a vehicle re-requesting sooner than our wait (ArduPilot every 1 s,
+                # against the 1.5 s default) would keep our timeout from ever firing, and each
+                # lost message would be repaired only by the vehicle's next re-request.
             elif mtype == "MISSION_ACK":
                 result = msg.type
                 if result == MAV_MISSION_ACCEPTED:

@@ -183,9 +183,10 @@ def test_a_third_of_everything_lost_each_way_still_verifies(settings):
             assert holds_plan(mock, mission)
         assert sum(m.stats["dropped_in"] + m.stats["dropped_out"] for m in mocks.vehicles) > 100
         # the uploader repaired the losses at the link's pace: the vehicles seldom had to ask again after
-        # their 1 s re-request time (with the fixed 1.5 s wait of before, each lost round did: 83 times;
-        # now a few, and 27 at most in runs with the two cores loaded six times over)
-        assert sum(m.stats["rerequests"] for m in mocks.vehicles) <= 40
+        # their 1 s re-request time.  Repaired by the vehicles' re-requests instead, each lost round
+        # is one: 83 with the fixed 1.5 s wait of before, 23-29 when the first TIMESYNC probes were lost
+        # and a re-request was taken for a round trip (then each run took 35-41 s, not 2.5 s); now 2-3
+        assert sum(m.stats["rerequests"] for m in mocks.vehicles) <= 12
 
 
 # --- 5. a plan the vehicle cannot hold --------------------------------------------------------------

@@ -268,3 +268,123 @@ def test_a_vehicle_asking_again_for_what_it_was_sent_makes_no_progress(clock):
     except TransferError as e:
         assert "vehicle kept re-requesting item 0 (4 requests for it" in e.reason, e.reason
     assert asked == 3  # the third repeat in a row is the give-up: retries=2 spent
+
+
+class ArduPilotPlayer:
+    """The vehicle side of an upload as ArduPilot plays it, on the test's clock: it asks for the next
+    item at once, asks again 1 s after its last request when nothing came, answers TIMESYNC, and
+    ACKs ACCEPTED after the last item.  ``drop`` names the messages lost, as (direction, type, seq,
+    copy): the ``copy``-th time that message crosses the link (direction "up" to the vehicle,
+    "down" from it; seq -1 for messages without one).  Answers take ``rtt``."""
+
+    rerequest_s = 1.0
+
+    def __init__(self, clock, client, count: int, drop: set, *, rtt: float = 0.002, answers_timesync=True):
+        self.clock, self.client, self.count, self.drop, self.rtt = clock, client, count, drop, rtt
+        self.answers_timesync = answers_timesync
+        self.expected = None  # the seq it asks for
+        self.asked_at = 0.0
+        self.rerequests = 0
+        self.copies: dict = {}
+        self.in_flight: list = []  # (arrival time, message to the ground station)
+        self.done = False
+
+    def _lost(self, direction: str, msg) -> bool:
+        key = (direction, msg.get_type(), getattr(msg, "seq", -1))
+        self.copies[key] = self.copies.get(key, 0) + 1
+        return key + (self.copies[key],) in self.drop
+
+    def _say(self, msg) -> None:
+        if not self._lost("down", msg):
+            self.in_flight.append((self.clock.now + self.rtt, from_vehicle(msg)))
+
+    def _ask(self) -> None:
+        self.asked_at = self.clock.now
+        self._say(mavlink2.MAVLink_mission_request_message(255, 190, self.expected, 0))
+
+    def hear(self, msg) -> None:
+        if self._lost("up", msg):
+            return
+        kind = msg.get_type()
+        if kind == "TIMESYNC" and self.answers_timesync:
+            self._say(mavlink2.MAVLink_timesync_message(12345, msg.ts1))
+        elif kind == "MISSION_COUNT":
+            self.expected = 0
+            self._ask()
+        elif kind == "MISSION_ITEM_INT" and self.expected is not None and msg.seq == self.expected:
+            self.expected += 1
+            if self.expected == self.count:
+                self.expected = None
+                self._say(mavlink2.MAVLink_mission_ack_message(255, 190, 0, 0))
+            else:
+                self._ask()
+
+    def run(self, job, limit: int = 10_000):
+        """Plays the upload to its end; returns its result and how many waits of the client ran out."""
+        seen, timeouts = 0, 0
+        wait = next(job)
+        for _ in range(limit):
+            for msg in self.client.ch.sent[seen:]:
+                self.hear(msg)
+            seen = len(self.client.ch.sent)
+            client_at = self.clock.now + wait
+            answer_at = min((t for t, _ in self.in_flight), default=float("inf"))
+            again_at = self.asked_at + self.rerequest_s if self.expected is not None else float("inf")
+            at = min(client_at, answer_at, again_at)
+            self.clock.advance(at - self.clock.now)
+            try:
+                if at == answer_at:
+                    k = min(range(len(self.in_flight)), key=lambda i: self.in_flight[i][0])
+                    wait = job.send(self.in_flight.pop(k)[1])
+                elif at == again_at:
+                    self.rerequests += 1
+                    self._ask()
+                    continue
+                else:
+                    timeouts += 1
+                    wait = job.send(None)
+            except StopIteration as stop:
+                return stop.value, timeouts
+        raise AssertionError("the upload did not end")
+
+
+@pytest.mark.parametrize("adaptive", [False, True], ids=["default", "adaptive"])
+def test_lost_messages_are_repaired_by_the_uploader_not_by_the_vehicles_re_requests(clock, adaptive):
+    """The pattern of a slow run of test_a_third_of_everything_lost_each_way_still_verifies (35-41 s
+    instead of 2.5 s): the TIMESYNC probes and the first MISSION_COUNT lost, so the wait is the 1.5 s
+    timeout, longer than ArduPilot's 1 s re-request.  The vehicle's request for item 1 is lost, and
+    its re-request came 1 s later: taken as a 1 s round trip it held the pace at 1.5 s; then every
+    request, repeated ones too, restarted the wait, so with item after item lost the uploader never
+    timed out and each loss waited for the vehicle's next re-request (8.5 s gaps, one a second).
+
+    Now the probes are sent again, the re-request is no round trip, and a repeated request answers
+    without restarting the wait: every loss is repaired by the uploader at the link's pace."""
+    n = 40
+    drop = {("up", "TIMESYNC", -1, k) for k in (1, 2, 3)}  # the first three probes
+    drop |= {("up", "MISSION_COUNT", -1, 1), ("down", "MISSION_REQUEST", 1, 1)}
+    drop |= {("up", "MISSION_ITEM_INT", seq, 1) for seq in range(5, 35, 3)}  # ten items lost once each
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.5, retries=10 if adaptive else 5, adaptive=adaptive)
+    vehicle = ArduPilotPlayer(clock, client, n, drop)
+    started = clock.now
+    result, timeouts = vehicle.run(client.upload(items(n), 0))
+    assert result == n
+    # Counted: the vehicle had to ask again at most once (before the timer knew the link) ...
+    assert vehicle.rerequests <= 1, vehicle.rerequests
+    # ... and the ten lost items cost a timeout each at the link's pace, not the vehicle's 1 s: the
+    # whole upload, on the test's clock, within the first 1.5 s wait and one second more.
+    assert timeouts <= 1 + 10 + 3, timeouts
+    assert clock.now - started < 1.5 + 1.0, clock.now - started
+
+
+def test_a_vehicle_that_ignores_timesync_is_measured_by_its_requests(clock):
+    """Without a TIMESYNC answer the requests are the only round trips: after three unanswered probe
+    batches they are sampled after all, so the wait still comes down to the link's pace."""
+    n = 30
+    ch = FakeChannel()
+    client = MissionClient(ch, timeout=1.5, retries=5, adaptive=False)
+    vehicle = ArduPilotPlayer(clock, client, n, {("up", "MISSION_ITEM_INT", 20, 1)}, answers_timesync=False)
+    result, timeouts = vehicle.run(client.upload(items(n), 0))
+    assert result == n and vehicle.rerequests == 0 and timeouts == 1
+    assert sum(m.get_type() == "TIMESYNC" for m in ch.sent) == 3 * protocol.PROBE_BATCHES
+    assert client.timer.value < 0.1
