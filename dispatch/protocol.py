@@ -424,13 +424,11 @@ class MissionClient:
                 if seq in sent_at:
                     resent.add(seq)
                 sent_at[seq] = now
-                if seq == highest_requested and asked[seq] == 1:
-                    deadline = now + self.timer.value
-                    waiting_since = now
-                # else a repeated request: answered, but the wait for progress runs on.  Were it
-                # restarted, a vehicle re-requesting sooner than our wait (ArduPilot every 1 s,
-                # against the 1.5 s default) would keep our timeout from ever firing, and each
-                # lost message would be repaired only by the vehicle's next re-request.
+                # A repeated request restarts the wait too: answering it resent the item.  (Only
+                # while the wait is at the link's pace, far below the vehicle's re-request, does
+                # that leave the repairs to us; see _request_rtt_is_clean.)
+                deadline = now + self.timer.value
+                waiting_since = now
             elif mtype == "MISSION_ACK":
                 result = msg.type
                 if result == MAV_MISSION_ACCEPTED:

@@ -353,12 +353,13 @@ def test_lost_messages_are_repaired_by_the_uploader_not_by_the_vehicles_re_reque
     """The pattern of a slow run of test_a_third_of_everything_lost_each_way_still_verifies (35-41 s
     instead of 2.5 s): the TIMESYNC probes and the first MISSION_COUNT lost, so the wait is the 1.5 s
     timeout, longer than ArduPilot's 1 s re-request.  The vehicle's request for item 1 is lost, and
-    its re-request came 1 s later: taken as a 1 s round trip it held the pace at 1.5 s; then every
-    request, repeated ones too, restarted the wait, so with item after item lost the uploader never
-    timed out and each loss waited for the vehicle's next re-request (8.5 s gaps, one a second).
+    its re-request came 1 s later: taken as a 1 s round trip it held the wait at 1.5 s (half again
+    the slowest sample); every request, repeated ones too, restarts the wait, so with item after
+    item lost the uploader never timed out and each loss waited for the vehicle's next re-request
+    (8.5 s gaps, one a second), and each re-request after a lost request was one more 1 s sample.
 
-    Now the probes are sent again, the re-request is no round trip, and a repeated request answers
-    without restarting the wait: every loss is repaired by the uploader at the link's pace."""
+    Now the probes are sent again until one is answered and no request is taken for a round trip
+    before then: the wait is the link's, and every loss is repaired by the uploader."""
     n = 40
     drop = {("up", "TIMESYNC", -1, k) for k in (1, 2, 3)}  # the first three probes
     drop |= {("up", "MISSION_COUNT", -1, 1), ("down", "MISSION_REQUEST", 1, 1)}
