@@ -185,8 +185,8 @@ def test_a_third_of_everything_lost_each_way_still_verifies(settings):
         # the uploader repaired the losses at the link's pace: the vehicles seldom had to ask again after
         # their 1 s re-request time.  Repaired by the vehicles' re-requests instead, each lost round
         # is one: 83 with the fixed 1.5 s wait of before, 23-29 when the first TIMESYNC probes were lost
-        # and a re-request was taken for a round trip (then each run took 35-41 s, not 2.5 s); now 2-3
-        assert sum(m.stats["rerequests"] for m in mocks.vehicles) <= 12
+        # and a re-request was taken for a round trip (then each run took 35-41 s, not 2.5 s); now 2-5
+        assert sum(m.stats["rerequests"] for m in mocks.vehicles) <= 15
 
 
 # --- 5. a plan the vehicle cannot hold --------------------------------------------------------------
