@@ -143,6 +143,8 @@ class Link:
         self.seen: dict[int, SeenSystem] = {}
         self.refused: dict[int, list[int]] = {}  # sysid -> [unsigned frames, badly signed frames] refused
         self.signed_senders: set[int] = set()  # on a link without a key: systems whose frames are signed
+        # udpout: datagrams from any address but the vehicle's, ignored (address -> count); see feed
+        self.strangers: dict[object, int] = {}
         self.channels: dict[int, "Channel"] = {}
         self.sock: socket.socket | None = None
         self.listener: socket.socket | None = None
@@ -240,6 +242,15 @@ class Link:
     # --- receiving (hub loop) -----------------------------------------------------------------
     def feed(self, address, data: bytes, sock: socket.socket | None = None) -> None:
         peer = self.peers.get(address)
+        if peer is None and self.endpoint.scheme == "udpout":
+            # On udpout the vehicle is the address we send to.  Anything else reaching our port is
+            # not it: typically a vehicle still sending to a closed ground station's ephemeral port
+            # that this socket was given again (another vehicle with the same system id, holding
+            # another plan).  Heard as ours it became the address we sent to, and a read-back
+            # took its items for the vehicle's (benchmarks/upload_lossy.py: "item 58 differs").
+            if address in self.strangers or len(self.strangers) < 16:  # bounded, whoever sprays us
+                self.strangers[address] = self.strangers.get(address, 0) + 1
+            return
         if peer is None:
             peer = self.peers[address] = _Peer(address, sock, self.signing_key)
         msgs = decode_datagram(data) if sock is None and self.signing_key is None else None

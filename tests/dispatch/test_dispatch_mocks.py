@@ -7,6 +7,7 @@ not only against dispatch's read-back.
 from __future__ import annotations
 
 import socket
+import time
 from collections import Counter
 
 import numpy as np
@@ -491,3 +492,45 @@ def test_read_back_outlives_errors_for_items_sent_after_the_upload_ended():
         assert r.ok and (r.mission, r.fence, r.rally) == ("verified", "verified", "verified"), r.line()
         assert mock.stats["items_without_transfer"] > 0  # there were such answers
         assert holds_plan(mock, mission)
+
+
+def test_read_back_ignores_a_vehicle_with_the_same_sysid_sending_to_our_port():
+    """benchmarks/upload_lossy.py, adaptive row: "item 58 differs", the vehicle holding the right plan.  The
+    item was the previous row's plan for that system id, from the previous row's mocks: a udpout
+    socket was given a port that a closed ground station had used, and a vehicle of the same system
+    id, still sending there, was taken for ours (its heartbeat even became where we sent).  Here the
+    stranger is told our port outright: on udpout only the address we send to is the vehicle."""
+    from dispatch.jobs import run_jobs
+    from dispatch.protocol import MissionClient
+    from dispatch.transport import Hub
+
+    rng = np.random.default_rng(41)
+    with MockVehicle(system_id=7, seed=1) as ours:
+        link = VehicleLink("uuv7", ours.connection, 7)
+        mission = make_mission(120, rng)
+        assert upload_fleet({"uuv7": mission}, Fleet((link,)), **FAST).ok
+        hub = Hub()  # polled here, by this thread only
+        try:
+            ch = hub.channel(link)
+            port = ch.link.sock.getsockname()[1]
+            with MockVehicle(system_id=7, seed=2, gcs_address=("127.0.0.1", port)) as stranger:
+                other = make_mission(120, rng)  # same count: only the items tell the plans apart
+                assert upload_fleet({"uuv7": other}, Fleet((VehicleLink("uuv7", stranger.connection, 7),)),
+                                    **FAST).ok
+                assert stranger.mission_items(0)[5]["x"] != ours.mission_items(0)[5]["x"]
+                # both send heartbeats to our port at 1 Hz: hear two of each
+                end = time.monotonic() + 2.2
+                while time.monotonic() < end:
+                    hub.poll(0.05)
+                assert ch.link.address_of(7) == ("127.0.0.1", ours.port)
+                assert set(ch.heartbeat().addresses) == {("127.0.0.1", ours.port)}
+                assert ch.link.strangers.get(("127.0.0.1", stranger.port), 0) >= 2
+                downloads_before = stranger.stats["downloads_started"]
+                client = MissionClient(ch, timeout=0.5, retries=5, adaptive=True)
+                got, = run_jobs(hub, [(ch, client.download(0, window=4))])
+                assert stranger.stats["downloads_started"] == downloads_before  # never asked
+                held = ours.mission_items(0)
+                assert [(w.seq, w.command, w.x, w.y) for w in got] == \
+                    [(i["seq"], i["command"], i["x"], i["y"]) for i in held]
+        finally:
+            hub.close()
