@@ -66,20 +66,28 @@ def _as_fleet(fleet: Fleet | str | Path) -> Fleet:
 def load_plan_dir(plan_dir: str | Path) -> dict[str, Mission]:
     """The missions of a ``missionplan plan -o OUT`` folder, by vehicle name (from summary.json).
     A vehicle the plan leaves idle (no points assigned) has no mission and is not in it: see
-    :func:`idle_in_plan`."""
+    :func:`read_plan_dir`."""
+    return read_plan_dir(plan_dir)[0]
+
+
+def read_plan_dir(plan_dir: str | Path) -> tuple[dict[str, Mission], tuple[str, ...]]:
+    """(missions by vehicle name, the vehicles the plan leaves idle at their start) of a plan
+    folder, from one read of its summary.json (``"idle": true``: no mission; uploading or running
+    the plan skips them, see :func:`fleet_for_plan`)."""
     from missionplan.files import read_mission
 
-    return {name: read_mission(path) for name, path in _plan_files(plan_dir)[0].items()}
+    files, idle = _plan_files(plan_dir)
+    return {name: read_mission(path) for name, path in files.items()}, idle
 
 
-def idle_in_plan(plan_dir: str | Path) -> tuple[str, ...]:
-    """The vehicles of a plan folder that the plan leaves idle at their start (summary.json
-    ``"idle": true``): they get no mission, and uploading or running the plan skips them."""
-    return _plan_files(plan_dir)[1]
-
-
-def idle_note(name: str) -> str:
-    return f"{name} is idle in the plan (no points assigned): nothing to upload, it stays at its start"
+def fleet_for_plan(fleet: Fleet, missions, idle: tuple[str, ...], *,
+                   plan_source: object = None) -> tuple[Fleet, tuple[str, ...]]:
+    """Checks ``fleet`` against every vehicle of the plan (idle ones included); returns it without
+    the idle vehicles, and a note for each one left out (an idle vehicle is not an error)."""
+    check_fleet_matches_plan(fleet, list(missions) + list(idle), plan_source=plan_source)
+    notes = tuple(f"{link.name} is idle in the plan (no points assigned): nothing to upload, it stays at its start"
+                  for link in fleet.vehicles if link.name in idle)
+    return fleet.without(idle), notes
 
 
 def _plan_files(plan_dir: str | Path) -> tuple[dict[str, Path], tuple[str, ...]]:
@@ -417,12 +425,8 @@ def upload_fleet(missions: Mapping[str, Mission] | str | Path, fleet: Fleet | st
     idle: tuple[str, ...] = ()
     if not isinstance(missions, Mapping):
         source = missions
-        missions = load_plan_dir(missions)
-        idle = idle_in_plan(source)
-    check_fleet_matches_plan(fleet, list(missions) + list(idle), plan_source=source)
-    # a vehicle the plan leaves idle is not an error: it is skipped, and the report says so
-    notes = tuple(idle_note(link.name) for link in fleet.vehicles if link.name in idle)
-    fleet = fleet.without(idle)
+        missions, idle = read_plan_dir(missions)
+    fleet, notes = fleet_for_plan(fleet, missions, idle, plan_source=source)
     if timeout <= 0:
         raise FleetFileError("must be positive", key="--timeout")
     if retries < 0:

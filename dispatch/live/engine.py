@@ -35,10 +35,10 @@ from missionplan.searchplan import SearchPlan, load_search_plan
 from ..backend_pymavlink import PymavlinkSession
 from ..compare import mission_difference
 from ..convert import mission_from_wire
-from ..fleet import Fleet, FleetFileError, check_fleet_matches_plan, fleet_from_dict, read_fleet_toml
+from ..fleet import Fleet, FleetFileError, fleet_from_dict, read_fleet_toml
 from ..jobs import JobFailed, JobPool
 from ..report import VehicleReport
-from ..runner import _upload_one, idle_in_plan, idle_note, load_plan_dir
+from ..runner import _upload_one, fleet_for_plan, read_plan_dir
 from .commands import download_job, start_job, switch_job
 from .events import (FleetEvent, ItemReached, MissionSwitched, ReplanFinished, ReplanStarted, RunEnded, RunStarted,
                      SearchComplete, StartResult, StatusChanged, UploadFinished, UploadStarted, item_row)
@@ -153,9 +153,9 @@ class FleetOperation:
         # the plan folder as the log and the report name it (the demo runs in a folder renamed at its end)
         self.plan_label = str(plan_label if plan_label is not None else plan_dir)
         self.search: SearchPlan = load_search_plan(self.plan_dir)
-        self.missions: dict[str, Mission] = load_plan_dir(self.plan_dir)
         # a vehicle the plan leaves idle (no points) has no mission: the run leaves it out, and says so
-        self.idle = idle_in_plan(self.plan_dir)
+        self.missions: dict[str, Mission]
+        self.missions, self.idle = read_plan_dir(self.plan_dir)
         unknown = sorted((set(self.missions) | set(self.idle)) ^ {v.name for v in self.search.vehicles})
         if unknown:
             raise RunLogError(f"items.json and the mission files disagree about vehicle {unknown[0]}",
@@ -164,9 +164,7 @@ class FleetOperation:
         if not isinstance(fleet, Fleet):
             fleet_toml = read_fleet_toml(fleet)
             fleet = fleet_from_dict(fleet_toml, source=fleet)
-        check_fleet_matches_plan(fleet, list(self.missions) + list(self.idle), plan_source=self.plan_dir)
-        self.notes = tuple(idle_note(link.name) for link in fleet.vehicles if link.name in self.idle)
-        self.fleet = fleet.without(self.idle)
+        self.fleet, self.notes = fleet_for_plan(fleet, self.missions, self.idle, plan_source=self.plan_dir)
         if settings is None:
             if fleet_toml is None:
                 fleet_toml = read_fleet_toml(self.fleet.source) if self.fleet.source else {}
