@@ -159,6 +159,19 @@ def empty_routes_allowed(params: PlannerParams, style: int = STYLE_DEFAULT) -> b
     return style == STYLE_DEFAULT and params.routing == "default" and not params.use_every_vehicle
 
 
+def decomposition_of(params: PlannerParams) -> str:
+    """``planner.decomposition`` with "auto" resolved: the paper's k-means in paper mode, else joint."""
+    if params.decomposition == "auto":
+        return "kmeans" if params.routing == "paper" else "joint"
+    return params.decomposition
+
+
+def every_vehicle_needs_a_point(params: PlannerParams, style: int = STYLE_DEFAULT) -> bool:
+    """Whether a group of vehicles needs at least as many points as vehicles: where no route may be
+    empty, and with k-means, which makes one cluster per vehicle."""
+    return not empty_routes_allowed(params, style) or decomposition_of(params) == "kmeans"
+
+
 def _vehicle_arrays(problem: RoutingProblem, vids, objective: str, use_endurance: bool):
     vs = [problem.vehicles[i] for i in vids]
     if objective == "time":
@@ -693,11 +706,8 @@ def solve_routes(problem: RoutingProblem, params: PlannerParams | None = None, *
     xy = np.vstack([problem.points, np.array(starts, dtype=float)])
     if progress is not None:
         progress(0, n, "travel costs around the obstacles")
-    decomposition = params.decomposition
-    if decomposition == "auto":
-        decomposition = "kmeans" if params.routing == "paper" else "joint"
-    # k-means makes one cluster per vehicle: every vehicle gets points
-    subs = _sub_problems(problem, not empty_routes_allowed(params, style) or decomposition == "kmeans")
+    decomposition = decomposition_of(params)
+    subs = _sub_problems(problem, every_vehicle_needs_a_point(params, style))
     costs = _cost_matrices(problem, xy, start_node, subs)
     if any(c.cm.cost.dtype == np.float32 for c in costs):
         prepare_float32(kernel_sets(params, obstacles=False),

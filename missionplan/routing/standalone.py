@@ -29,8 +29,8 @@ from ..limits import MAX_DETECTION_POINTS, MAX_ROUTING_BYTES
 from ..preflight import routing_bytes
 from ..scenario import PlannerParams
 from .problem import RouteVehicle, RoutingProblem, RoutingResult
-from .solve import (STOPPED_INTERRUPTED, STOPPED_TIME_LIMIT, Progress, StopRule, empty_routes_allowed, prepare_routing,
-                    solve_routes)
+from .solve import (STOPPED_INTERRUPTED, STOPPED_TIME_LIMIT, Progress, StopRule, every_vehicle_needs_a_point,
+                    prepare_routing, solve_routes)
 
 
 MAX_CSV_BYTES = 64 * MAX_DETECTION_POINTS + 1024
@@ -96,7 +96,7 @@ def route_points(points, vehicles: int, *, start=(0.0, 0.0), starts=None, closed
         raise UserInputError(f"{len(starts)} start(s) for {vehicles} vehicles: give one start for all of them or "
                              "one per vehicle", key="--start")
     params = params or replace(PlannerParams(), decomposition="joint")
-    if vehicles > len(pts) and (not empty_routes_allowed(params) or params.decomposition == "kmeans"):
+    if vehicles > len(pts) and every_vehicle_needs_a_point(params):
         raise UserInputError(f"{vehicles} vehicles but only {len(pts)} point(s): every vehicle needs a point "
                              "(the paper's method, k-means clusters or use_every_vehicle)", key="vehicles")
     need = routing_bytes(len(pts) + 1, 0, 0, params.population, len(pts))
