@@ -33,6 +33,8 @@ left without a point in any seed, ours / PyVRP's.
         --points 50 200 1000 2000 5000 --vehicles 2 16 50
     python benchmarks/routing_scale.py --overrun --time-limit 10 --seeds 0 --points 2000 5000 --vehicles 2 16 50
         # ours only: how far past the time limit each case ends, and its set-up before the search
+    python benchmarks/routing_scale.py --ours-only --time-limit 10 --seeds 0 1 2 3 --points 50 --vehicles 16
+        # ours only: the longest route per seed, to set beside a PyVRP run's figures
     python benchmarks/routing_scale.py --curve --curve-budgets 2 5 10 20 30 --seeds 0 1
         # quality against time for 2000 points x 16 vehicles: a table and routing_scale_curve.png
 """
@@ -189,6 +191,21 @@ def measure(solver: str, n, m, closed, per_vehicle, seed, time_limit):
     return max(route_lengths(pts, starts, routes, closed)), secs, sum(1 for r in routes if not r)
 
 
+def ours_only(args) -> None:
+    """Ours alone over the grid's cases: the longest route per seed and their mean (to compare with
+    a PyVRP run's figures without spending the CPU on PyVRP again)."""
+    print(f"ours only; load average {os.getloadavg()[0]:.2f} at start; budget {args.time_limit:g} s per case; "
+          f"seeds {' '.join(map(str, args.seeds))}", flush=True)
+    print(f"{'points':>6s} {'veh':>4s} {'paths':6s} {'starts':8s} {'mean':>9s}  per seed", flush=True)
+    for n, m, closed, per_vehicle in itertools.product(args.points, args.vehicles, args.closed, args.starts):
+        if m > n:
+            continue
+        vals = [measure("ours", n, m, closed == "closed", per_vehicle == "each", seed, args.time_limit)[0]
+                for seed in args.seeds]
+        print(f"{n:6d} {m:4d} {closed:6s} {per_vehicle:8s} {float(np.mean(vals)):9.2f}  "
+              + " ".join(f"{v:.2f}" for v in vals) + f"  load {os.getloadavg()[0]:.2f}", flush=True)
+
+
 def grid(args) -> list[tuple]:
     rows = []
     print(f"load average {os.getloadavg()[0]:.2f} at start; budget {args.time_limit:g} s per solver and case; "
@@ -294,6 +311,8 @@ def main(argv=None) -> int:
     ap.add_argument("--curve", action="store_true", help="the gap curve instead of the grid")
     ap.add_argument("--overrun", action="store_true",
                     help="ours only: each case's wall time against --time-limit, and its set-up before the search")
+    ap.add_argument("--ours-only", action="store_true",
+                    help="ours only over the grid: the longest route per seed and the mean (no PyVRP run)")
     ap.add_argument("--curve-case", type=int, nargs=2, default=[2000, 16], metavar=("POINTS", "VEHICLES"))
     ap.add_argument("--curve-budgets", type=float, nargs="+", default=[2, 5, 10, 20, 30])
     ap.add_argument("--png", default="routing_scale_curve.png", help="where --curve writes its plot")
@@ -309,6 +328,8 @@ def main(argv=None) -> int:
         prepare_float32(kernel_sets(PlannerParams(), obstacles=False))
     if args.overrun:
         overrun(args)
+    elif args.ours_only:
+        ours_only(args)
     elif args.curve:
         curve(args)
     else:

@@ -9,14 +9,15 @@ compiled for the one signature it declares.
 from __future__ import annotations
 
 import numpy as np
-from numba.types import UniTuple
+from numba.types import Tuple, UniTuple
 
-from ._kernels import B1, EPS, F1, F2, I1, I2, U1, better, b1, evaluate, f8, fval, i8, rand_int, void
+from ._kernels import B1, EPS, F1, F2, I1, I2, U1, better, b1, evaluate, f8, fval, i8, rand_float, rand_int, void
+from ._kernels import KERNELS as K_KERNELS
 from .jit import KernelSet
 
 DOUBLE_BRIDGE_SPAN = 12
 
-KERNELS = KernelSet("local search", about_s=10)
+KERNELS = KernelSet("local search", about_s=10, needs=(K_KERNELS,))
 
 
 @KERNELS.kernel(f8(i8, i8, i8, F2, F2, b1), inner=True)
@@ -43,6 +44,15 @@ def to_routes(seq, splits, R, cnt):
         for t in range(a, e):
             R[k, t - a] = seq[t]
         a = e
+
+
+@KERNELS.kernel(Tuple((I2, I1))(I1, I1, i8), inner=True)
+def _laid_out(seq, splits, m):
+    """The m routes of a giant tour and its splits as rows of a new (m, n) array, and their counts."""
+    R = np.zeros((m, seq.shape[0]), dtype=np.int64)
+    cnt = np.zeros(m, dtype=np.int64)
+    to_routes(seq, splits, R, cnt)
+    return R, cnt
 
 
 @KERNELS.kernel(void(I2, I1, I1, I1), inner=True)
@@ -119,6 +129,20 @@ def _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur,
         L += Ds[k, R[k, c - 1]]
     Lk[k] = L
     fk[k] = fval(L, c, k, inv, dwell, endur)
+
+
+@KERNELS.kernel(Tuple((F2, F1, F1, I1, I1))(I2, I1, F2, F2, F1, F1, F1, b1), inner=True)
+def _route_state(R, cnt, D, Ds, inv, dwell, endur, closed):
+    """Prefix lengths, lengths, values, and each point's route and position, of the laid-out routes."""
+    m, n = R.shape[0], R.shape[1]
+    pre = np.empty((m, n), dtype=np.float64)
+    Lk = np.empty(m, dtype=np.float64)
+    fk = np.empty(m, dtype=np.float64)
+    route_of = np.empty(n, dtype=np.int64)
+    pos_of = np.empty(n, dtype=np.int64)
+    for k in range(m):
+        _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+    return pre, Lk, fk, route_of, pos_of
 
 
 @KERNELS.kernel(void(B1, i8, i8, i8, i8), inner=True)
@@ -359,32 +383,20 @@ def _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell,
     return -1
 
 
-@KERNELS.kernel(f8(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, B1, b1))
-def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes, active, empty_ok):
-    """Granular local search (moves that make a point adjacent to one of its nearest
-    neighbours): 2-opt and segment relocation (or-opt) within a route, relocation, swap and
-    tail exchange (2-opt*) between routes, until a whole pass finds nothing.  Moves between
-    routes are accepted when they shorten the longer of the two routes (or keep it and
-    shorten their sum).  Only points flagged in ``active`` are examined, and points next to a
-    change are flagged again (don't-look bits).  ``empty_ok``: a move may take a route's last
-    points.  Works in place; returns the largest objective value."""
-    m = Ds.shape[0]
-    n = seq.shape[0]
-    R = np.zeros((m, n), dtype=np.int64)
-    cnt = np.zeros(m, dtype=np.int64)
-    to_routes(seq, splits, R, cnt)
-    Lk = np.empty(m, dtype=np.float64)
-    fk = np.empty(m, dtype=np.float64)
-    pre = np.empty((m, n), dtype=np.float64)
-    route_of = np.empty(n, dtype=np.int64)
-    pos_of = np.empty(n, dtype=np.int64)
-    seg = np.empty(3, dtype=np.int64)
-    tmp = np.empty(n, dtype=np.int64)
-    for k in range(m):
-        _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+@KERNELS.kernel(void(I2, I1, F2, F1, F1, I1, I1, F2, F2, I2, F1, F1, F1, b1, I1, I1, B1, b1, B1, i8), inner=True)
+def _descend(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, seg, tmp, active, empty_ok,
+             touched, max_passes):
+    """The passes of :func:`local_search` on routes laid out in ``R`` (with their positions, prefix
+    lengths and values up to date).  Head reversals are tried on the routes flagged in
+    ``touched`` (all of them for a whole search; after a kick, those it changed: the others are
+    at a local optimum already), and every route a move changes is flagged there."""
+    m = cnt.shape[0]
+    n = route_of.shape[0]
     for _pass in range(max_passes):
         improved = False
         for k in range(m):
+            if not touched[k]:
+                continue
             while _try_head_reversal(R, cnt, k, D, Ds, closed, active):
                 _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                 improved = True
@@ -396,6 +408,7 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
                 v = nbr[u, t_]
                 if route_of[v] == route_of[u] and _try_two_opt(R, cnt, u, v, route_of, pos_of, D, Ds, closed, active):
                     _refresh(R, cnt, route_of[u], pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    touched[route_of[u]] = True
                     improved = True
             a, b = _try_relocate(R, cnt, u, nbr, route_of, pos_of, Lk, fk, D, Ds, inv, dwell, endur, closed, seg, active,
                                   empty_ok)
@@ -403,6 +416,8 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
                 _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                 if b != a:
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                touched[a] = True
+                touched[b] = True
                 improved = True
             if m > 1:
                 a = route_of[u]
@@ -410,6 +425,8 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
                 if b >= 0:
                     _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    touched[a] = True
+                    touched[b] = True
                     improved = True
                 a = route_of[u]
                 b = _try_tails(R, cnt, u, nbr, route_of, pos_of, pre, Lk, fk, D, Ds, inv, dwell, endur, closed, tmp, active,
@@ -417,9 +434,31 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
                 if b >= 0:
                     _refresh(R, cnt, a, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
                     _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+                    touched[a] = True
+                    touched[b] = True
                     improved = True
         if not improved:
             break
+
+
+@KERNELS.kernel(f8(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, B1, b1))
+def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes, active, empty_ok):
+    """Granular local search (moves that make a point adjacent to one of its nearest
+    neighbours): 2-opt and segment relocation (or-opt) within a route, relocation, swap and
+    tail exchange (2-opt*) between routes, until a whole pass finds nothing.  Moves between
+    routes are accepted when they shorten the longer of the two routes (or keep it and
+    shorten their sum).  Only points flagged in ``active`` are examined, and points next to a
+    change are flagged again (don't-look bits).  ``empty_ok``: a move may take a route's last
+    points.  Works in place; returns the largest objective value."""
+    m = Ds.shape[0]
+    n = seq.shape[0]
+    R, cnt = _laid_out(seq, splits, m)
+    pre, Lk, fk, route_of, pos_of = _route_state(R, cnt, D, Ds, inv, dwell, endur, closed)
+    seg = np.empty(3, dtype=np.int64)
+    tmp = np.empty(n, dtype=np.int64)
+    touched = np.ones(m, dtype=np.bool_)
+    _descend(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, seg, tmp, active, empty_ok,
+             touched, max_passes)
     from_routes(R, cnt, seq, splits)
     worst = 0.0
     for k in range(m):
@@ -428,10 +467,68 @@ def local_search(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, max_passes,
     return worst
 
 
-@KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1, b1))
-def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active, empty_ok):
+@KERNELS.kernel(b1(I2, I1, i8, U1, B1, I1), inner=True)
+def _double_bridge(R, cnt, w, state, active, tmp):
+    """A B C D -> A C B D on route w, B and C of at most DOUBLE_BRIDGE_SPAN points (a route of 8
+    points or more); returns True if applied."""
+    c = cnt[w]
+    if c < 8:
+        return False
+    p0 = 1 + rand_int(state, c - 3)
+    p1 = p0 + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
+    p2 = p1 + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
+    if p2 >= c:
+        return False
+    _wake(active, R[w, p0 - 1], R[w, p0], R[w, p1 - 1], R[w, p1])
+    _wake(active, R[w, p2 - 1], R[w, p2], -1, -1)
+    o = 0
+    for t in range(p1, p2):
+        tmp[o] = R[w, t]
+        o += 1
+    for t in range(p0, p1):
+        tmp[o] = R[w, t]
+        o += 1
+    for t in range(o):
+        R[w, p0 + t] = tmp[t]
+    return True
+
+
+@KERNELS.kernel(i8(I2, I1, i8, I1, I1, I2, U1, B1, b1, I1), inner=True)
+def _move_out(R, cnt, w, route_of, pos_of, nbr, state, active, empty_ok, seg):
+    """A random point of route w moved next to its nearest neighbour that another vehicle visits
+    (before or after it), else to a random place in another route; returns that route, or -1
+    when route w has no point to give (``empty_ok``: even its last one)."""
+    m = cnt.shape[0]
+    if cnt[w] < 1 or (cnt[w] == 1 and not empty_ok):
+        return -1
+    i = rand_int(state, cnt[w])
+    u = R[w, i]
+    b = -1
+    q = 0
+    for t in range(nbr.shape[1]):
+        v = nbr[u, t]
+        if route_of[v] != w:
+            b = route_of[v]
+            q = pos_of[v] + rand_int(state, 2)  # before or after v
+            break
+    if b < 0:
+        b = rand_int(state, m - 1)
+        if b >= w:
+            b += 1
+        q = rand_int(state, cnt[b] + 1)
+    seg[0] = u
+    _wake(active, u, _at(R, cnt, w, i - 1), _at(R, cnt, w, i + 1), -1)
+    _remove_segment(R, cnt, w, i, 1)
+    _wake(active, _at(R, cnt, b, q - 1), _at(R, cnt, b, q), -1, -1)
+    _insert_segment(R, cnt, b, q, seg, 1)
+    return b
+
+
+@KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, i8, U1, B1, b1))
+def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, bridge, state, active, empty_ok):
     """A random kick for iterated local search: a local double bridge (segments of at most
-    ``DOUBLE_BRIDGE_SPAN`` points) inside the worst route, and ``strength`` random points of it
+    ``DOUBLE_BRIDGE_SPAN`` points) inside route ``bridge`` (the worst route when it is negative),
+    and ``strength`` random points of the worst route
     moved next to one of their nearest neighbours that another vehicle visits (or to a random
     place in another route; ``empty_ok``: even its last point).  Flags the points next to each
     change in ``active``."""
@@ -439,71 +536,40 @@ def perturb(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, strength, state,
     n = seq.shape[0]
     fk = np.empty(m, dtype=np.float64)
     evaluate(seq, splits, D, Ds, inv, dwell, endur, closed, fk)
-    R = np.zeros((m, n), dtype=np.int64)
-    cnt = np.zeros(m, dtype=np.int64)
-    to_routes(seq, splits, R, cnt)
+    R, cnt = _laid_out(seq, splits, m)
     w = 0
     for k in range(m):
         if fk[k] > fk[w]:
             w = k
     seg = np.empty(3, dtype=np.int64)
-    c = cnt[w]
-    if c >= 8:
-        # double bridge: A B C D -> A C B D on the worst route
-        p = np.empty(3, dtype=np.int64)
-        p[0] = 1 + rand_int(state, c - 3)
-        p[1] = p[0] + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
-        p[2] = p[1] + 1 + rand_int(state, DOUBLE_BRIDGE_SPAN)
-        if p[2] < c:
-            for t in range(3):
-                _wake(active, R[w, p[t] - 1], R[w, p[t]], -1, -1)
-            tmp = np.empty(c, dtype=np.int64)
-            o = 0
-            for t in range(p[0]):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(p[1], p[2]):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(p[0], p[1]):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(p[2], c):
-                tmp[o] = R[w, t]
-                o += 1
-            for t in range(c):
-                R[w, t] = tmp[t]
+    _double_bridge(R, cnt, w if bridge < 0 else bridge, state, active, np.empty(n, dtype=np.int64))
     if m > 1:
         route_of = np.empty(n, dtype=np.int64)
         pos_of = np.empty(n, dtype=np.int64)
         for _ in range(strength):
-            if cnt[w] < 1 or (cnt[w] == 1 and not empty_ok):
-                break
             for k in range(m):
                 for t in range(cnt[k]):
                     route_of[R[k, t]] = k
                     pos_of[R[k, t]] = t
-            i = rand_int(state, cnt[w])
-            u = R[w, i]
-            b = -1
-            q = 0
-            for t in range(nbr.shape[1]):
-                v = nbr[u, t]
-                if route_of[v] != w:
-                    b = route_of[v]
-                    q = pos_of[v] + rand_int(state, 2)  # before or after v
-                    break
-            if b < 0:
-                b = rand_int(state, m - 1)
-                if b >= w:
-                    b += 1
-                q = rand_int(state, cnt[b] + 1)
-            seg[0] = u
-            _wake(active, u, _at(R, cnt, w, i - 1), _at(R, cnt, w, i + 1), -1)
-            _remove_segment(R, cnt, w, i, 1)
-            _wake(active, _at(R, cnt, b, q - 1), _at(R, cnt, b, q), -1, -1)
-            _insert_segment(R, cnt, b, q, seg, 1)
+            if _move_out(R, cnt, w, route_of, pos_of, nbr, state, active, empty_ok, seg) < 0:
+                break
     from_routes(R, cnt, seq, splits)
+
+
+@KERNELS.kernel(void(I1, i8, U1), inner=True)
+def _shuffle(a, count, state):
+    """The first ``count`` items of ``a`` in random order (Fisher-Yates)."""
+    for t in range(count - 1, 0, -1):
+        j = rand_int(state, t + 1)
+        a[t], a[j] = a[j], a[t]
+
+
+@KERNELS.kernel(f8(F1), inner=True)
+def _largest(fk):
+    worst = fk[0]
+    for k in range(1, fk.shape[0]):
+        worst = max(worst, fk[k])
+    return worst
 
 
 @KERNELS.kernel(void(I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1, b1))
@@ -515,9 +581,7 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
     Flags the moved points and their new neighbours in ``active``."""
     m = Ds.shape[0]
     n = seq.shape[0]
-    R = np.zeros((m, n), dtype=np.int64)
-    cnt = np.zeros(m, dtype=np.int64)
-    to_routes(seq, splits, R, cnt)
+    R, cnt = _laid_out(seq, splits, m)
     route_of = np.empty(n, dtype=np.int64)
     pos_of = np.empty(n, dtype=np.int64)
     removed = np.empty(size, dtype=np.int64)
@@ -538,9 +602,7 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
         _remove_segment(R, cnt, k, pos_of[u], 1)
         removed[nrem] = u
         nrem += 1
-    for t in range(nrem - 1, 0, -1):  # shuffle
-        j = rand_int(state, t + 1)
-        removed[t], removed[j] = removed[j], removed[t]
+    _shuffle(removed, nrem, state)
     Lk = np.empty(m, dtype=np.float64)
     fk = np.empty(m, dtype=np.float64)
     for k in range(m):
@@ -549,9 +611,7 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
     seg = np.empty(1, dtype=np.int64)
     for t in range(nrem):
         u = removed[t]
-        cur_max = fk[0]
-        for k in range(1, m):
-            cur_max = max(cur_max, fk[k])
+        cur_max = _largest(fk)
         best_key = 1e300
         best_delta = 1e300
         bk = -1
@@ -572,3 +632,179 @@ def ruin_recreate(seq, splits, D, Ds, nbr, inv, dwell, endur, closed, size, stat
         fk[bk] = fval(Lk[bk], cnt[bk], bk, inv, dwell, endur)
     from_routes(R, cnt, seq, splits)
 
+
+
+# ---------------------------------------------------------------- a walk of kicks in one kernel
+# Spending a time limit, the final search makes many kicks a second: each of the kicks below works
+# on the routes laid out once per call, changes a few of them and is repaired by the local search
+# around the change, and only the routes it changed are copied back (or restored), instead of
+# building the (m, n) layout from the giant tour and refreshing every route for each kick.
+@KERNELS.kernel(f8(I2, I1, i8, i8, i8, F2, F2, F1, F1, F1, F1, b1, F1), inner=True)
+def _insertion_key(R, cnt, k, q, u, D, Ds, Lk, inv, dwell, endur, closed, out):
+    """Point u put at position q of route k: out[0] = the length it adds; returns route k's value."""
+    x = _at(R, cnt, k, q - 1)
+    y = _at(R, cnt, k, q)
+    delta = link(x, u, k, D, Ds, closed) + link(u, y, k, D, Ds, closed) - link(x, y, k, D, Ds, closed)
+    out[0] = delta
+    return fval(Lk[k] + delta, cnt[k] + 1, k, inv, dwell, endur)
+
+
+@KERNELS.kernel(void(I2, I1, F2, F1, F1, I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, U1, B1, b1, B1, I1, I1, F1, f8),
+                inner=True)
+def _ruin_near(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, size, state, active,
+               empty_ok, touched, removed, seg, scratch, focus):
+    """:func:`ruin_recreate` on the laid-out routes, with each point put back at the best of the
+    places next to one of its nearest neighbours still in a route, or first or last in a route
+    (where the largest route value grows least, then the length), instead of at every place.
+    ``focus``: the share of these kicks centred on a point of the worst route (the others on any point)."""
+    m = cnt.shape[0]
+    n = route_of.shape[0]
+    nrem = 0
+    c = rand_int(state, n)
+    if focus > 0.0 and rand_float(state) < focus:
+        w = 0
+        for k in range(m):
+            if fk[k] > fk[w]:
+                w = k
+        if cnt[w] > 0:
+            c = R[w, rand_int(state, cnt[w])]
+    for t in range(-1, nbr.shape[1]):
+        if nrem >= size:
+            break
+        u = c if t < 0 else nbr[c, t]
+        k = route_of[u]
+        if cnt[k] <= 1 and not empty_ok:
+            continue
+        i = pos_of[u]
+        _wake(active, _at(R, cnt, k, i - 1), _at(R, cnt, k, i + 1), -1, -1)
+        _remove_segment(R, cnt, k, i, 1)
+        _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+        route_of[u] = -1
+        touched[k] = True
+        removed[nrem] = u
+        nrem += 1
+    _shuffle(removed, nrem, state)
+    for t in range(nrem):
+        u = removed[t]
+        cur_max = _largest(fk)
+        best_key, best_delta, bk, bq = 1e300, 1e300, -1, -1  # the insertion key, its length, route, place
+        for t_ in range(-1, nbr.shape[1]):
+            if t_ >= 0:
+                v = nbr[u, t_]
+                k = route_of[v]
+                if k < 0:
+                    continue
+                q0, q1 = pos_of[v], pos_of[v] + 1
+            for kk in range(m if t_ < 0 else 1):
+                if t_ < 0:  # first or last in every route (an empty one too)
+                    k = kk
+                    q0, q1 = 0, cnt[k]
+                for q in (q0, q1):
+                    f = _insertion_key(R, cnt, k, q, u, D, Ds, Lk, inv, dwell, endur, closed, scratch)
+                    key = f if f > cur_max else cur_max
+                    if key < best_key - EPS or (key <= best_key + EPS and scratch[0] < best_delta):
+                        best_key, best_delta, bk, bq = key, scratch[0], k, q
+        seg[0] = u
+        _wake(active, u, _at(R, cnt, bk, bq - 1), _at(R, cnt, bk, bq), -1)
+        _insert_segment(R, cnt, bk, bq, seg, 1)
+        _refresh(R, cnt, bk, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+        touched[bk] = True
+
+
+@KERNELS.kernel(void(I2, I1, F2, F1, F1, I1, I1, F2, F2, I2, F1, F1, F1, b1, i8, i8, U1, B1, b1, B1, I1, I1),
+                inner=True)
+def _perturb_worst(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, strength, bridge,
+                   state, active, empty_ok, touched, tmp, seg):
+    """:func:`perturb` on the laid-out routes: a local double bridge in route ``bridge`` (the
+    worst route when it is negative) and ``strength`` points of the worst route moved next to a
+    neighbour another vehicle visits."""
+    m = cnt.shape[0]
+    w = 0
+    for k in range(m):
+        if fk[k] > fk[w]:
+            w = k
+    r = w if bridge < 0 else bridge
+    if _double_bridge(R, cnt, r, state, active, tmp):
+        _refresh(R, cnt, r, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+        touched[r] = True
+    if m == 1:
+        return
+    for _ in range(strength):
+        b = _move_out(R, cnt, w, route_of, pos_of, nbr, state, active, empty_ok, seg)
+        if b < 0:
+            break
+        _refresh(R, cnt, w, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+        _refresh(R, cnt, b, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+        touched[w] = True
+        touched[b] = True
+
+
+@KERNELS.kernel(f8(I1, I1, I1, I1, f8, F2, F2, I2, F1, F1, F1, b1, b1, i8, i8, i8, f8, f8, b1, U1, I1))
+def walk(cur_seq, cur_splits, best_seq, best_splits, best, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, kicks,
+         patience, ruin_size, deviation, focus, spread, state, counters):
+    """Up to ``kicks`` steps of iterated local search from the walk's current solution
+    (``cur_seq``/``cur_splits``): a kick (half of them ruin-and-recreate of ``ruin_size`` nearby
+    points, half a double bridge with 1-3 moves out of the worst route; ``spread``: half these
+    double bridges in a random route instead), local search around the
+    changes, and record-to-record acceptance: the walk moves to the result when it is within
+    ``deviation`` (relative) of ``best``, the best value found so far.  A result better than
+    ``best`` goes into ``best_seq``/``best_splits``.  ``counters[0]``: kicks since the last new
+    best, carried from call to call; the walk stops when it reaches ``patience``.  Writes the
+    walk's current solution back, sets ``counters[1]`` to the kicks made; returns ``best``."""
+    m = Ds.shape[0]
+    n = cur_seq.shape[0]
+    R, cnt = _laid_out(cur_seq, cur_splits, m)
+    Rc = R.copy()  # the walk's current solution; R holds the trial
+    cntc = cnt.copy()
+    pre, Lk, fk, route_of, pos_of = _route_state(R, cnt, D, Ds, inv, dwell, endur, closed)
+    seg = np.empty(3, dtype=np.int64)
+    tmp = np.empty(n, dtype=np.int64)
+    removed = np.empty(max(ruin_size, 1), dtype=np.int64)
+    scratch = np.empty(1, dtype=np.float64)
+    active = np.zeros(n, dtype=np.bool_)
+    touched = np.zeros(m, dtype=np.bool_)
+    done = 0
+    while done < kicks and counters[0] < patience:
+        done += 1
+        touched[:] = False
+        if n > ruin_size and rand_int(state, 2) == 0:
+            _ruin_near(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, ruin_size, state,
+                       active, empty_ok, touched, removed, seg, scratch, focus)
+        else:
+            strength = 1 + rand_int(state, 3)
+            bridge = -1
+            if spread and m > 1 and rand_int(state, 2) == 0:
+                bridge = rand_int(state, m)
+            _perturb_worst(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, strength,
+                           bridge, state, active, empty_ok, touched, tmp, seg)
+        _descend(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, seg, tmp, active,
+                 empty_ok, touched, 1000)
+        active[:] = False
+        val = 0.0
+        for k in range(m):
+            val = max(val, fk[k])
+        if val < best - 1e-9:
+            best = val
+            from_routes(R, cnt, best_seq, best_splits)
+            counters[0] = 0
+        else:
+            counters[0] += 1
+        keep = val <= best * (1 + deviation) + 1e-9
+        for k in range(m):
+            if not touched[k]:
+                continue
+            if keep:
+                for t in range(cnt[k]):
+                    Rc[k, t] = R[k, t]
+                cntc[k] = cnt[k]
+            else:
+                for t in range(cntc[k]):
+                    R[k, t] = Rc[k, t]
+                cnt[k] = cntc[k]
+        if not keep:
+            for k in range(m):
+                if touched[k]:
+                    _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+    from_routes(Rc, cntc, cur_seq, cur_splits)
+    counters[1] = done
+    return best

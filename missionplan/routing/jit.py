@@ -106,9 +106,12 @@ class KernelSet:
     measured them for the README, for the first-run message.
     """
 
-    def __init__(self, name: str, about_s: float):
+    def __init__(self, name: str, about_s: float, needs: Sequence[KernelSet] = ()):
         self.name = name
         self.about_s = about_s
+        # the sets whose kernels this one's call: prepared (and closed to other signatures) first,
+        # else compiling a call with a constant argument would add a literal variant to them
+        self.needs = tuple(needs)
         self.kernels: list[tuple[object, object]] = []  # (numba dispatcher, signature), in definition order
         self.cached = True  # False when numba found no writable cache folder
         self.ready = False
@@ -177,7 +180,7 @@ def prepare_kernels(sets: Sequence[KernelSet], report: Report = None, *, heartbe
     """
     t0 = time.perf_counter()
     with _COMPILE_LOCK:
-        todo = [s for s in sets if not s.ready]
+        todo = [s for s in _with_needs(sets) if not s.ready]
         total = sum(len(s.kernels) for s in todo)
         if total == 0:
             return CompileStats(0, 0, 0.0, _cache_dir(sets))
@@ -208,6 +211,21 @@ def prepare_kernels(sets: Sequence[KernelSet], report: Report = None, *, heartbe
                      "(set NUMBA_CACHE_DIR to a writable folder)")
         report(f"routing kernels compiled in {stats.seconds:.1f} s; {where}")
     return stats
+
+
+def _with_needs(sets: Sequence[KernelSet]) -> list[KernelSet]:
+    """``sets`` with the sets each needs before it, each once, in an order that prepares a set's needs first."""
+    out: list[KernelSet] = []
+
+    def add(s: KernelSet) -> None:
+        if s not in out:
+            for need in s.needs:
+                add(need)
+            out.append(s)
+
+    for s in sets:
+        add(s)
+    return out
 
 
 class _CompileProgress(event.Listener):

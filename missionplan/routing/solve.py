@@ -61,7 +61,29 @@ RUIN_SIZE = NEIGHBOURS + 1  # half the kicks take a point and all its 12 nearest
 # all: at 50-200 points its generations are quick and find what the walk alone misses.
 GA_TIME_SHARE = 0.05
 GA_FULL_SHARE = 0.5
+# Spending a time limit on a small problem (at most SMALL_POINTS points, or at most FEW_POINTS
+# points and FEW_VEHICLES vehicles): the walks' double bridge kicks a random route half the time instead of always the
+# worst one (with 2 vehicles the other route's tour was never kicked, and a shorter other route is
+# what lets points move off the worst one), and with few vehicles the GA runs all its generations
+# only if they fit into GA_FULL_SHARE_FEW of the time: the walks gain more from it
+# (benchmarks/routing_scale.py --ours-only, 50-200 points; at 200 points x 16 vehicles neither
+# made a clear difference, so larger problems keep the kick and the share above).
+SMALL_POINTS = 100
+FEW_POINTS = 500
+FEW_VEHICLES = 4
+GA_FULL_SHARE_FEW = 0.2
 SPEND_WALKS = 1
+# Spending a time limit, the final walk runs in one kernel (S.walk) a chunk of kicks at a time,
+# each chunk about this long at the pace measured, the clock read between chunks.
+WALK_CHUNK_S = 0.02
+WALK_CHUNK_MAX = 100_000
+# Where routes are long (LONG_ROUTES points a vehicle on average or more), the timed walk accepts
+# within SPEND_DEVIATION of the best and centres RUIN_FOCUS of its ruins on the longest route: a
+# ruin around a random point then seldom touches it (at 1000-2000 points x 16-50 vehicles both
+# gave shorter routes at 10 s; at 200 x 16 the walk as before, ILS_DEVIATION and no focus, did better).
+LONG_ROUTES = 20
+SPEND_DEVIATION = 0.005
+RUIN_FOCUS = 0.5
 MAX_KICKS = 10**9
 MAX_ROUNDS = 10**6  # fresh starts within one time limit; the bound only keeps the loop finite
 STOPPED_TIME_LIMIT, STOPPED_INTERRUPTED = "time limit", "interrupted"
@@ -229,15 +251,22 @@ def _polish(seq, spl, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, stop=None
     return val
 
 
+def _few(n: int, m: int) -> bool:
+    """A small problem, where a time limit's walks kick every route (see SMALL_POINTS)."""
+    return n <= SMALL_POINTS or (n <= FEW_POINTS and m <= FEW_VEHICLES)
+
+
 def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, state):
     """One iterated-local-search step on a copy: a kick (ruin-and-recreate or a double bridge with
-    moves), then local search around the changes."""
+    moves), then local search around the changes.  (Spending a time limit, the final walk makes
+    its kicks in the compiled walk instead, where a small problem's double bridges may go to a
+    random route: see :func:`_walk_until`.)"""
     s2, p2 = seq.copy(), spl.copy()
     active = np.zeros(len(seq), dtype=np.bool_)
     if len(seq) > RUIN_SIZE and K.rand_int(state, 2) == 0:  # half the kicks
         S.ruin_recreate(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, RUIN_SIZE, state, active, empty_ok)
     else:
-        S.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, state, active, empty_ok)
+        S.perturb(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, strength, -1, state, active, empty_ok)
     val = float(S.local_search(s2, p2, D, Ds, nbr, inv, dwell, endur, closed, LS_MAX_PASSES, active, empty_ok))
     return s2, p2, val
 
@@ -246,14 +275,17 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
                            deadline, on_kick=None):
     """Record-to-record travel over kicks: the walk accepts a kicked-and-repaired solution
     within ILS_DEVIATION of the best one found; stops after a share of the kicks without a new best.
-    ``on_kick(k, kicks)`` is called before kick k (progress)."""
+    Spending a time limit (``stop.use_all_time`` and a deadline) the walk runs in the compiled
+    kernel instead (:func:`_walk_until`), until the deadline or that many kicks without a new best.
+    ``on_kick(k, kicks)`` is called before kick k (progress; there, before each chunk of kicks)."""
     cur_seq, cur_spl = seq, spl
     stall = 0
     kicks = int(FINAL_ILS_PER_GENERATION * G)
     patience = max(20, int(FINAL_ILS_STALL_SHARE * kicks))
     if stop.use_all_time and deadline is not None:
-        # until the deadline or a stall (then the caller starts afresh); the bound only keeps the loop finite
-        kicks = MAX_KICKS
+        # until the deadline or a stall (then the caller starts afresh)
+        return _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, state, stop,
+                           deadline, on_kick)
     for k in range(kicks):
         if on_kick is not None:
             on_kick(k, kicks)
@@ -268,6 +300,36 @@ def _iterated_local_search(seq, spl, best, G, D, Ds, nbr, inv, dwell, endur, clo
         if val <= best * (1 + ILS_DEVIATION) + 1e-9:
             cur_seq, cur_spl = s2, p2
     return seq, spl, best
+
+
+def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, state, stop, deadline,
+                on_kick=None):
+    """The walk of :func:`_iterated_local_search` until ``deadline`` or ``patience`` kicks without
+    a new best, in the compiled walk (:func:`S.walk`): chunks of kicks sized to take about
+    WALK_CHUNK_S each at the pace measured, with the clock read between chunks.  On a small
+    problem (see SMALL_POINTS) half the double bridges kick a random route."""
+    spread = _few(D.shape[0], Ds.shape[0])
+    cur_seq, cur_spl = seq.copy(), spl.copy()
+    best_seq, best_spl = seq.copy(), spl.copy()
+    counters = np.zeros(2, dtype=np.int64)
+    long_routes = D.shape[0] >= LONG_ROUTES * Ds.shape[0]
+    deviation, focus = (SPEND_DEVIATION, RUIN_FOCUS) if long_routes else (ILS_DEVIATION, 0.0)
+    chunk, done = 4, 0
+    last = stop.now()
+    while not stop.due(deadline, last):
+        if on_kick is not None:
+            on_kick(done, MAX_KICKS)
+        best = float(S.walk(cur_seq, cur_spl, best_seq, best_spl, best, D, Ds, nbr, inv, dwell, endur, closed,
+                            empty_ok, chunk, patience, RUIN_SIZE, deviation, focus, spread, state, counters))
+        done += int(counters[1])
+        if counters[0] >= patience:
+            break
+        now = stop.now()
+        per_kick = max(now - last, 1e-9) / max(1, int(counters[1]))
+        left = max(0.0, (deadline - now) if deadline is not None else WALK_CHUNK_S)
+        chunk = int(max(1, min(WALK_CHUNK_MAX, 4 * chunk, min(WALK_CHUNK_S, left) / per_kick)))
+        last = now
+    return best_seq, best_spl, best
 
 
 def _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, style, rng, state, local_search,
@@ -372,7 +434,8 @@ def _search_round(D, Ds, nbr, inv, dwell, endur, closed, params: PlannerParams, 
     if spend:
         now = stop.now()
         ga_deadline = now + GA_TIME_SHARE * max(0.0, deadline - now)
-        ga_short, ga_full = ga_deadline, now + GA_FULL_SHARE * max(0.0, deadline - now)
+        full_share = GA_FULL_SHARE_FEW if m <= FEW_VEHICLES else GA_FULL_SHARE  # it only matters where the GA is quick
+        ga_short, ga_full = ga_deadline, now + full_share * max(0.0, deadline - now)
     if progress_cb is not None:
         progress_cb(0.0, "initial population")
     pop_seq, pop_split, pop_obj = _initial_population(P, n, m, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, style,

@@ -186,3 +186,24 @@ def test_a_run_compiles_only_its_methods_kernels_each_for_its_one_signature():
     assert len(kernels) >= 43
     for dispatcher, signature in kernels:  # after every kind of run, still one compiled variant each
         assert dispatcher.signatures == [signature.args], dispatcher.__name__
+
+
+def test_a_set_that_calls_another_sets_kernels_prepares_that_set_first(tmp_path, monkeypatch):
+    # the calling set alone is asked for; its kernel calls the other set's with a constant argument,
+    # which numba would type as a literal and compile a variant for, had the other set not been
+    # compiled and closed to other signatures first
+    global _add_one_k
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    base = KernelSet("base", about_s=1)
+    _add_one_k = base.kernel(numba.int64(numba.int64))(_add_one)
+    caller = KernelSet("caller", about_s=1, needs=(base,))
+
+    def _literal_call(a):
+        return _add_one_k(12) + a
+
+    literal = caller.kernel(numba.int64(numba.int64))(_literal_call)
+    stats = prepare_kernels([caller])
+    assert base.ready and caller.ready and stats.kernels == 2
+    assert literal(1) == 14  # by hand: (12 + 1) + 1
+    for dispatcher, signature in base.kernels + caller.kernels:
+        assert dispatcher.signatures == [signature.args], dispatcher.__name__

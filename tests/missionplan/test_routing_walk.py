@@ -1,0 +1,156 @@
+"""The compiled walk of kicks (``_search_kernels.walk``) that spends a time limit: what it returns
+is checked against route lengths recomputed from the coordinates, against a brute-force optimum
+on small instances, and for its own bookkeeping (acceptance, chunks, patience)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from missionplan.routing import _search_kernels as S
+from missionplan.routing.jit import prepare_kernels
+from missionplan.routing.solve import NEIGHBOURS, neighbour_lists
+
+prepare_kernels((S.KERNELS,))  # K's kernels too, first: S's set needs them (test_kernels_compile checks the variants)
+
+
+def instance(n, m, seed, own_starts):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 100, (n, 2))
+    starts = rng.uniform(0, 100, (m, 2)) if own_starts else np.tile([50.0, 50.0], (m, 1))
+    D = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    Ds = np.linalg.norm(starts[:, None] - pts[None], axis=2)
+    return pts, starts, np.ascontiguousarray(D), np.ascontiguousarray(Ds)
+
+
+def lengths(pts, starts, seq, splits, closed):
+    """Each vehicle's route length from the coordinates (numpy, not the kernels)."""
+    bounds = [0, *[int(s) for s in splits], len(seq)]
+    out = []
+    for k, s in enumerate(starts):
+        order = seq[bounds[k]:bounds[k + 1]]
+        if len(order) == 0:
+            out.append(0.0)
+            continue
+        path = np.vstack([s, pts[order]] + ([s[None, :]] if closed else []))
+        out.append(float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()))
+    return out
+
+
+def assert_valid(seq, splits, n, empty_ok):
+    assert sorted(seq.tolist()) == list(range(n))
+    b = [0, *splits.tolist(), n]
+    steps = np.diff(b)
+    assert (steps >= 0).all() and (empty_ok or (steps >= 1).all())
+
+
+class Walk:
+    """A walk's arrays: the current solution, the best one and its value, the counters."""
+
+    def __init__(self, n, m, seed, closed=False, own_starts=False, empty_ok=True):
+        self.pts, self.starts, self.D, self.Ds = instance(n, m, seed, own_starts)
+        self.n, self.m, self.closed, self.empty_ok = n, m, closed, empty_ok
+        self.nbr = neighbour_lists(self.D, NEIGHBOURS)
+        self.inv, self.dwell, self.endur = np.ones(m), np.zeros(m), np.full(m, 1e300)
+        rng = np.random.default_rng(seed + 1)
+        self.cur = rng.permutation(n).astype(np.int64)
+        self.cur_spl = np.round(np.linspace(0, n, m + 1)[1:-1]).astype(np.int64)
+        self.best_seq, self.best_spl = self.cur.copy(), self.cur_spl.copy()
+        self.best = max(lengths(self.pts, self.starts, self.cur, self.cur_spl, closed))
+        self.state = np.array([seed + 12345], dtype=np.uint64)
+        self.counters = np.zeros(2, dtype=np.int64)
+
+    def run(self, kicks, patience=10**9, ruin=5, deviation=0.005, focus=0.5, spread=False):
+        self.best = S.walk(self.cur, self.cur_spl, self.best_seq, self.best_spl, self.best, self.D, self.Ds, self.nbr,
+                           self.inv, self.dwell, self.endur, self.closed, self.empty_ok, kicks, patience, ruin,
+                           deviation, focus, spread, self.state, self.counters)
+        return self
+
+    def longest(self, seq, spl):
+        return max(lengths(self.pts, self.starts, seq, spl, self.closed))
+
+
+@pytest.mark.parametrize("closed,own_starts,empty_ok", [(False, False, True), (True, False, True),
+                                                        (False, True, False), (True, True, False)])
+def test_the_walk_reports_the_longest_route_of_the_best_solution_it_returns(closed, own_starts, empty_ok):
+    w = Walk(120, 5, seed=3, closed=closed, own_starts=own_starts, empty_ok=empty_ok)
+    start = w.best
+    w.run(400)
+    assert w.counters[1] == 400
+    assert_valid(w.best_seq, w.best_spl, w.n, empty_ok)
+    assert_valid(w.cur, w.cur_spl, w.n, empty_ok)
+    assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
+    assert w.best < 0.5 * start  # from a random permutation: far shorter
+    # the walk's current solution is one it accepted: within the deviation of the best
+    assert w.longest(w.cur, w.cur_spl) <= w.best * 1.005 + 1e-6
+
+
+def test_with_no_deviation_the_current_solution_stays_at_the_best():
+    """Every kick that does not reach the best is undone: the routes it changed are restored."""
+    w = Walk(150, 6, seed=5).run(300, deviation=0.0)
+    assert w.longest(w.cur, w.cur_spl) == pytest.approx(w.best, rel=1e-9)
+    assert_valid(w.cur, w.cur_spl, w.n, True)
+
+
+def test_chunks_of_kicks_give_the_same_walk_as_one_call():
+    """The routes are laid out afresh at each call: 3 calls of 100 kicks are the walk of one call of 300."""
+    a = Walk(100, 4, seed=7).run(300)
+    b = Walk(100, 4, seed=7)
+    for _ in range(3):
+        b.run(100)
+    assert a.best == b.best
+    assert a.best_seq.tolist() == b.best_seq.tolist() and a.cur.tolist() == b.cur.tolist()
+    assert a.counters[0] == b.counters[0]
+
+
+def test_the_walk_stops_once_its_patience_is_spent():
+    w = Walk(60, 3, seed=2)
+    w.counters[0] = 50
+    before = w.cur.copy()
+    w.run(100, patience=50)
+    assert w.counters[1] == 0 and w.cur.tolist() == before.tolist()
+    w.run(1000, patience=60)  # ten kicks without a new best at most from here (a new best resets the count)
+    assert w.counters[0] <= 60 and (w.counters[1] == 1000 or w.counters[0] == 60)
+
+
+def brute_force_min_max(D, Ds, closed, empty_ok):
+    """The least longest route over every assignment of points to vehicles and every order
+    (Held-Karp per vehicle and subset of points)."""
+    n, m = D.shape[0], Ds.shape[0]
+    full = 1 << n
+    best_path = np.full((m, full), np.inf)
+    for k in range(m):
+        dp = np.full((full, n), np.inf)  # dp[S, j]: from the start through S, ending at j
+        for j in range(n):
+            dp[1 << j, j] = Ds[k, j]
+        for s in range(1, full):
+            for j in range(n):
+                if dp[s, j] == np.inf:
+                    continue
+                for t in range(n):
+                    if not s >> t & 1:
+                        dp[s | 1 << t, t] = min(dp[s | 1 << t, t], dp[s, j] + D[j, t])
+        back = Ds[k] if closed else np.zeros(n)
+        best_path[k] = (dp + back[None, :]).min(axis=1)
+        best_path[k, 0] = 0.0
+    best = np.inf
+    for owner in itertools.product(range(m), repeat=n):
+        masks = [0] * m
+        for p, k in enumerate(owner):
+            masks[k] |= 1 << p
+        if not empty_ok and 0 in masks:
+            continue
+        best = min(best, max(best_path[k, masks[k]] for k in range(m)))
+    return best
+
+
+@pytest.mark.parametrize("seed,closed,own_starts", [(0, False, False), (1, True, False), (2, False, True),
+                                                    (3, True, True)])
+@pytest.mark.parametrize("spread", [False, True])
+def test_the_walk_reaches_the_brute_force_optimum_on_small_instances(seed, closed, own_starts, spread):
+    w = Walk(8, 3, seed=seed, closed=closed, own_starts=own_starts, empty_ok=True)
+    w.run(3000, ruin=5, spread=spread)
+    assert w.best == pytest.approx(brute_force_min_max(w.D, w.Ds, closed, True), rel=1e-9)
+    assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
