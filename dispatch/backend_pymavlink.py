@@ -157,6 +157,11 @@ class PymavlinkVehicle:
         return self.channel.bytes_sent
 
     @property
+    def strangers(self) -> int:
+        """Datagrams its ``udpout:`` link ignored: from addresses other than the vehicle's."""
+        return self.channel.link.stranger_datagrams
+
+    @property
     def bytes_received(self) -> int:
         return self.channel.bytes_received
 

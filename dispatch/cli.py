@@ -113,22 +113,25 @@ def cmd_demo(args: argparse.Namespace) -> int:
         from .live.demo import run_flying_demo
 
         return run_flying_demo(args.scenario, args.output, flights=flights, seed=args.seed, quiet=args.quiet,
-                               loss=args.loss, time_scale=args.time_scale, noise_m=args.noise_m)
-    if flights or args.time_scale or args.noise_m:
+                               loss=args.loss, time_scale=args.time_scale, noise_m=args.noise_m,
+                               stand_ins=not args.no_stand_ins)
+    if flights or args.time_scale or args.noise_m or args.no_stand_ins:
         from missionplan.errors import UserInputError
 
-        raise UserInputError("--lose, --stall, --fail, --return, --time-scale and --noise-m need --fly", key="--fly")
+        raise UserInputError("--lose, --stall, --fail, --return, --time-scale, --noise-m and --no-stand-ins need --fly",
+                             key="--fly")
     return run_demo(args.scenario, args.output, seed=args.seed, quiet=args.quiet, backend=args.backend,
                     loss=args.loss)
 
 
-def _float_arg(check, rule: str):
-    """An argparse type: a float that passes ``check``, else "``rule``" in the error."""
-    def parse(text: str) -> float:
+def _number(kind: type, check=lambda v: True, rule: str = ""):
+    """The one number parser of dispatch's command line: an argparse type reading ``kind`` (float
+    or int), finite, that passes ``check``, else "``rule``" in the error."""
+    def parse(text: str):
         try:
-            value = float(text)
+            value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+            raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: {text!r}") from None
         if not math.isfinite(value):  # NaN passes no comparison's refusal, and an infinite wait never ends
             raise argparse.ArgumentTypeError(f"must be a finite number: {text!r}")
         if not check(value):
@@ -137,18 +140,10 @@ def _float_arg(check, rule: str):
     return parse
 
 
-_positive = _float_arg(lambda v: v > 0, "must be positive")
-_loss = _float_arg(lambda v: 0 <= v < 1, "must lie in [0, 1)")
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more: {text!r}")
-    return value
+_positive = _number(float, lambda v: v > 0, "must be positive")
+_loss = _number(float, lambda v: 0 <= v < 1, "must lie in [0, 1)")
+_count = _number(int, lambda v: v >= 0, "must be 0 or more")
+_integer = _number(int)
 
 
 def _common(p: argparse.ArgumentParser, *, transfers: bool = True, progress: bool = False) -> None:
@@ -204,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="plan a scenario, start a mock fleet on loopback, upload to it and verify")
     p.add_argument("scenario", help="scenario TOML file (for instance examples/irregular.toml)")
     p.add_argument("-o", "--output", required=True, help="plan output folder (replaced atomically)")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--seed", type=_integer, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--loss", type=_loss, default=0.0, help="packet loss each way on the mock links (default 0)")
     p.add_argument("--backend", choices=("pymavlink", "mavsdk"), default="pymavlink",
                    help="protocol implementation for the uploads (default pymavlink)")
@@ -217,13 +212,15 @@ def build_parser() -> argparse.ArgumentParser:
                          help=f"that vehicle {what} at WHEN: a share of its mission (50%%) or a time (40h)")
     fly.add_argument("--time-scale", type=_positive, metavar="S",
                      help="simulated seconds per second (default: the longest mission in about 20 s)")
-    fly.add_argument("--noise-m", type=_float_arg(lambda v: v >= 0, "must be 0 or more"), default=0.0, metavar="M",
+    fly.add_argument("--noise-m", type=_number(float, lambda v: v >= 0, "must be 0 or more"), default=0.0, metavar="M",
                      help="noise on the reported positions, in metres (default 0)")
+    fly.add_argument("--no-stand-ins", action="store_true",
+                     help="as `dispatch run --no-stand-ins`: vehicles the plan leaves idle are not called in")
     p.set_defaults(func=cmd_demo)
 
     from .live.cli import add_run_parser
 
-    add_run_parser(sub, _positive, _count)
+    add_run_parser(sub, _positive, _count, _integer)
     return parser
 
 

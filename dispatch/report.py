@@ -34,6 +34,7 @@ class VehicleReport:
     autopilot: int | None = None
     vehicle_type: int | None = None
     notes: tuple[str, ...] = ()
+    strangers: int = 0  # datagrams its udpout: link ignored, from addresses other than the vehicle's
 
     @property
     def verified(self) -> bool:
@@ -55,9 +56,14 @@ class VehicleReport:
         if self.started:
             what += ", started"
         tail = f": {self.reason}" if self.reason else ""
-        notes = "".join(f"; {n}" for n in self.notes)
+        notes = "".join(f"; {n}" for n in self.notes) + strangers_note(self.strangers)
         return (f"{self.name} (system id {self.system_id}) {status} - {what}, {self.retries} retries, "
                 f"{self.bytes_sent} B sent, {self.bytes_received} B received, {self.seconds:.2f} s{tail}{notes}")
+
+
+def strangers_note(count: int) -> str:
+    """What a result line says of the datagrams a vehicle's link ignored (nothing when there were none)."""
+    return f"; {count} datagrams from other addresses ignored" if count else ""
 
 
 @dataclass(frozen=True, slots=True)

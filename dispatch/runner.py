@@ -80,14 +80,17 @@ def read_plan_dir(plan_dir: str | Path) -> tuple[dict[str, Mission], tuple[str, 
     return {name: read_mission(path) for name, path in files.items()}, idle
 
 
-def fleet_for_plan(fleet: Fleet, missions, idle: tuple[str, ...], *,
-                   plan_source: object = None) -> tuple[Fleet, tuple[str, ...]]:
+def fleet_for_plan(fleet: Fleet, missions, idle: tuple[str, ...], *, plan_source: object = None,
+                   keep_idle: bool = False) -> tuple[Fleet, tuple[str, ...]]:
     """Checks ``fleet`` against every vehicle of the plan (idle ones included); returns it without
-    the idle vehicles, and a note for each one left out (an idle vehicle is not an error)."""
+    the idle vehicles (with them if ``keep_idle``: ``dispatch run``'s stand-ins), and a note for
+    each idle one (an idle vehicle is not an error)."""
     check_fleet_matches_plan(fleet, list(missions) + list(idle), plan_source=plan_source)
-    notes = tuple(f"{link.name} is idle in the plan (no points assigned): nothing to upload, it stays at its start"
+    then = ("nothing is uploaded to it at the start; it stands by to take over a lost vehicle's points"
+            if keep_idle else "nothing to upload, it stays at its start")
+    notes = tuple(f"{link.name} is idle in the plan (no points assigned): {then}"
                   for link in fleet.vehicles if link.name in idle)
-    return fleet.without(idle), notes
+    return (fleet if keep_idle else fleet.without(idle)), notes
 
 
 def _plan_files(plan_dir: str | Path) -> tuple[dict[str, Path], tuple[str, ...]]:
@@ -152,7 +155,7 @@ class _Acc:
             bytes_received=vehicle.bytes_received if vehicle else 0, seconds=seconds, mission=self.mission,
             fence_items=self.fence_items, rally_items=self.rally_items, fence=self.fence, rally=self.rally,
             started=self.started, autopilot=self.autopilot, vehicle_type=self.vehicle_type,
-            notes=tuple(self.notes))
+            notes=tuple(self.notes), strangers=vehicle.strangers if vehicle else 0)
 
 
 class _Failed(Exception):

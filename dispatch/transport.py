@@ -145,6 +145,7 @@ class Link:
         self.signed_senders: set[int] = set()  # on a link without a key: systems whose frames are signed
         # udpout: datagrams from any address but the vehicle's, ignored (address -> count); see feed
         self.strangers: dict[object, int] = {}
+        self.stranger_datagrams = 0  # all of them (``strangers`` keeps the first 16 addresses only)
         self.channels: dict[int, "Channel"] = {}
         self.sock: socket.socket | None = None
         self.listener: socket.socket | None = None
@@ -248,6 +249,7 @@ class Link:
             # that this socket was given again (another vehicle with the same system id, holding
             # another plan).  Heard as ours it became the address we sent to, and a read-back
             # took its items for the vehicle's (benchmarks/upload_lossy.py: "item 58 differs").
+            self.stranger_datagrams += 1
             if address in self.strangers or len(self.strangers) < 16:  # bounded, whoever sprays us
                 self.strangers[address] = self.strangers.get(address, 0) + 1
             return

@@ -1,8 +1,9 @@
 """Turn one vehicle's route into the MAVLink mission it should hold.
 
-:func:`build_mission` is the only entry point.  The route is a polyline in the
-scenario's local frame (nautical miles) whose vertices are tagged ``start``,
-``detection``, ``detour`` or ``return``; every vertex becomes a NAV_WAYPOINT.
+:func:`build_mission` is the entry point (:func:`mission_shell` and :func:`mission_items` are
+its two halves).  The route is a polyline in the scenario's local frame (nautical miles) whose
+vertices are tagged ``start``, ``detection``, ``detour`` or ``return``; every vertex becomes a
+NAV_WAYPOINT.
 
 Choices made here (see docs/firmware-notes.md §1, §5):
 
@@ -45,6 +46,7 @@ Choices made here (see docs/firmware-notes.md §1, §5):
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
@@ -95,25 +97,30 @@ def build_mission(scenario: Scenario, vehicle: Vehicle, path_xy, kinds: Sequence
 
     cls = vehicle.vehicle_class
     lonlat = scenario.frame.xy_to_lonlat_array(path)
-    autopilot = FIRMWARE_AUTOPILOT[cls.firmware]
+    polygons, circles = mission_fence(scenario, cls) if fence is None else fence
+    return replace(mission_shell(cls, lonlat[0], polygons, circles),
+                   items=tuple(mission_items(lonlat, kinds, cls, scenario.end_action)))
+
+
+def mission_shell(cls: VehicleClass, start_lonlat, polygons=(), circles=()) -> Mission:
+    """A mission of ``cls`` with no items yet: home and rally point at ``start_lonlat``, the
+    class's firmware, type and speed, the geofence given.  :func:`build_mission` fills it; a
+    vehicle the plan left idle holds one until a re-plan calls it in (:mod:`missionplan.replan`)."""
+    speed = knots_to_mps(cls.speed_kn)
+    start_lon, start_lat = (float(c) for c in start_lonlat)
+    return Mission(items=(), home=(start_lat, start_lon, 0.0), autopilot=FIRMWARE_AUTOPILOT[cls.firmware],
+                   vehicle_type=cls.mav_type, cruise_speed_mps=speed, hover_speed_mps=speed,
+                   fence_polygons=tuple(polygons), fence_circles=tuple(circles),
+                   rally_points=((start_lat, start_lon, 0.0),))
+
+
+def mission_items(lonlat, kinds: Sequence[str], cls: VehicleClass, end_action: str) -> list[MissionItem]:
+    """A whole mission's items: the class's speed (DO_CHANGE_SPEED), then :func:`route_items`
+    through every vertex, the start's included."""
     speed = knots_to_mps(cls.speed_kn)
     items = [MissionItem(command=MavCmd.DO_CHANGE_SPEED, frame=MavFrame.MISSION,
                          param1=SPEED_TYPE_GROUND, param2=speed, param3=THROTTLE_NO_CHANGE)]
-    items += route_items(lonlat, kinds, cls, scenario.end_action)
-
-    start_lon, start_lat = lonlat[0]
-    polygons, circles = mission_fence(scenario, cls) if fence is None else fence
-    return Mission(
-        items=tuple(items),
-        home=(float(start_lat), float(start_lon), 0.0),
-        autopilot=autopilot,
-        vehicle_type=cls.mav_type,
-        cruise_speed_mps=speed,
-        hover_speed_mps=speed,
-        fence_polygons=polygons,
-        fence_circles=circles,
-        rally_points=((float(start_lat), float(start_lon), 0.0),),
-    )
+    return items + route_items(lonlat, kinds, cls, end_action)
 
 
 def route_items(lonlat, kinds: Sequence[str], cls: VehicleClass, end_action: str) -> list[MissionItem]:

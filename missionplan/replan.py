@@ -28,8 +28,8 @@ import shapely
 import shapely.ops
 
 from .errors import InternalError, UserInputError
-from .mission import MavCmd, Mission
-from .missions import end_items, route_items
+from .mission import FencePolygon, MavCmd, Mission
+from .missions import clockwise_latlon, end_items, mission_items, mission_shell, route_items
 from .routing import RouteVehicle, RoutingProblem, build_cost_matrix, solve_routes
 from .routing.paths import path_through
 from .scenario import PlannerParams, VehicleClass
@@ -100,13 +100,9 @@ def _served(cls: VehicleClass) -> frozenset[str]:
     return frozenset(("high", "low", "all")) if cls.serves == "all" else frozenset((cls.serves, "all"))
 
 
-def share_out(plan: SearchPlan, survivors, remaining, owner=None) -> tuple[dict[str, list[int]], list[int]]:
-    """Which group of survivors searches which remaining point.
-
-    Returns ``({group key: points}, unassigned)`` where a group key is the comma-joined names of
-    survivors that may search the same value classes.  Every point lands in one group at most,
-    so the router's groups never overlap."""
-    owner = owner or {}
+def may_search(plan: SearchPlan, survivors, remaining) -> dict[str, set[str]]:
+    """Survivor name -> the value classes of ``remaining``'s water it may search: those its class
+    serves, and, for water no survivor serves, those of a class it stands in for."""
     classes = {c.name: c for c in plan.classes}
     may: dict[str, set[str]] = {}
     for s in survivors:
@@ -122,6 +118,17 @@ def share_out(plan: SearchPlan, survivors, remaining, owner=None) -> tuple[dict[
                 for name in takers:
                     may[name].add(vc)
                 break
+    return may
+
+
+def share_out(plan: SearchPlan, survivors, remaining, owner=None) -> tuple[dict[str, list[int]], list[int]]:
+    """Which group of survivors searches which remaining point.
+
+    Returns ``({group key: points}, unassigned)`` where a group key is the comma-joined names of
+    survivors that may search the same value classes.  Every point lands in one group at most,
+    so the router's groups never overlap."""
+    owner = owner or {}
+    may = may_search(plan, survivors, remaining)
     groups: dict[frozenset, list[str]] = {}
     for s in survivors:
         groups.setdefault(frozenset(may[s.name]), []).append(s.name)
@@ -233,6 +240,8 @@ END_COMMANDS = frozenset({MavCmd.NAV_LOITER_UNLIM, MavCmd.NAV_RETURN_TO_LAUNCH, 
 def kept_prefix(held: Mission, committed: int) -> int:
     """How many of ``held``'s items a continuation keeps for a vehicle heading for item ``committed``:
     up to and including that item, but never an end item (a loiter would never let it go on)."""
+    if not held.items:
+        return 0  # a vehicle called in from idle holds nothing to keep
     k = max(0, min(int(committed), len(held.items) - 1))
     while k > 0 and int(held.items[k].command) in END_COMMANDS:
         k -= 1
@@ -250,6 +259,8 @@ def continuation(plan: SearchPlan, vehicle: str, held: Mission, held_points, com
     items it has reached keep their meaning.  Returns the mission and its item -> point map; the
     first new item is :func:`kept_prefix` ``(held, committed)``."""
     cls = plan.vehicle(vehicle).vehicle_class
+    if not held.items:
+        return first_mission(plan, vehicle, held, route, start)
     keep = kept_prefix(held, committed)
     prefix = list(held.items[:keep])
     prefix_points = list(held_points[:keep])
@@ -270,6 +281,42 @@ def continuation(plan: SearchPlan, vehicle: str, held: Mission, held_points, com
             new_points = [None] * len(new)
     mission = replace(held, items=tuple(prefix) + tuple(new), current_item=keep - 1)
     return mission, tuple(prefix_points) + tuple(new_points)
+
+
+def stand_in_shell(plan: SearchPlan, vehicle: str, sibling: Mission | None = None) -> Mission:
+    """What a vehicle the plan left idle holds as far as a re-plan is concerned: no items, home
+    and rally point at its start, and the geofence of ``sibling`` (a mission of the plan for a
+    vehicle of its class, whose fence was fitted to the same firmware and water), else the sea
+    area and the obstacles as they are."""
+    v = plan.vehicle(vehicle)
+    start = plan.frame.xy_to_lonlat_array(np.asarray([v.start], dtype=float))[0]
+    if sibling is not None:
+        return mission_shell(v.vehicle_class, start, sibling.fence_polygons, sibling.fence_circles)
+    polygons = [FencePolygon(True, clockwise_latlon(plan.area, plan.frame))]
+    polygons += [FencePolygon(False, clockwise_latlon(o, plan.frame)) for o in plan.obstacles]
+    return mission_shell(v.vehicle_class, start, polygons)
+
+
+def first_mission(plan: SearchPlan, vehicle: str, shell: Mission, route: PlannedRoute,
+                  start=None) -> tuple[Mission, tuple[int | None, ...]]:
+    """The whole mission of a vehicle that holds none (called in from idle): ``route`` from
+    ``start`` as a plan's mission flies it (the class's speed, a waypoint at the start, the
+    detection points, the end action; home and rally point at the start), with ``shell``'s
+    fence; and its item -> point map."""
+    cls = plan.vehicle(vehicle).vehicle_class
+    if not route.points:
+        return replace(shell, items=(), current_item=0), ()
+    if start is None and route.path_xy is None:
+        raise InternalError(f"the route of {vehicle} has neither a path nor a start")
+    path, kinds = route_path(plan, route, start if start is not None else route.path_xy[0])
+    lonlat = plan.frame.xy_to_lonlat_array(path)
+    items = mission_items(lonlat, kinds, cls, plan.end_action)
+    order = iter(route.points)
+    points = [None] + [int(next(order)) if kind == "detection" else None for kind in kinds]
+    points += [None] * (len(items) - len(points))
+    # home and rally point where it sets out from, as a plan's mission has them at the vehicle's start
+    here = (float(lonlat[0][1]), float(lonlat[0][0]), 0.0)
+    return replace(shell, items=tuple(items), current_item=0, home=here, rally_points=(here,)), tuple(points)
 
 
 def check_policy_result(request: ReplanRequest, result: ReplanResult) -> None:

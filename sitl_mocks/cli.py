@@ -33,26 +33,26 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"sitl-mocks: {message}\n")
 
 
-def _probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 <= value <= 1.0:  # also refuses NaN
-        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
-    return value
+def _number(kind: type, check=lambda v: True, rule: str = ""):
+    """The one number parser of this command line (sitl_mocks stands alone: it shares none with
+    dispatch): an argparse type reading ``kind`` (float or int), finite, that passes ``check``,
+    else "``rule``" in the error."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: {text!r}") from None
+        if not math.isfinite(value):  # NaN passes "< 0"; an endless duration is leaving --duration out
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+        if not check(value):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text}")
+        return value
+    return parse
 
 
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):  # NaN passes "< 0"; an endless duration is leaving --duration out
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
-    return value
+_probability = _number(float, lambda v: 0.0 <= v <= 1.0, "must be between 0 and 1")
+_non_negative = _number(float, lambda v: v >= 0, "must be >= 0")
+_integer = _number(int)
 
 
 def _signing_key(text: str) -> bytes:
@@ -67,7 +67,7 @@ def _signing_key(text: str) -> bytes:
 
 def _mav_type(text: str) -> int:
     if text.isdigit():
-        return int(text)
+        return _integer(text)
     if text in MAV_TYPES:
         return MAV_TYPES[text]
     # Another spelling of a known name is refused, naming the one spelling (as a scenario's vehicle_type).
@@ -90,14 +90,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="sitl-mocks", description="MAVLink mock vehicles on 127.0.0.1")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
     serve = sub.add_parser("serve", help="run N mock vehicles on ports P, P+1, ...")
-    serve.add_argument("--vehicles", type=int, required=True, help="number of vehicles")
-    serve.add_argument("--base-port", type=int, default=14560, help="port of the first vehicle (0: any free ports)")
-    serve.add_argument("--system-id-base", type=int, default=1, help="system id of the first vehicle (default 1)")
+    serve.add_argument("--vehicles", type=_integer, required=True, help="number of vehicles")
+    serve.add_argument("--base-port", type=_integer, default=14560,
+                       help="port of the first vehicle (0: any free ports)")
+    serve.add_argument("--system-id-base", type=_integer, default=1, help="system id of the first vehicle (default 1)")
     serve.add_argument("--flavour", choices=("ardupilot", "px4"), default="ardupilot",
                        help="whose mission protocol the vehicles speak (default ardupilot)")
     serve.add_argument("--mav-type", type=_mav_type, default=12, help="MAV_TYPE number or name (default submarine)")
     serve.add_argument("--loss", type=_probability, default=0.0, help="packet loss in each direction")
-    serve.add_argument("--seed", type=int, default=1,
+    serve.add_argument("--seed", type=_integer, default=1,
                        help="seed of the injected faults (default 1): one seed, the same losses")
     serve.add_argument("--store", metavar="DIR",
                        help="write what each vehicle accepted to DIR/vehicle-SYSTEM_ID.json")

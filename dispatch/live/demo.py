@@ -61,8 +61,9 @@ def parse_flight(kind: str, text: str, mission_s: dict[str, float]) -> tuple[str
 
 def run_flying_demo(scenario_path: str | Path, out_dir: str | Path, *, flights=(), seed: int | None = None,
                     quiet: bool = False, loss: float = 0.0, time_scale: float | None = None,
-                    noise_m: float = 0.0) -> int:
-    """``flights``: (kind, "NAME@WHEN") pairs.  Returns the exit status (0: every point searched)."""
+                    noise_m: float = 0.0, stand_ins: bool = True) -> int:
+    """``flights``: (kind, "NAME@WHEN") pairs; ``stand_ins``: as FleetOperation's.  Returns the exit
+    status (0: every point searched)."""
     from sitl_mocks.schedule import FlightEvent
 
     scenario = load_scenario(scenario_path)
@@ -87,7 +88,8 @@ def run_flying_demo(scenario_path: str | Path, out_dir: str | Path, *, flights=(
             print(f"flying {len(mocks)} mock vehicles at {scale:.0f} times real time ({plans})", file=sys.stderr)
         op = FleetOperation(tmp / PLAN_DIR, fleet, settings=DEMO_SETTINGS, arm=True, log=tmp / LOG_FILE,
                             timeout=1.5, retries=10, adaptive=True, seed=result.seed,
-                            view=None if quiet else LiveView(sys.stderr), plan_label=out / PLAN_DIR)
+                            view=None if quiet else LiveView(sys.stderr), plan_label=out / PLAN_DIR,
+                            stand_ins=stand_ins)
         report = op.run()
         op.write_report(tmp / REPORT_FILE)
     for line in report.lines():

@@ -29,7 +29,7 @@ import numpy as np
 
 from missionplan.mission import Mission, MissionType, wire_items
 from missionplan.replan import (PlannedRoute, ReplanRequest, ReplanResult, Survivor, check_policy_result,
-                                continuation, kept_prefix, replan_remaining)
+                                continuation, kept_prefix, may_search, replan_remaining, stand_in_shell)
 from missionplan.searchplan import SearchPlan, load_search_plan
 
 from ..backend_pymavlink import PymavlinkSession
@@ -45,13 +45,15 @@ from .events import (FleetEvent, ItemReached, MissionSwitched, ReplanFinished, R
 from .ledger import SEARCHING, Ledger, MissionVersion
 from .log import RunLog, RunLogError, read_log
 from .settings import OperationSettings, settings_from_dict
-from .telemetry import (MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE, ProgressWatch, VehicleTelemetry,
-                        ground_distance_m, loss_reason)
+from .telemetry import (MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE, MISSION_STATE_NOT_STARTED, ProgressWatch,
+                        VehicleTelemetry, ground_distance_m, loss_reason)
 
 Policy = Callable[[ReplanRequest], ReplanResult]
 MAX_PRUNES = 3  # re-plans in a row to take out points searched while the last one was being sent
 AWAIT_CURRENT_S = 3.0  # after DO_SET_MISSION_CURRENT, how long MISSION_CURRENT may still show the old item
 METERS_PER_NMI = 1852.0
+STANDS_BY = "idle in the plan: stands by to take over a lost vehicle's points"
+UNREACHABLE = "unreachable"  # how an idle vehicle's reason begins while it cannot be called in
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,7 @@ class VehicleState:
     lon: float | None
     depth_m: float | None
     battery_percent: int | None
+    stand_in: int | None = None  # idle in the plan, called in by this re-plan
 
 
 @dataclass(frozen=True)
@@ -113,6 +116,9 @@ class _Craft:
         self.last_reached: tuple[int, int] | None = None
         self.queue: list = []  # jobs waiting for the one it runs
         self.last_fix_seen = None
+        self.start_asked = False  # this run has armed and started it, or tried
+        self.calling_in: int | None = None  # idle in the plan: the re-plan whose mission is on its way to it
+        self.ready = False  # idle in the plan: heard lately, so a re-plan may call it in
 
 
 class _Replan:
@@ -135,7 +141,10 @@ class FleetOperation:
     from (the vehicles already hold their missions; nothing is uploaded again unless a re-plan
     needs it).  ``boot_wait``: how long a just-booted vehicle may stay not ready, retried: NO_SPACE
     at upload, a MISSION_START refused while armed (ArduSub before it has a position).
-    ``max_seconds``: stop following after this long.
+    ``max_seconds``: stop following after this long.  ``stand_ins``: the vehicles the plan leaves
+    idle are followed too (nothing is uploaded to them at the start), and a re-plan after a loss
+    may call those that are heard in to take a share, from where they are (False: they are left
+    out, as ``dispatch upload`` leaves them).
 
         op = FleetOperation("out/plan", "fleet.toml", arm=True, log="run.jsonl")
         for event in op:          # or: async for event in op.events(); or: report = op.run()
@@ -148,12 +157,13 @@ class FleetOperation:
                  resume: str | Path | None = None, timeout: float = 1.5, retries: int = 5, adaptive: bool = False,
                  heartbeat_timeout: float = 5.0, boot_wait: float = 0.0, max_seconds: float | None = None,
                  seed: int = 0, view=None, clock: Callable[[], float] = time.time,
-                 plan_label: str | Path | None = None):
+                 plan_label: str | Path | None = None, stand_ins: bool = True):
         self.plan_dir = Path(plan_dir)
         # the plan folder as the log and the report name it (the demo runs in a folder renamed at its end)
         self.plan_label = str(plan_label if plan_label is not None else plan_dir)
         self.search: SearchPlan = load_search_plan(self.plan_dir)
-        # a vehicle the plan leaves idle (no points) has no mission: the run leaves it out, and says so
+        # a vehicle the plan leaves idle (no points) has no mission: nothing is uploaded to it at the
+        # start; it stands by to be called in when a vehicle is lost (or, without stand-ins, is left out)
         self.missions: dict[str, Mission]
         self.missions, self.idle = read_plan_dir(self.plan_dir)
         unknown = sorted((set(self.missions) | set(self.idle)) ^ {v.name for v in self.search.vehicles})
@@ -164,7 +174,17 @@ class FleetOperation:
         if not isinstance(fleet, Fleet):
             fleet_toml = read_fleet_toml(fleet)
             fleet = fleet_from_dict(fleet_toml, source=fleet)
-        self.fleet, self.notes = fleet_for_plan(fleet, self.missions, self.idle, plan_source=self.plan_dir)
+        self.fleet, self.notes = fleet_for_plan(fleet, self.missions, self.idle, plan_source=self.plan_dir,
+                                                keep_idle=stand_ins)
+        # the stand-ins, each with the empty mission it starts from (its class's fence, when a
+        # vehicle of its class has a mission)
+        self.standby: dict[str, Mission] = {}
+        for name in self.idle if stand_ins else ():
+            if name in self.fleet.by_name():
+                cls = self.search.vehicle(name).vehicle_class.name
+                sibling = next((m for n, m in self.missions.items()
+                                if self.search.vehicle(n).vehicle_class.name == cls), None)
+                self.standby[name] = stand_in_shell(self.search, name, sibling)
         if settings is None:
             if fleet_toml is None:
                 fleet_toml = read_fleet_toml(self.fleet.source) if self.fleet.source else {}
@@ -181,7 +201,7 @@ class FleetOperation:
         self.seed = seed
         self.view = view
         self.clock = clock
-        self.ledger = Ledger(self.search, self.missions)
+        self.ledger = Ledger(self.search, self.missions, self.standby)
         self._history = read_log(resume) if resume is not None else None
         if self._history is not None:
             first = self._history[0]
@@ -280,9 +300,14 @@ class FleetOperation:
         for name in self.missions:
             if name not in self._crafts and self.ledger.books[name].status != "lost":
                 self._emit(StatusChanged(self.clock(), name, "lost", "not in the fleet file"))
+        for name in self.standby:
+            if not resumed:
+                self._emit(StatusChanged(self.clock(), name, "idle", STANDS_BY))
         for craft in self._crafts.values():
             if resumed and self.ledger.latest(craft.name) is not None:
                 self._sync(craft)
+            elif craft.name in self.standby:
+                continue  # nothing to upload until a re-plan calls it in
             else:
                 sv = self.search.vehicle(craft.name)
                 self._upload(craft, self.missions[craft.name], sv.item_points, 0, None)
@@ -377,6 +402,17 @@ class FleetOperation:
             self._lose(craft, f"upload failed: {reason}", "silence" if self._quiet(craft) else "refused")
             return
         version = self.ledger.books[craft.name].versions[number]
+        if craft.calling_in is not None:
+            # a stand-in holds its first mission: it starts it from the beginning, as a planned vehicle does
+            called, craft.calling_in = craft.calling_in, None
+            points = sum(1 for p in version.item_points if p is not None)
+            self._emit(StatusChanged(self.clock(), craft.name, "waiting",
+                                     f"called in as a stand-in by re-plan {called}: {len(version.mission.items)} "
+                                     f"items, {points} points"))
+            self._switched(craft, version, run, version.offset, False)
+            if self.arm:
+                self._start(craft)
+            return
         if self.arm and not self.ledger.books[craft.name].started:
             # never started (its first start had not come yet, or it came back before it was started):
             # it starts its new mission from the beginning
@@ -392,6 +428,7 @@ class FleetOperation:
         return tel.last_heard is None or time.monotonic() - tel.last_heard > 1.0
 
     def _start(self, craft: _Craft) -> None:
+        craft.start_asked = True
         version = self.ledger.held(craft.name)
         first = version.offset
         last = version.offset + len(version.mission.items) - 1
@@ -479,8 +516,12 @@ class FleetOperation:
                 held = v
                 break
         if held is None:  # not one we sent: read its items, match them to detection points by position
-            base = self.missions[craft.name]
+            base = self.ledger.base[craft.name]
             got = mission_from_wire(wire, [], [], autopilot=base.autopilot, vehicle_type=base.vehicle_type)
+            if not got.items and craft.name in self.standby:  # a stand-in whose first upload failed
+                self._emit(StatusChanged(self.clock(), craft.name, "idle",
+                                         f"heard again, holds no mission; {STANDS_BY}"))
+                return
             mission = replace(base, items=got.items)
             number = self.ledger.next_version(craft.name)
             self._emit(UploadStarted(self.clock(), craft.name, number, tuple(item_row(i) for i in mission.items),
@@ -570,6 +611,9 @@ class FleetOperation:
     def _judge(self, craft: _Craft, now: float) -> None:
         book = self.ledger.books[craft.name]
         tel = craft.tel
+        if book.status == "idle":
+            self._watch_standby(craft, now)
+            return
         if book.status == "lost":
             if self._came_back(craft) and craft.job is None:
                 self._emit(StatusChanged(self.clock(), craft.name, "back", "heard again"))
@@ -598,6 +642,16 @@ class FleetOperation:
         if book.status == "waiting" and tel.mission_state == MISSION_STATE_ACTIVE and in_mode:
             self._emit(StatusChanged(self.clock(), craft.name, "running", "mission under way"))
             craft.progress.reset(now)
+        elif (self.arm and book.status == "waiting" and not book.started and not craft.start_asked
+              and craft.job is None and not craft.queue and book.held is not None
+              and (self._disarmed(craft) or tel.mission_state == MISSION_STATE_NOT_STARTED)):
+            # resumed after a run that stopped between this vehicle's upload and its start (a
+            # stand-in just called in, say); one started by hand meanwhile goes on as it is
+            self._start(craft)
+        elif (book.status == "waiting" and book.started and craft.job is None and craft.uploading is None
+              and book.reached and self._finished(craft)):
+            # a short mission (a stand-in's, one point away) may end before a turn saw it under way
+            self._emit(StatusChanged(self.clock(), craft.name, "complete", "its mission is done"))
         elif book.status == "running" and craft.job is None and craft.uploading is None:
             self._skip_searched(craft)
             if self._finished(craft):
@@ -655,6 +709,33 @@ class FleetOperation:
         if latlon is not None:
             craft.progress.approach(now, (version.number, index), ground_distance_m((fix.lat, fix.lon), latlon))
 
+    def _ready(self, craft: _Craft, now: float) -> str | None:
+        """None if an idle vehicle may be called in (its link is open and it was heard within
+        ``silence_s``), else why not ("" while it may still be heard for the first time)."""
+        if craft.vehicle.link_error:
+            return f"{UNREACHABLE}: {craft.vehicle.link_error}"
+        heard = craft.tel.last_heard
+        if heard is not None and now - heard <= self.settings.silence_s:
+            return None
+        if heard is None and now - self._t0 <= self.settings.silence_s:
+            return ""
+        return f"{UNREACHABLE}: not heard for {self.settings.silence_s:g} s (silence_s); it cannot stand in"
+
+    def _watch_standby(self, craft: _Craft, now: float) -> None:
+        """An idle vehicle's reachability, reported when it changes (never an error for the run).
+        One heard after a re-plan passed it by (points left that no vehicle has ahead, or may
+        search) brings on another."""
+        why = self._ready(craft, now)
+        reason = self.ledger.books[craft.name].reason
+        if why and not reason.startswith(UNREACHABLE):
+            self._emit(StatusChanged(self.clock(), craft.name, "idle", why))
+        elif why is None and reason.startswith(UNREACHABLE):
+            self._emit(StatusChanged(self.clock(), craft.name, "idle", f"heard again; {STANDS_BY}"))
+        if why is None and not craft.ready and self._replans and self.ledger.orphaned():
+            self._unassignable = set()  # it may search what no vehicle could
+            self._want_replan(f"{craft.name}, idle in the plan, is heard: it may stand in")
+        craft.ready = why is None
+
     def _came_back(self, craft: _Craft) -> bool:
         tel = craft.tel
         if craft.loss_kind in (None, "refused") or tel.last_heard is None or tel.last_heard <= craft.lost_mono:
@@ -681,6 +762,7 @@ class FleetOperation:
             craft.job, craft.uploading, craft.queue = None, None, []
         if self._replan is not None:
             self._replan.pending.discard(craft.name)
+        craft.calling_in = None
         craft.loss_kind, craft.lost_mono = kind, time.monotonic()
         fix = craft.tel.fix
         self._emit(StatusChanged(self.clock(), craft.name, "lost", reason, fix.lat if fix else None,
@@ -729,9 +811,7 @@ class FleetOperation:
         keep = kept_prefix(version.mission, heading) - 1
         cls = self.search.vehicle(craft.name).vehicle_class
         frame = self.search.frame
-        here = None
-        if tel.fix is not None:
-            here = tuple(float(c) for c in frame.lonlat_to_xy_array(np.array([[tel.fix.lon, tel.fix.lat]]))[0])
+        here = self._here(craft)
         point = version.point_at(keep)
         reached = book.cursor > keep
         item = version.mission.items[keep]
@@ -752,10 +832,42 @@ class FleetOperation:
         if here is not None and book.last_position is not None:
             last = frame.lonlat_to_xy_array(np.array([[book.last_position[1], book.last_position[0]]]))[0]
             travelled += math.dist(here, last)
+        return keep, Survivor(craft.name, cls.name, start, lead, self._endurance_left(craft, travelled, lead)), point
+
+    def _here(self, craft: _Craft) -> tuple[float, float] | None:
+        """Its last position fix in the plan's local frame (nmi), if it sent one."""
+        fix = craft.tel.fix
+        if fix is None:
+            return None
+        return tuple(float(c) for c in self.search.frame.lonlat_to_xy_array(np.array([[fix.lon, fix.lat]]))[0])
+
+    def _endurance_left(self, craft: _Craft, travelled: float, lead: float) -> float:
+        """The class's endurance less what it travelled and must still travel, and no more than its battery says."""
+        cls = self.search.vehicle(craft.name).vehicle_class
         endurance = cls.endurance_nmi - travelled - lead
-        if tel.battery_percent is not None and math.isfinite(cls.endurance_nmi):
-            endurance = min(endurance, tel.battery_percent / 100.0 * cls.endurance_nmi - lead)
-        return keep, Survivor(craft.name, cls.name, start, lead, max(0.0, endurance)), point
+        if craft.tel.battery_percent is not None and math.isfinite(cls.endurance_nmi):
+            endurance = min(endurance, craft.tel.battery_percent / 100.0 * cls.endurance_nmi - lead)
+        return max(0.0, endurance)
+
+    def _stand_ins(self, survivors: list[Survivor], now: float) -> list[Survivor]:
+        """The idle vehicles a re-plan may call in: heard lately, free, and of a class that may
+        search points no searching vehicle has ahead (the lost ones'), by the rule the re-plan
+        applies to survivors (:func:`missionplan.replan.may_search`); each from where it is."""
+        orphans = self.ledger.orphaned()
+        if not orphans:
+            return []
+        out = []
+        for craft in self._crafts.values():
+            if (self.ledger.books[craft.name].status != "idle" or craft.job is not None or craft.queue
+                    or self._ready(craft, now) is not None):
+                continue
+            here = self._here(craft)
+            start = here if here is not None else self.search.vehicle(craft.name).start
+            out.append(Survivor(craft.name, self.search.vehicle(craft.name).vehicle_class.name, start, 0.0,
+                                self._endurance_left(craft, 0.0, 0.0)))
+        may = may_search(self.search, list(survivors) + out, orphans)
+        wanted = {self.search.value_class[p] for p in orphans}
+        return [s for s in out if may[s.name] & wanted]
 
     def _drive_replan(self, now: float) -> None:
         run = self._replan
@@ -776,15 +888,20 @@ class FleetOperation:
         if self._busy_uploading() or any(c.job == "sync" for c in self._crafts.values()):
             return
         survivors = self._survivors()
-        if not survivors:
+        standings = self._standings(survivors)
+        stand_ins = self._stand_ins([s for _, s, _ in standings.values()], now) if self.standby else []
+        if not survivors and not stand_ins:
             self._replan_reason = None
             return
         committed, taken, people = {}, set(), []
-        for name, (keep, survivor, point) in self._standings(survivors).items():
+        for name, (keep, survivor, point) in standings.items():
             committed[name] = keep
             people.append(survivor)
             if point is not None:
                 taken.add(point)
+        for s in stand_ins:
+            committed[s.name] = -1  # it holds nothing
+            people.append(s)
         remaining = tuple(p for p in self.ledger.unsearched() if p not in taken)
         reason, self._replan_reason = self._replan_reason, None
         if not remaining and not any(self.ledger.future_points(c.name, committed[c.name] + 1) for c in survivors):
@@ -792,7 +909,8 @@ class FleetOperation:
         self._replans += 1
         request = ReplanRequest(self.search, tuple(people), remaining, self.ledger.owners([c.name for c in survivors]),
                                 reason, self.seed + self._replans)
-        self._emit(ReplanStarted(self.clock(), self._replans, reason, tuple(p.name for p in people), len(remaining)))
+        self._emit(ReplanStarted(self.clock(), self._replans, reason, tuple(p.name for p in people), len(remaining),
+                                 tuple(s.name for s in stand_ins)))
         self._replan = _Replan(self._replans, request, committed, self._executor.submit(self.policy, request))
 
     def _busy_uploading(self) -> bool:
@@ -828,6 +946,8 @@ class FleetOperation:
         going = []
         for r in result.routes:
             book = self.ledger.books.get(r.vehicle)
+            if book is not None and book.status == "idle":
+                continue  # a stand-in: called in below, if it has points
             if r.vehicle not in self._crafts or book is None or not (book.status in SEARCHING or book.status == "back"):
                 self._want_replan(f"{r.vehicle} is no longer searching")
                 continue
@@ -835,6 +955,9 @@ class FleetOperation:
         fresh = self._standings(going)
         taken = {point: name for name, (_, _, point) in fresh.items() if point is not None}
         for r in result.routes:
+            if self.ledger.books[r.vehicle].status == "idle":
+                self._call_in(run, r, survivors[r.vehicle], taken)
+                continue
             if r.vehicle not in fresh:
                 continue
             craft = self._crafts[r.vehicle]
@@ -864,6 +987,23 @@ class FleetOperation:
                 continue
             run.pending.add(r.vehicle)
             self._upload(craft, mission, item_points, keep, run.number)
+
+    def _call_in(self, run: _Replan, r: PlannedRoute, survivor: Survivor, taken: dict) -> None:
+        """Sends a stand-in its share (if it has one and is still heard): its first mission, from
+        where it was when the re-plan began (it has not moved since: it holds nothing)."""
+        points = tuple(p for p in r.points if p not in self.ledger.searched and p not in taken)
+        if not points:
+            return
+        craft = self._crafts[r.vehicle]
+        if self._ready(craft, time.monotonic()) is not None:
+            self._want_replan(f"{r.vehicle}, called in as a stand-in, is no longer heard")
+            return
+        route = r if points == tuple(r.points) else PlannedRoute(r.vehicle, points)
+        mission, item_points = continuation(self.search, r.vehicle, self.standby[r.vehicle], (), 0, route,
+                                            survivor.start)
+        craft.calling_in = run.number
+        run.pending.add(r.vehicle)
+        self._upload(craft, mission, item_points, 0, run.number)
 
     def _check_revisits(self) -> None:
         """After a re-plan: a point searched while it was being sent may still lie ahead of a vehicle."""
@@ -919,8 +1059,7 @@ class FleetOperation:
     def state(self) -> FleetState:
         now = time.monotonic()
         vehicles = []
-        for name in self.missions:
-            book = self.ledger.books[name]
+        for name, book in self.ledger.books.items():
             craft = self._crafts.get(name)
             version = self.ledger.held(name)
             left_nmi, left_h, eta = self._left(name, craft)
@@ -931,7 +1070,7 @@ class FleetOperation:
                 sum(1 for v in self.ledger.searched.values() if v == name), len(self.ledger.future_points(name)),
                 left_nmi, left_h, eta, (now - tel.last_heard) if tel and tel.last_heard else None,
                 fix.lat if fix else None, fix.lon if fix else None, fix.depth_m if fix else None,
-                tel.battery_percent if tel else None))
+                tel.battery_percent if tel else None, self.ledger.called_in(name)))
         return FleetState(self.clock(), now - self._t0 if self._t0 else 0.0, self.search.n_points,
                           len(self.ledger.searched), tuple(vehicles), self._replans, self._replan is not None)
 
@@ -956,6 +1095,10 @@ class FleetOperation:
             pace = speed / (cls.speed_kn * METERS_PER_NMI / 3600.0)  # mission seconds per wall second
             eta = left_h * 3600.0 / pace
         return left_nmi, left_h, eta
+
+    def strangers(self) -> dict[str, int]:
+        """Per vehicle, the datagrams its ``udpout:`` link ignored (from addresses other than the vehicle's)."""
+        return {name: craft.vehicle.strangers for name, craft in self._crafts.items()}
 
     def report(self):
         """The :class:`~dispatch.live.report.OperationReport` of the run so far."""

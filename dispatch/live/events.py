@@ -98,7 +98,7 @@ class ItemReached(FleetEvent):
 
 @dataclass(frozen=True)
 class StatusChanged(FleetEvent):
-    """waiting, running, complete, lost, back."""
+    """waiting, running, complete, lost, back, idle."""
 
     kind: ClassVar[str] = "status"
     vehicle: str = ""
@@ -113,8 +113,9 @@ class ReplanStarted(FleetEvent):
     kind: ClassVar[str] = "replan_started"
     replan: int = 0
     reason: str = ""
-    survivors: tuple[str, ...] = ()
+    survivors: tuple[str, ...] = ()  # the stand-ins among them too
     remaining: int = 0
+    stand_ins: tuple[str, ...] = ()  # vehicles idle in the plan, asked to take a share
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,9 @@ from .events import (FleetEvent, ItemReached, MissionSwitched, ReplanFinished, R
 
 # A vehicle's status: pending (not uploaded yet), waiting (holds its mission, not started), running,
 # complete (its mission is done), lost (silent, stalled, failed or out of its mission mode), back
-# (heard again after being lost, not yet re-planned).
-STATUSES = ("pending", "waiting", "running", "complete", "lost", "back")
+# (heard again after being lost, not yet re-planned), idle (the plan left it without points: it
+# stands by until a re-plan calls it in as a stand-in for a lost vehicle).
+STATUSES = ("pending", "waiting", "running", "complete", "lost", "back", "idle")
 SEARCHING = frozenset({"waiting", "running", "complete"})
 
 
@@ -75,10 +76,14 @@ class VehicleBook:
 
 
 class Ledger:
-    def __init__(self, search: SearchPlan, missions: dict[str, Mission]):
+    def __init__(self, search: SearchPlan, missions: dict[str, Mission], standby: dict[str, Mission] | None = None):
+        """``missions``: the plan's, by vehicle; ``standby``: the vehicles it leaves idle, each with
+        the empty mission it starts from (:func:`missionplan.replan.stand_in_shell`)."""
         self.search = search
-        self.base = dict(missions)
+        self.base = dict(missions) | dict(standby or {})
+        self.standby = frozenset(standby or ())
         self.books = {name: VehicleBook(name) for name in missions}
+        self.books.update((name, VehicleBook(name, status="idle")) for name in standby or {})
         self.searched: dict[int, str] = {}  # point -> vehicle
         self.searched_at: dict[int, float] = {}
         self.replans: list[dict] = []
@@ -103,7 +108,7 @@ class Ledger:
                 book.versions[e.version] = replace(v, state="verified" if e.ok else "failed")
             if e.ok:
                 book.held, book.uncertain = e.version, False
-                if book.status == "pending":
+                if book.status in ("pending", "idle"):
                     book.status = "waiting"
             else:
                 book.uncertain = True
@@ -137,7 +142,7 @@ class Ledger:
                 book.cursor = index if e.set_current else max(book.cursor, index)
         elif isinstance(e, ReplanStarted):
             self.replans.append({"replan": e.replan, "t": e.t, "reason": e.reason, "survivors": list(e.survivors),
-                                 "remaining": e.remaining, "finished": None})
+                                 "stand_ins": list(e.stand_ins), "remaining": e.remaining, "finished": None})
         elif isinstance(e, ReplanFinished):
             for r in self.replans:
                 if r["replan"] == e.replan:
@@ -155,6 +160,14 @@ class Ledger:
     def next_version(self, name: str) -> int:
         versions = self.books[name].versions
         return max(versions) + 1 if versions else 1
+
+    def called_in(self, name: str) -> int | None:
+        """The re-plan that called a vehicle idle in the plan in as a stand-in (None: not called in,
+        or not idle in the plan)."""
+        versions = self.books[name].versions
+        if name not in self.standby or not versions:
+            return None
+        return versions[min(versions)].replan
 
     def future_points(self, name: str, from_index: int | None = None) -> list[int]:
         """The unsearched detection points of the mission it holds, from ``from_index`` on (its cursor)."""

@@ -16,6 +16,8 @@ import numpy as np
 
 from missionplan.atomic import write_text_atomic
 
+from ..report import strangers_note
+
 
 @dataclass(frozen=True)
 class VehicleOutcome:
@@ -27,6 +29,7 @@ class VehicleOutcome:
     travelled_nmi: float
     missions: int  # versions sent (the plan's included)
     lost_at: tuple | None  # (unix time, lat, lon)
+    strangers: int = 0  # datagrams its udpout: link ignored, from addresses other than the vehicle's
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,9 @@ class OperationReport:
     vehicles: tuple[VehicleOutcome, ...]
     replans: tuple[dict, ...]
     uncovered_geojson: dict | None = None
+    # the vehicles idle in the plan that the run followed: which re-plan called each in (None: not
+    # called in), the items and points of the mission it was sent then, and where it ended
+    stand_ins: tuple[dict, ...] = ()
 
     @property
     def seconds(self) -> float:
@@ -73,9 +79,15 @@ class OperationReport:
         for v in self.vehicles:
             out.append(f"  {v.name}: {v.status}{' (' + v.reason + ')' if v.reason and v.status == 'lost' else ''}, "
                        f"{len(v.points_searched)} points, {v.items_reached} items reached, "
-                       f"{v.travelled_nmi:.1f} nmi, {v.missions} mission(s)")
+                       f"{v.travelled_nmi:.1f} nmi, {v.missions} mission(s){strangers_note(v.strangers)}")
         for r in self.replans:
             out.append(f"  re-plan {r['replan']}: {r['reason']}: {r.get('summary', '')}")
+        for s in self.stand_ins:
+            if s["called_in_by_replan"] is None:
+                out.append(f"  {s['vehicle']} (idle in the plan): not called in; {s['reason']}")
+            else:
+                out.append(f"  {s['vehicle']} (idle in the plan): called in as a stand-in by re-plan "
+                           f"{s['called_in_by_replan']} with {s['items']} items ({s['points']} points); {s['status']}")
         if self.uncovered_nmi2 > 0:
             out.append(f"  {self.uncovered_nmi2:.1f} nmi^2 of water covered only by unsearched points")
         return out
@@ -88,11 +100,13 @@ def build_report(op) -> OperationReport:
     others = [p for p in range(search.n_points) if p not in left]
     uncovered = search.water_only_in(unsearched, others) if unsearched else None
     vehicles = []
+    strangers = op.strangers()
     for name, book in ledger.books.items():
         vehicles.append(VehicleOutcome(name, book.status, book.reason,
                                        tuple(sorted(p for p, v in ledger.searched.items() if v == name)),
                                        book.reached, round(book.odometer_nmi, 3), len(book.versions),
-                                       tuple(book.lost_at) if book.lost_at else None))
+                                       tuple(book.lost_at) if book.lost_at else None,
+                                       strangers.get(name, 0)))
     replans = []
     for r in ledger.replans:
         fin = r["finished"]
@@ -106,6 +120,14 @@ def build_report(op) -> OperationReport:
                                 f"longest remaining {fin.longest_h:.1f} h, {fin.seconds:.2f} s"
                                 if fin.ok else f"failed: {fin.reason}")
         replans.append(entry)
+    stand_ins = []
+    for name in sorted(ledger.standby):
+        book, replan = ledger.books[name], ledger.called_in(name)
+        first = book.versions[min(book.versions)] if replan is not None else None
+        stand_ins.append({"vehicle": name, "called_in_by_replan": replan,
+                          "items": len(first.mission.items) if first else 0,
+                          "points": sum(1 for p in first.item_points if p is not None) if first else 0,
+                          "status": book.status, "reason": book.reason})
     geo = None
     if uncovered is not None and not uncovered.is_empty:
         import shapely
@@ -120,7 +142,7 @@ def build_report(op) -> OperationReport:
         points=search.n_points, searched=len(ledger.searched),
         water_fraction=round(search.covered_fraction(ledger.searched), 6), unsearched=unsearched,
         uncovered_nmi2=round(float(uncovered.area), 3) if uncovered is not None else 0.0,
-        vehicles=tuple(vehicles), replans=tuple(replans), uncovered_geojson=geo)
+        vehicles=tuple(vehicles), replans=tuple(replans), uncovered_geojson=geo, stand_ins=tuple(stand_ins))
 
 
 def flown_scene(report: OperationReport, search, books):

@@ -3,6 +3,8 @@
     coverage 41/96 points (42.7%) · re-plans 1 · 0:03:12
     uuv1   running  items 12/40  points 10 done, 13 ahead  left 62.1 nmi 17.0 h  eta 0:00:09  heard 0.1 s  19.5123, 114.5321
     uuv2   lost     silent for 2.1 s (silence_s 2)
+    uuv5   waiting  items 0/9  points 0 done, 4 ahead  left 21.3 nmi 6.2 h  eta -  heard 0.2 s  stand-in (re-plan 1)
+    uuv6   idle     idle in the plan: stands by to take over a lost vehicle's points  heard 0.3 s
 
 On a terminal the block is rewritten in place (at most twice a second); anywhere else (a log
 file, a pipe) it is printed whole every ``plain_every_s`` and whenever a vehicle's status changes.
@@ -33,6 +35,10 @@ def render(state) -> list[str]:
             continue
         where = f"  {v.lat:.5f}, {v.lon:.5f}" if v.lat is not None else ""
         heard = f"  heard {v.heard_s:.1f} s" if v.heard_s is not None else "  not heard yet"
+        if v.status == "idle":  # a stand-in not called in (yet): whether it could be
+            lines.append(f"{head} {v.reason}{heard}")
+            continue
+        where += f"  stand-in (re-plan {v.stand_in})" if v.stand_in is not None else ""
         battery = f"  battery {v.battery_percent}%" if v.battery_percent is not None else ""
         lines.append(f"{head} items {v.items_reached}/{v.items_total}  points {v.points_searched} done, "
                      f"{v.points_ahead} ahead  left {v.left_nmi:.1f} nmi {v.left_h:.1f} h  eta {_clock(v.eta_s)}"

@@ -534,3 +534,31 @@ def test_read_back_ignores_a_vehicle_with_the_same_sysid_sending_to_our_port():
                     [(i["seq"], i["command"], i["x"], i["y"]) for i in held]
         finally:
             hub.close()
+
+
+def test_datagrams_from_other_addresses_are_counted_in_the_result_line():
+    """On udpout only the vehicle's address is the vehicle: what else reaches our port is ignored,
+    and the result line says how much (sent here from a socket of the test's own, counted here)."""
+    rng = np.random.default_rng(43)
+    sprayed = []
+    with MockVehicle(system_id=3, seed=3) as mock, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as spray:
+        spray.bind(("127.0.0.1", 0))
+
+        def progress(_name, phase, done, _total):
+            if phase == "mission upload" and done == 1 and not sprayed:
+                ours, = mock._link.peers  # the ground station's port, as the vehicle heard it
+                for k in range(12):
+                    spray.sendto(b"not from the vehicle %d" % k, ours)
+                    sprayed.append(k)
+
+        report = upload_fleet({"uuv3": make_mission(60, rng)}, Fleet((VehicleLink("uuv3", mock.connection, 3),)),
+                              progress=progress, **FAST)
+    r = report.vehicles[0]
+    assert r.ok and len(sprayed) == 12, r.line()
+    assert r.strangers == 12 and r.line().endswith("; 12 datagrams from other addresses ignored")
+    assert report.to_dict()["vehicles"][0]["strangers"] == 12
+    # none: nothing said
+    with MockVehicle(system_id=4, seed=4) as mock:
+        quiet = upload_fleet({"uuv4": make_mission(20, rng)}, Fleet((VehicleLink("uuv4", mock.connection, 4),)),
+                             **FAST).vehicles[0]
+    assert quiet.ok and quiet.strangers == 0 and "other addresses" not in quiet.line()

@@ -108,12 +108,18 @@ def test_upload_skips_the_idle_vehicle_with_a_note(idle_plan, capsys):
     assert all(f"dispatch: note: {n} is idle in the plan" in err for n in idle)
 
 
-def test_run_leaves_the_idle_vehicle_out_with_a_note(idle_plan):
+def test_run_leaves_the_idle_vehicle_out_with_a_note_without_stand_ins(idle_plan):
     out, _table = idle_plan
     idle = _idle_names(out)
     names = [v["name"] for v in json.loads((out / "summary.json").read_text())["vehicles"]]
     fleet = Fleet(tuple(VehicleLink(n, f"udpout:127.0.0.1:{NOWHERE + k}", k + 1) for k, n in enumerate(names)))
-    op = FleetOperation(out, fleet)  # not opened: nothing is sent
+    op = FleetOperation(out, fleet, stand_ins=False)  # not opened: nothing is sent
     assert sorted(v.name for v in op.fleet.vehicles) == sorted(set(names) - set(idle))
     assert sorted(op.missions) == sorted(set(names) - set(idle))
     assert all(any(n in note for note in op.notes) for n in idle)
+    # by default it is followed as a stand-in (test_stand_ins.py), holding no mission of the plan's
+    op = FleetOperation(out, fleet)
+    assert sorted(v.name for v in op.fleet.vehicles) == sorted(names)
+    assert sorted(op.missions) == sorted(set(names) - set(idle)) and sorted(op.standby) == sorted(idle)
+    assert all(not op.standby[n].items for n in idle)
+    assert all(any(n in note and "stands by" in note for note in op.notes) for n in idle)

@@ -83,6 +83,16 @@ def test_the_view_draws_one_line_a_vehicle_in_place_on_a_terminal():
     assert text.count("\x1b[3F") == 1 and text.count("coverage") == 2  # the second drawing over the first
 
 
+def test_the_view_shows_idle_vehicles_and_the_stand_ins_called_in():
+    idle = VehicleState("uuv5", "idle", "unreachable: not heard for 30 s (silence_s); it cannot stand in", None, 0,
+                        0, 0, 0, 0.0, 0.0, None, None, None, None, None, None)
+    called = VehicleState("uuv6", "running", "", 1, 1, 9, 0, 4, 12.0, 3.5, None, 0.2, 19.5, 114.5, 30.0, None,
+                          stand_in=2)
+    lines = render(FleetState(0.0, 5.0, 40, 3, (idle, called), 2, False))
+    assert lines[1] == "uuv5  idle     unreachable: not heard for 30 s (silence_s); it cannot stand in  not heard yet"
+    assert lines[2].startswith("uuv6  running  items 1/9") and lines[2].endswith("  stand-in (re-plan 2)")
+
+
 @pytest.mark.parametrize("when, seconds", [("40h", 40 * 3600.0), ("90m", 5400.0), ("30s", 30.0), ("3600", 3600.0),
                                            (" 1.5H ", 5400.0), ("25%", 1800.0)])
 def test_the_demo_reads_a_time_as_the_mocks_do(when, seconds):
@@ -110,3 +120,17 @@ def test_a_misspelled_operations_key_is_named_as_the_fleet_files_are(tmp_path):
         load_operation_settings(fleet)
     assert str(info.value) == (f"{fleet}: operations.silence: unknown key (did you mean silence_s? allowed: "
                                "failure_states, mode_s, replan, silence_s, stall_distance_m, stall_s)")
+
+
+def test_the_run_report_says_how_many_datagrams_a_link_ignored():
+    from dispatch.live.report import OperationReport, VehicleOutcome
+
+    def outcome(name, strangers):
+        return VehicleOutcome(name, "complete", "", (1, 2), 4, 10.0, 1, None, strangers)
+
+    report = OperationReport("s", "out", 0.0, 1.0, True, "done", 2, 2, 1.0, (), 0.0,
+                             (outcome("uuv1", 7), outcome("uuv2", 0)), ())
+    lines = report.lines()
+    assert lines[1].endswith("1 mission(s); 7 datagrams from other addresses ignored")
+    assert lines[2].endswith("1 mission(s)")
+    assert [v["strangers"] for v in report.to_dict()["vehicles"]] == [7, 0]

@@ -202,3 +202,40 @@ def test_a_route_without_a_path_gets_the_path_the_router_flies(planned):
         assert [k for k in kinds if k == "detection"] == ["detection"] * len(r.points)
         detours += kinds.count("detour")
     assert detours > 0  # the case is worth something only if some leg goes round an island
+
+
+def test_a_vehicle_holding_nothing_gets_the_mission_a_plan_would_give_it(planned):
+    """A stand-in (idle in the plan) holds no items: its first mission is the one build_mission
+    writes for a vehicle of its class starting where it is, with a planned sibling's fence."""
+    from missionplan.missions import build_mission
+    from missionplan.replan import first_mission, stand_in_shell
+
+    scenario, result, folder = planned["irregular"]
+    sp = load_search_plan(folder)
+    sibling = result.vehicle("uuv4").mission
+    shell = stand_in_shell(sp, "uuv3", sibling)
+    assert shell.items == () and kept_prefix(shell, 0) == 0
+    assert (shell.fence_polygons, shell.fence_circles) == (sibling.fence_polygons, sibling.fence_circles)
+    here = tuple(float(c) for c in result.layout.points[sp.vehicle("uuv4").points[3]] + (0.4, -0.3))
+    route = PlannedRoute("uuv3", tuple(sp.vehicle("uuv4").points[4:9]))
+    mission, points = continuation(sp, "uuv3", shell, (), 0, route, here)
+    path, kinds = route_path(sp, route, here)
+    vehicle = replace(scenario.vehicle("uuv3"), start=tuple(path[0]))
+    expected = build_mission(scenario, vehicle, path, kinds, fence=(sibling.fence_polygons, sibling.fence_circles))
+
+    def rows(m):
+        return [(int(it.command), int(it.frame), it.param1, it.param2, it.param3, it.x, it.y, it.z) for it in m.items]
+
+    assert rows(mission) == rows(expected) and mission.current_item == 0
+    assert (mission.home, mission.rally_points, mission.autopilot) == (expected.home, expected.rally_points,
+                                                                       expected.autopilot)
+    assert math.dist(path[0], here) < 1e-9  # it sets out from where it is (in open water here)
+    # the item -> point map: the route's points, in order, at their items' positions
+    assert [p for p in points if p is not None] == list(route.points) and len(points) == len(mission.items)
+    for it, p in zip(mission.items, points):
+        if p is not None:
+            lat, lon = scenario.frame.to_latlon(*result.layout.points[p])
+            assert abs(it.x - float(lat)) < 1e-9 and abs(it.y - float(lon)) < 1e-9
+    # without a sibling of its class: the sea area and the obstacles as they are
+    bare = stand_in_shell(sp, "uuv3")
+    assert len(bare.fence_polygons) == 1 + len(sp.obstacles) and bare.fence_polygons[0].inclusion
