@@ -22,7 +22,7 @@ from missionplan.searchplan import load_search_plan
 from sitl_mocks.schedule import FlightEvent
 
 from test_dispatch_fleet import BAD_FLEET_FILES
-from live_helpers import FAST, LINK, flying_fleet, plan_small, quick_policy, read_flights, small_scenario, visits, \
+from live_helpers import FAST, LINK, SCALE, flying_fleet, plan_small, quick_policy, read_flights, small_scenario, visits, \
     water_covered
 
 
@@ -217,7 +217,9 @@ def test_ctrl_c_stops_following_and_leaves_the_vehicles_flying(plan_dir, tmp_pat
     import _thread
 
     log = tmp_path / "run.jsonl"
-    with flying_fleet(plan_dir, tmp_path / "record") as (mocks, fleet):
+    # an eighth of the usual pace (a 25-hour mission in about 9 s): at the usual 1.1 s a loaded machine
+    # (CI at load 5) let the whole search end before the Ctrl-C landed, and the run exited 0
+    with flying_fleet(plan_dir, tmp_path / "record", scale=SCALE / 8) as (mocks, fleet):
         fleet_file = write_fleet(tmp_path / "fleet.toml", fleet)
         interrupted = threading.Event()
 
