@@ -84,6 +84,12 @@ WALK_CHUNK_MAX = 100_000
 LONG_ROUTES = 20
 SPEND_DEVIATION = 0.005
 RUIN_FOCUS = 0.5
+# There (long routes, not a small problem) the walk also goes on to the deadline, back to its best
+# after `patience` kicks without a new one, instead of leaving the rest of the time to fresh starts
+# (at 2000 x 16 given 135 s, fresh starts after the first minute never beat the walk's best), and
+# its threshold falls linearly from SPEND_DEVIATION_START to 0 as the time runs out: wide early,
+# a descent at the end (benchmarks/routing_scale.py --curve; at 10 s about as before).
+SPEND_DEVIATION_START = 2 * SPEND_DEVIATION
 MAX_KICKS = 10**9
 MAX_ROUNDS = 10**6  # fresh starts within one time limit; the bound only keeps the loop finite
 STOPPED_TIME_LIMIT, STOPPED_INTERRUPTED = "time limit", "interrupted"
@@ -307,23 +313,31 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     """The walk of :func:`_iterated_local_search` until ``deadline`` or ``patience`` kicks without
     a new best, in the compiled walk (:func:`S.walk`): chunks of kicks sized to take about
     WALK_CHUNK_S each at the pace measured, with the clock read between chunks.  On a small
-    problem (see SMALL_POINTS) half the double bridges kick a random route."""
+    problem (see SMALL_POINTS) half the double bridges kick a random route.  Where routes are long
+    (see SPEND_DEVIATION_START) it goes on to the deadline, its threshold falling as the time runs out."""
     spread = _few(D.shape[0], Ds.shape[0])
     cur_seq, cur_spl = seq.copy(), spl.copy()
     best_seq, best_spl = seq.copy(), spl.copy()
     counters = np.zeros(2, dtype=np.int64)
     long_routes = D.shape[0] >= LONG_ROUTES * Ds.shape[0]
     deviation, focus = (SPEND_DEVIATION, RUIN_FOCUS) if long_routes else (ILS_DEVIATION, 0.0)
+    to_end = long_routes and not spread and deadline is not None  # see SPEND_DEVIATION_START
     chunk, done = 4, 0
     last = stop.now()
+    span = max(1e-9, deadline - last) if to_end else 1.0
     while not stop.due(deadline, last):
         if on_kick is not None:
             on_kick(done, MAX_KICKS)
+        if to_end:
+            deviation = SPEND_DEVIATION_START * max(0.0, deadline - last) / span
         best = float(S.walk(cur_seq, cur_spl, best_seq, best_spl, best, D, Ds, nbr, inv, dwell, endur, closed,
                             empty_ok, chunk, patience, RUIN_SIZE, deviation, focus, spread, state, counters))
         done += int(counters[1])
         if counters[0] >= patience:
-            break
+            if not to_end:
+                break
+            counters[0] = 0
+            cur_seq[:], cur_spl[:] = best_seq, best_spl
         now = stop.now()
         per_kick = max(now - last, 1e-9) / max(1, int(counters[1]))
         left = max(0.0, (deadline - now) if deadline is not None else WALK_CHUNK_S)
