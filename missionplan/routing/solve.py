@@ -87,9 +87,12 @@ RUIN_FOCUS = 0.5
 # There (long routes, not a small problem) the walk also goes on to the deadline, back to its best
 # after `patience` kicks without a new one, instead of leaving the rest of the time to fresh starts
 # (at 2000 x 16 given 135 s, fresh starts after the first minute never beat the walk's best), and
-# its threshold falls linearly from SPEND_DEVIATION_START to 0 as the time runs out: wide early,
-# a descent at the end (benchmarks/routing_scale.py --curve; at 10 s about as before).
-SPEND_DEVIATION_START = 2 * SPEND_DEVIATION
+# its threshold falls linearly to 0 as the time runs out: wide early, a descent at the end.  It
+# starts at SPEND_DEVIATION, or up to twice that where the walk has time (at the pace so far) for
+# more than WIDE_KICKS kicks a point (twice from 2 * WIDE_KICKS on): at 2000 x 16, from 1% did better
+# given 135 s (10-14 kicks a point on a loaded machine), from 0.5% given 10 s (1.4-4)
+# (benchmarks/routing_scale.py --curve, --ours-only).
+WIDE_KICKS = 5
 MAX_KICKS = 10**9
 MAX_ROUNDS = 10**6  # fresh starts within one time limit; the bound only keeps the loop finite
 STOPPED_TIME_LIMIT, STOPPED_INTERRUPTED = "time limit", "interrupted"
@@ -314,22 +317,25 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     a new best, in the compiled walk (:func:`S.walk`): chunks of kicks sized to take about
     WALK_CHUNK_S each at the pace measured, with the clock read between chunks.  On a small
     problem (see SMALL_POINTS) half the double bridges kick a random route.  Where routes are long
-    (see SPEND_DEVIATION_START) it goes on to the deadline, its threshold falling as the time runs out."""
+    (see WIDE_KICKS) it goes on to the deadline, its threshold falling as the time runs out."""
     spread = _few(D.shape[0], Ds.shape[0])
     cur_seq, cur_spl = seq.copy(), spl.copy()
     best_seq, best_spl = seq.copy(), spl.copy()
     counters = np.zeros(2, dtype=np.int64)
     long_routes = D.shape[0] >= LONG_ROUTES * Ds.shape[0]
     deviation, focus = (SPEND_DEVIATION, RUIN_FOCUS) if long_routes else (ILS_DEVIATION, 0.0)
-    to_end = long_routes and not spread and deadline is not None  # see SPEND_DEVIATION_START
+    to_end = long_routes and not spread and deadline is not None  # see WIDE_KICKS
     chunk, done = 4, 0
     last = stop.now()
-    span = max(1e-9, deadline - last) if to_end else 1.0
+    t0 = last
+    span = max(1e-9, deadline - t0) if to_end else 1.0
     while not stop.due(deadline, last):
         if on_kick is not None:
             on_kick(done, MAX_KICKS)
-        if to_end:
-            deviation = SPEND_DEVIATION_START * max(0.0, deadline - last) / span
+        if to_end:  # see WIDE_KICKS
+            per_point = done / max(last - t0, 1e-9) * span / D.shape[0]
+            wide = min(2.0, max(1.0, per_point / WIDE_KICKS))
+            deviation = SPEND_DEVIATION * wide * max(0.0, deadline - last) / span
         best = float(S.walk(cur_seq, cur_spl, best_seq, best_spl, best, D, Ds, nbr, inv, dwell, endur, closed,
                             empty_ok, chunk, patience, RUIN_SIZE, deviation, focus, spread, state, counters))
         done += int(counters[1])

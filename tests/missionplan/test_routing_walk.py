@@ -154,3 +154,61 @@ def test_the_walk_reaches_the_brute_force_optimum_on_small_instances(seed, close
     w.run(3000, ruin=5, spread=spread)
     assert w.best == pytest.approx(brute_force_min_max(w.D, w.Ds, closed, True), rel=1e-9)
     assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
+
+
+class _Clock:
+    """Advances one chunk's time (WALK_CHUNK_S) each time it is read, so the walk's chunks stay
+    small and the test does not depend on the machine's load."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        from missionplan.routing.solve import WALK_CHUNK_S
+
+        self.now += WALK_CHUNK_S
+        return self.now
+
+
+@pytest.mark.parametrize("m,limit,wide", [(5, 40.0, 2.0), (5, 2.0, 1.0), (10, 4.0, None)])
+def test_with_long_routes_the_timed_walk_runs_to_the_deadline_with_a_falling_threshold(monkeypatch, m, limit, wide):
+    """120 points: 24 a vehicle (long routes) gives one walk to the deadline, its threshold falling
+    towards 0 from SPEND_DEVIATION, or twice that where the clock leaves time for many kicks a
+    point (4 kicks a chunk: about 60 a point in 40 s, 3 in 2 s); 12 a vehicle keeps the fixed
+    threshold, and a stalled walk leaves the time to fresh starts (more than one round)."""
+    from dataclasses import replace
+
+    from missionplan.routing import RouteVehicle, RoutingProblem, StopRule, solve_routes
+    from missionplan.routing import solve as SV
+    from missionplan.scenario import PlannerParams
+
+    calls, rounds = [], []
+    walk, search_round = S.walk, SV._search_round
+
+    def spy_walk(*a):
+        calls.append(a[16])  # the deviation
+        return walk(*a)
+
+    def spy_round(*a, **k):
+        rounds.append(1)
+        return search_round(*a, **k)
+
+    monkeypatch.setattr(S, "walk", spy_walk)
+    monkeypatch.setattr(SV, "_search_round", spy_round)
+    pts = np.random.default_rng(3).uniform(0, 100, (120, 2))
+    prob = RoutingProblem(pts, tuple(RouteVehicle(f"v{i}", (50.0, 50.0)) for i in range(m)), objective="distance")
+    params = replace(PlannerParams(), population=20, generations=30, elite=2, decomposition="joint", time_limit_s=limit)
+    res = solve_routes(prob, params, seed=0, stop=StopRule(_Clock(), use_all_time=True))
+    assert res.stopped == "time limit"
+    assert sorted(p for r in res.routes for p in r.order) == list(range(120))
+    assert len(calls) > 20
+    if wide is not None:
+        assert len(rounds) == 1
+        # SPEND_DEVIATION until the pace is known, then from `wide` times that, falling to nearly 0
+        assert calls[0] == pytest.approx(SV.SPEND_DEVIATION, rel=0.01)
+        assert calls[1] == pytest.approx(wide * SV.SPEND_DEVIATION, rel=0.05)
+        assert all(b <= a + 1e-12 for a, b in zip(calls[1:], calls[2:]))
+        assert calls[-1] < 0.05 * calls[1]
+    else:
+        assert len(rounds) > 1
+        assert set(calls) == {SV.ILS_DEVIATION}
