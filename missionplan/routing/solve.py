@@ -87,11 +87,12 @@ RUIN_FOCUS = 0.5
 # There (long routes, not a small problem) the walk also goes on to the deadline, back to its best
 # after `patience` kicks without a new one, instead of leaving the rest of the time to fresh starts
 # (at 2000 x 16 given 135 s, fresh starts after the first minute never beat the walk's best), and
-# its threshold falls linearly to 0 as the time runs out: wide early, a descent at the end.  It
-# starts at SPEND_DEVIATION, or up to twice that where the walk has time (at the pace so far) for
-# more than WIDE_KICKS kicks a point (twice from 2 * WIDE_KICKS on): at 2000 x 16, from 1% did better
-# given 135 s (10-14 kicks a point on a loaded machine), from 0.5% given 10 s (1.4-4)
-# (benchmarks/routing_scale.py --curve, --ours-only).
+# its threshold holds for the first half of the walk's time, then falls linearly to 0: a descent at
+# the end.  It starts at SPEND_DEVIATION, or up to twice that where the walk has time (at the pace
+# so far) for more than WIDE_KICKS kicks a point (twice from 2 * WIDE_KICKS on): at 2000 x 16 from
+# 1% did better than from 0.5% given 135 s (10-18 kicks a point), not given 10 s (1.4-4); the half
+# at a fixed threshold did better given 10 s than a fall over the whole time, and as well given 135 s
+# (benchmarks/routing_scale.py --curve and --ours-only, old and new code side by side).
 WIDE_KICKS = 5
 MAX_KICKS = 10**9
 MAX_ROUNDS = 10**6  # fresh starts within one time limit; the bound only keeps the loop finite
@@ -317,7 +318,7 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     a new best, in the compiled walk (:func:`S.walk`): chunks of kicks sized to take about
     WALK_CHUNK_S each at the pace measured, with the clock read between chunks.  On a small
     problem (see SMALL_POINTS) half the double bridges kick a random route.  Where routes are long
-    (see WIDE_KICKS) it goes on to the deadline, its threshold falling as the time runs out."""
+    (see WIDE_KICKS) it goes on to the deadline, its threshold falling in the second half of the time."""
     spread = _few(D.shape[0], Ds.shape[0])
     cur_seq, cur_spl = seq.copy(), spl.copy()
     best_seq, best_spl = seq.copy(), spl.copy()
@@ -335,7 +336,7 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
         if to_end:  # see WIDE_KICKS
             per_point = done / max(last - t0, 1e-9) * span / D.shape[0]
             wide = min(2.0, max(1.0, per_point / WIDE_KICKS))
-            deviation = SPEND_DEVIATION * wide * max(0.0, deadline - last) / span
+            deviation = SPEND_DEVIATION * wide * min(1.0, 2.0 * max(0.0, deadline - last) / span)
         best = float(S.walk(cur_seq, cur_spl, best_seq, best_spl, best, D, Ds, nbr, inv, dwell, endur, closed,
                             empty_ok, chunk, patience, RUIN_SIZE, deviation, focus, spread, state, counters))
         done += int(counters[1])

@@ -172,8 +172,8 @@ class _Clock:
 
 @pytest.mark.parametrize("m,limit,wide", [(5, 40.0, 2.0), (5, 2.0, 1.0), (10, 4.0, None)])
 def test_with_long_routes_the_timed_walk_runs_to_the_deadline_with_a_falling_threshold(monkeypatch, m, limit, wide):
-    """120 points: 24 a vehicle (long routes) gives one walk to the deadline, its threshold falling
-    towards 0 from SPEND_DEVIATION, or twice that where the clock leaves time for many kicks a
+    """120 points: 24 a vehicle (long routes) gives one walk to the deadline, its threshold held for
+    half the time, then falling towards 0, from SPEND_DEVIATION, or twice that where the clock leaves time for many kicks a
     point (4 kicks a chunk: about 60 a point in 40 s, 3 in 2 s); 12 a vehicle keeps the fixed
     threshold, and a stalled walk leaves the time to fresh starts (more than one round)."""
     from dataclasses import replace
@@ -204,9 +204,12 @@ def test_with_long_routes_the_timed_walk_runs_to_the_deadline_with_a_falling_thr
     assert len(calls) > 20
     if wide is not None:
         assert len(rounds) == 1
-        # SPEND_DEVIATION until the pace is known, then from `wide` times that, falling to nearly 0
+        # SPEND_DEVIATION until the pace is known, then `wide` times that for half the time, then
+        # falling to nearly 0 (the clock moves the same at each chunk: half the chunks, less the GA's)
         assert calls[0] == pytest.approx(SV.SPEND_DEVIATION, rel=0.01)
         assert calls[1] == pytest.approx(wide * SV.SPEND_DEVIATION, rel=0.05)
+        assert calls[1:len(calls) * 2 // 5] == [calls[1]] * (len(calls) * 2 // 5 - 1)
+        assert calls[len(calls) * 3 // 5] < 0.9 * calls[1]
         assert all(b <= a + 1e-12 for a, b in zip(calls[1:], calls[2:]))
         assert calls[-1] < 0.05 * calls[1]
     else:
