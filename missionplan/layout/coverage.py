@@ -134,13 +134,19 @@ def unique_points(points: np.ndarray) -> np.ndarray:
     return points[np.sort(order[first])]
 
 
-def clipped_cells(points: np.ndarray, water, grow: float = 0.0) -> np.ndarray:
-    """Each point's Voronoi cell (grown by ``grow``) clipped to the water, in point order.
-    ``points`` must be distinct."""
+def voronoi_cells(points: np.ndarray, water) -> np.ndarray:
+    """Each point's Voronoi cell, in point order, over a box around the water (unclipped: the
+    diagram's own frame at least that box).  ``points`` must be distinct."""
     x0, y0, x1, y1 = water.bounds
     pad = 1.0 + 0.1 * max(x1 - x0, y1 - y0)  # the cells need only tile the water's box
     env = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-    cells = shapely.get_parts(shapely.voronoi_polygons(shapely.multipoints(points), extend_to=env, ordered=True))
+    return shapely.get_parts(shapely.voronoi_polygons(shapely.multipoints(points), extend_to=env, ordered=True))
+
+
+def clipped_cells(points: np.ndarray, water, grow: float = 0.0, cells: np.ndarray | None = None) -> np.ndarray:
+    """Each point's Voronoi cell (grown by ``grow``) clipped to the water, in point order.
+    ``points`` must be distinct; ``cells``: their :func:`voronoi_cells`, when already drawn."""
+    cells = voronoi_cells(points, water) if cells is None else cells.copy()
     # Points in a straight line (snapped onto one coast) can leave a degenerate cell
     bad = ~shapely.is_valid(cells)
     if bad.any():
@@ -181,8 +187,9 @@ def uncovered_geometry(geom, points: np.ndarray, radius: float):
     Taken in two steps, to spare the union of thousands of 256-gons on a real coast: a point's
     Voronoi cell (clipped to ``geom``) whose vertices all lie within the inscribed polygon's inner
     radius of the point is inside that polygon, whatever the Voronoi computation got wrong (the
-    disc is convex); ``geom`` minus those certified cells is then differenced with the discs that
-    reach it.  The result is the difference with the union of every disc.
+    disc is convex); the water outside those certified cells (:func:`uncertified_water`) is then
+    differenced with the discs that reach it.  The result is the difference with the union of
+    every disc.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(points) == 0:
@@ -191,10 +198,7 @@ def uncovered_geometry(geom, points: np.ndarray, radius: float):
     if len(pts) < VORONOI_MIN_POINTS:
         discs = shapely.buffer(shapely.points(pts), radius, quad_segs=DISC_QUAD_SEGS)
         return shapely.difference(geom, shapely.union_all(discs))
-    cells = clipped_cells(pts, geom, grow=CELL_GROW_NMI)
-    inner = radius * np.cos(np.pi / (4 * DISC_QUAD_SEGS))
-    certified = (cell_radii(pts, cells) <= inner * (1.0 - 1e-12)) & shapely.is_valid(cells) & ~shapely.is_empty(cells)
-    rest = shapely.difference(geom, shapely.union_all(cells[certified])) if certified.any() else geom
+    rest = uncertified_water(geom, pts, radius)
     parts = [g for g in shapely.get_parts(rest) if g.geom_type in ("Polygon", "MultiPolygon") and not g.is_empty]
     if not parts:
         return shapely.Polygon()
@@ -209,6 +213,38 @@ def uncovered_geometry(geom, points: np.ndarray, radius: float):
         if not left.is_empty:
             out.append(left)
     return shapely.union_all(out) if out else shapely.Polygon()
+
+
+# The cells' areas must add up to their box's to this (relative): they tile it.
+TILE_TOLERANCE = 1e-9
+
+
+def uncertified_water(geom, pts: np.ndarray, radius: float):
+    """The part of ``geom`` in no certified cell: no cell whose part of ``geom`` lies within the
+    inner radius of the polygon inscribed in its point's disc.  ``pts`` distinct.
+
+    The cells of one Voronoi diagram share their vertices, so they tile the diagram's box without
+    a gap; then the water outside the certified cells is the water in the others, a union of the
+    few uncertified cells instead of the many certified ones.  A cell is certified whole when
+    all of it lies within that radius, else by its part in the water.  A diagram that fails the
+    check (an invalid cell, areas that do not add up to the box's) is taken the long way: the
+    water minus the union of the certified cells, each grown a little so that rounding leaves no
+    gap between them.
+    """
+    lim = radius * np.cos(np.pi / (4 * DISC_QUAD_SEGS)) * (1.0 - 1e-12)
+    cells = voronoi_cells(pts, geom)
+    x0, y0, x1, y1 = shapely.total_bounds(cells)
+    box = (x1 - x0) * (y1 - y0)
+    if shapely.is_valid(cells).all() and abs(shapely.area(cells).sum() - box) <= TILE_TOLERANCE * box:
+        fits = cell_radii(pts, cells) <= lim
+        shapely.prepare(geom)
+        edge = ~fits & ~shapely.contains_properly(geom, cells)
+        cells[edge] = shapely.intersection(cells[edge], geom)
+        fits[edge] = cell_radii(pts[edge], cells[edge]) <= lim
+        return shapely.union_all(cells[~fits])
+    cells = clipped_cells(pts, geom, grow=CELL_GROW_NMI, cells=cells)
+    certified = (cell_radii(pts, cells) <= lim) & shapely.is_valid(cells) & ~shapely.is_empty(cells)
+    return shapely.difference(geom, shapely.union_all(cells[certified])) if certified.any() else geom
 
 
 def disc_boxes(points: np.ndarray, radius: float) -> np.ndarray:

@@ -24,7 +24,7 @@ import numpy as np
 import shapely
 
 from .common import snap_into
-from ._cells import enclosing_circles
+from ._cells import clipped_cell_vertices, enclosing_circles, water_rings
 from .coverage import cell_radii, clipped_cells, unique_points, vertex_radii  # noqa: F401  (cell_radii: re-exported)
 
 TIGHTEN_ITERATIONS = 200  # a clipped lattice's edge gaps close in about 40; a point fewer can take 180
@@ -52,6 +52,15 @@ def _unique(points: np.ndarray) -> np.ndarray:
     return unique_points(points)
 
 
+def cell_vertices(points: np.ndarray, water, rings) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of each point's Voronoi cell clipped to the water, and their point:
+    computed (:func:`._cells.clipped_cell_vertices`), or taken from the drawn cells when that fails."""
+    got = clipped_cell_vertices(points, water, rings)
+    if got is None:
+        got = shapely.get_coordinates(clipped_cells(points, water), return_index=True)
+    return got
+
+
 def tighten(points: np.ndarray, water, place, radius: float,
             iterations: int = TIGHTEN_ITERATIONS, work: Work | None = None) -> np.ndarray | None:
     """Moves the points until every clipped Voronoi cell lies within ``radius`` of its point.
@@ -63,18 +72,18 @@ def tighten(points: np.ndarray, water, place, radius: float,
     """
     pts = _unique(np.asarray(points, dtype=float).reshape(-1, 2))
     work = work or Work(len(pts) * iterations)
+    rings = water_rings(water)
     excess = []
     for it in range(iterations):
         left = min(iterations - it, work.rounds(len(pts)))
         if len(pts) < 2 or left < 1:
             return None
         work.left -= len(pts)
-        cells = clipped_cells(pts, water)
-        empty = shapely.is_empty(cells)
+        xy, index = cell_vertices(pts, water, rings)
+        empty = np.bincount(index, minlength=len(pts)) == 0
         if empty.any():
-            pts, cells = pts[~empty], cells[~empty]
+            pts = pts[~empty]
             continue
-        xy, index = shapely.get_coordinates(cells, return_index=True)
         excess.append(vertex_radii(pts, xy, index).max() - radius)
         if excess[-1] <= 0.0:
             return pts

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import shapely
 
+from missionplan.layout import coverage
 from missionplan.layout.coverage import DISC_QUAD_SEGS, uncovered_geometry
 
 
@@ -16,8 +17,11 @@ def plain(water, pts, r):
     return shapely.difference(water, shapely.union_all(shapely.buffer(shapely.points(pts), r, quad_segs=DISC_QUAD_SEGS)))
 
 
+@pytest.mark.parametrize("long_way", [False, True])
 @pytest.mark.parametrize("seed", range(4))
-def test_cell_by_cell_equals_the_union_of_discs(seed):
+def test_cell_by_cell_equals_the_union_of_discs(seed, long_way, monkeypatch):
+    if long_way:  # the diagram refused: the water minus the union of the certified cells
+        monkeypatch.setattr(coverage, "TILE_TOLERANCE", -1.0)
     rng = np.random.default_rng(seed)
     water = shapely.box(0, 0, 30, 30).difference(shapely.Point(12, 14).buffer(4)).difference(shapely.box(20, 3, 22, 25))
     r = rng.uniform(0.8, 1.6)
@@ -41,3 +45,14 @@ def test_a_covered_water_leaves_nothing():
                                       np.full(len(np.arange(-1 + (dx / 2 if j % 2 else 0), 12, dx)), y)])
                      for j, y in enumerate(np.arange(-1, 12, dy))])
     assert uncovered_geometry(water, pts, r).area == 0.0 == plain(water, pts, r).area
+
+
+def test_points_on_one_line():
+    # GEOS's cells of collinear points are strips across the water
+    water = shapely.box(0, 0, 60, 3)
+    r = 1.6
+    pts = np.column_stack([np.arange(0.5, 60, 1.5), np.full(40, 1.5)])
+    assert len(pts) >= coverage.VORONOI_MIN_POINTS
+    a, b = uncovered_geometry(water, pts, r), plain(water, pts, r)
+    assert b.area > 1.0
+    assert shapely.symmetric_difference(a, b).area <= 1e-9 * water.area

@@ -1,5 +1,6 @@
-"""The compiled smallest enclosing circles of the minimax iteration (layout._cells), checked
-against GEOS's minimum bounding circle, and the lattice size the iteration is tried on."""
+"""The compiled geometry of the minimax iteration (layout._cells): the smallest enclosing circles,
+checked against GEOS's minimum bounding circle; the clipped cells' vertices, checked against the
+cells GEOS draws and clips; and the lattice size the iteration is tried on."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import pytest
 import shapely
 
 from missionplan.layout import structured
-from missionplan.layout._cells import enclosing_circles
-from missionplan.layout.coverage import clipped_cells, unique_points
+from missionplan.layout._cells import clipped_cell_vertices, enclosing_circles, water_rings
+from missionplan.layout.coverage import clipped_cells, unique_points, vertex_radii
 
 
 def geos_circles(geoms) -> np.ndarray:
@@ -95,3 +96,55 @@ def test_large_lattices_are_not_handed_to_the_minimax_iteration(monkeypatch):
     monkeypatch.setattr(structured, "MINIMAX_MAX_POINTS", min(tried) - 1)
     best = structured.structured_piece_layout(piece, domain, 1.0, 0.25)
     assert sizes == [] and "minimax" not in best.family
+
+
+def _bay():
+    area = shapely.Polygon([(0, 0), (60, 0), (60, 40), (0, 40)])
+    water = area.difference(shapely.Polygon([(14, 9), (27, 14), (21, 27)]))
+    water = water.difference(shapely.Polygon([(35, 0), (41, 0), (44, 11), (38, 9)]))
+    return water.difference(shapely.Point(47, 28).buffer(2.5))  # a round island: many short edges
+
+
+def _point_sets():
+    water = _bay()
+    rng = np.random.default_rng(5)
+    scattered = unique_points(rng.uniform((-4, -4), (64, 44), size=(700, 2)))  # some on land, some cells empty
+    grid = np.stack(np.meshgrid(np.arange(0, 61, 2.0), np.arange(0, 41, 2.0)), -1).reshape(-1, 2)  # co-circular, on the coast
+    # staggered rows, as the layout's lattices: three points on a line along every diagonal
+    rows = [np.column_stack([np.arange(0.5 + 1.75 * (j % 2), 60, 3.5), np.full(17, 1.0 + 3.0 * j)[:len(
+        np.arange(0.5 + 1.75 * (j % 2), 60, 3.5))]]) for j in range(13)]
+    staggered = np.vstack(rows)
+    inner = water.buffer(-0.3)
+    shapely.prepare(inner)
+    ring = shapely.get_coordinates(shapely.segmentize(inner.exterior, 1.7))[:-1]  # on one straight coast: collinear
+    snapped = unique_points(np.vstack([ring, rng.uniform((3, 3), (57, 37), size=(200, 2))]))
+    return water, {"scattered": scattered, "grid": grid, "staggered": staggered, "snapped": snapped}
+
+
+@pytest.mark.parametrize("name", ["scattered", "grid", "staggered", "snapped"])
+def test_clipped_cell_vertices_are_those_of_the_cells_geos_clips(name):
+    water, sets = _point_sets()
+    pts = sets[name]
+    shapely.prepare(water)
+    got = clipped_cell_vertices(pts, water, water_rings(water))
+    assert got is not None
+    xy, index = got
+    cells = clipped_cells(pts, water)
+    gxy, gindex = shapely.get_coordinates(cells, return_index=True)
+    n = len(pts)
+    assert np.all(np.diff(index) >= 0)  # grouped by point
+    empty = np.bincount(index, minlength=n) == 0
+    wet = shapely.area(cells) > 0  # (a cell on land touching the water in one point may go either way)
+    assert not (empty & wet).any()
+    # the same farthest vertex and the same smallest circle, cell by cell
+    assert np.abs(vertex_radii(pts, xy, index) - vertex_radii(pts, gxy, gindex))[wet].max() < 1e-9
+    ours, theirs = enclosing_circles(xy, index, n), enclosing_circles(gxy, gindex, n)
+    assert np.abs(ours[wet] - theirs[wet]).max() < 1e-9
+    if name == "scattered":
+        assert empty.any() and (shapely.get_num_geometries(cells) > 1).any()  # cells on land, cells cut in two
+
+
+def test_points_on_one_line_leave_the_cells_to_geos():
+    water = shapely.box(0, 0, 10, 10)
+    pts = np.column_stack([np.linspace(1, 9, 5), np.full(5, 5.0)])
+    assert clipped_cell_vertices(pts, water, water_rings(water)) is None
