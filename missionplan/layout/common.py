@@ -188,8 +188,11 @@ def nudge_towards(points: np.ndarray, targets: np.ndarray, samples: Samples, dom
     for lst in lists:
         counts[lst] += 1
     r2 = radius * radius
+    tree = None  # of the points as they stand: built again only after a point has moved
     for t, u in enumerate(targets):
-        dist, idx = cKDTree(pts).query(u, k=min(3, len(pts)))
+        if tree is None:
+            tree = cKDTree(pts)
+        dist, idx = tree.query(u, k=min(3, len(pts)))
         for d, j in zip(np.atleast_1d(dist), np.atleast_1d(idx)):
             if d <= radius:
                 reached[t] = True
@@ -207,6 +210,7 @@ def nudge_towards(points: np.ndarray, targets: np.ndarray, samples: Samples, dom
                 lists[j] = np.asarray(samples.tree.query_ball_point(new, radius), dtype=np.int64)
                 counts[lists[j]] += 1
                 pts[j] = new
+                tree = None
                 reached[t] = True
                 break
             if reached[t]:

@@ -204,12 +204,9 @@ def row_candidates(piece, domain: ClassDomain, spacing: float):
             n = max(1, int(math.ceil(length / a)))
             fitted = length / n  # stretched to fit the length: rows end on the edges
             for step, phase in ((fitted, 0.5), (a, 0.25)):
-                rows = []
-                for i, y in enumerate(row_y):
-                    off = (phase + 0.5 * (i % 2)) * step
-                    xs = np.arange(x0 - step + off, x1 + step, step)
-                    rows.append(np.column_stack([xs, np.full(len(xs), y)]))
-                pts = _rotate(np.concatenate(rows), angle)
+                xs = [np.arange(x0 - step + (phase + 0.5 * (i % 2)) * step, x1 + step, step) for i in range(k)]
+                ys = np.repeat(row_y, [len(x) for x in xs])
+                pts = _rotate(np.column_stack([np.concatenate(xs), ys]), angle)
                 yield pts, angle, k, row_y
 
 
