@@ -1,4 +1,5 @@
-"""Compiled geometry of Voronoi cells: the smallest circle enclosing each cell.
+"""Compiled geometry of Voronoi cells: the smallest circle enclosing each cell, and the vertices
+of each cell clipped to the water.
 
 The minimax iteration (:mod:`.minimax`) moves every point to the centre of the smallest
 circle around its clipped cell, every round, for every point: shapely's
@@ -7,6 +8,9 @@ layout's time.  A cell has a few dozen vertices at most, so the incremental algo
 (each vertex outside the current circle is on the new one; O(k) expected, O(k^3) at
 worst for k vertices) over the cell's vertices, in their ring order, is quick.  The
 smallest enclosing circle is unique, so this finds the circle GEOS finds, to rounding.
+
+Then GEOS's Voronoi diagram and its clipping of the edge cells took most of the rounds' time;
+:func:`clipped_cell_vertices` finds the same vertices without drawing a cell.
 """
 
 from __future__ import annotations
@@ -161,8 +165,9 @@ def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, t
     circumcentres lie in the water; ``ring_xy``: the water's rings one after another, without their
     closing vertex, ring i ending before ``ring_end[i]``; ``vertex_cell``: each ring vertex's nearest
     point; ``tied_vertex``, ``tied_cell``: ring vertices as near to other points too (a coast corner
-    whose points were snapped onto the arc around it), and those points.  Returns (xy (K, 2), index (K,) in ascending order, True), or False when a walk along
-    the boundary does not end (rounding; the caller draws the cells instead)."""
+    whose points were snapped onto the arc around it), and those points.  Returns (xy (K, 2),
+    index (K,) in ascending order, True), or False when a walk along the boundary does not end
+    (rounding; the caller draws the cells instead)."""
     n = len(points)
     # Delaunay neighbours, each as often as the triangles it shares with the point (no matter)
     deg = np.zeros(n + 1, dtype=np.int64)
