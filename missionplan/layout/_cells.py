@@ -28,7 +28,8 @@ from ..routing.jit import KernelSet, prepare_kernels
 _INSIDE_REL = 1e-12
 _INSIDE_ABS = 1e-12
 
-# Compiled once for their one signature each (see missionplan.routing.jit), on first use.
+# Compiled once for their one signature each (see missionplan.routing.jit), on first use; without
+# the GIL, for the pieces of a layout run in threads.
 KERNELS = KernelSet("layout cells", about_s=1)
 f8, i8 = float64, int64
 
@@ -62,7 +63,7 @@ def _circle3(ax, ay, bx, by, px, py):
     return ax + ux, ay + uy, np.sqrt(ux * ux + uy * uy)
 
 
-@KERNELS.kernel(float64[:, ::1](float64[:, ::1], int64[::1], i8))
+@KERNELS.kernel(float64[:, ::1](float64[:, ::1], int64[::1], i8), nogil=True)
 def _enclosing_circles(xy, index, n):
     """(n, 3) centre x, y and radius of the smallest circle around each geometry's vertices.
 
@@ -126,7 +127,7 @@ _TIE_ABS = 1e-12
 # Voronoi diagram and its clipping of every edge cell cost far more than this.
 
 
-@KERNELS.kernel(f8[:, ::1](f8[:, ::1], i8[:, ::1]))
+@KERNELS.kernel(f8[:, ::1](f8[:, ::1], i8[:, ::1]), nogil=True)
 def _circumcentres(points, tri):
     """The circumcentre of each triangle (rows of ``tri``: point indices); NaN for a flat one."""
     cc = np.empty((len(tri), 2), dtype=np.float64)
@@ -157,7 +158,7 @@ def _grown(xy, cell):
 
 
 @KERNELS.kernel(Tuple((f8[:, ::1], i8[::1], boolean))(
-    f8[:, ::1], i8[:, ::1], f8[:, ::1], boolean[::1], f8[:, ::1], i8[::1], i8[::1], i8[::1], i8[::1]))
+    f8[:, ::1], i8[:, ::1], f8[:, ::1], boolean[::1], f8[:, ::1], i8[::1], i8[::1], i8[::1], i8[::1]), nogil=True)
 def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, tied_vertex, tied_cell):
     """The vertices of every point's Voronoi cell clipped to the water, grouped by point.
 
