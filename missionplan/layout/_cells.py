@@ -16,10 +16,8 @@ Then GEOS's Voronoi diagram and its clipping of the edge cells took most of the 
 from __future__ import annotations
 
 import numpy as np
-import shapely
 from numba import boolean, float64, int64
 from numba.types import Tuple, UniTuple
-from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from ..routing.jit import KernelSet, prepare_kernels
 
@@ -30,7 +28,7 @@ _INSIDE_ABS = 1e-12
 
 # Compiled once for their one signature each (see missionplan.routing.jit), on first use; without
 # the GIL, for the pieces of a layout run in threads.
-KERNELS = KernelSet("layout cells", about_s=1)
+KERNELS = KernelSet("layout cells", about_s=4)
 f8, i8 = float64, int64
 
 
@@ -148,13 +146,24 @@ def _circumcentres(points, tri):
 
 @KERNELS.kernel(Tuple((f8[:, ::1], i8[::1]))(f8[:, ::1], i8[::1]), inner=True)
 def _grown(xy, cell):
-    """Twice the room, the rows so far copied."""
+    """Twice the room, the rows so far copied (in loops: numba compiles a slice assignment slowly)."""
     m = len(cell)
     xy2 = np.empty((2 * m, 2), dtype=np.float64)
-    xy2[:m] = xy
     cell2 = np.empty(2 * m, dtype=np.int64)
-    cell2[:m] = cell
+    for i in range(m):
+        xy2[i, 0], xy2[i, 1], cell2[i] = xy[i, 0], xy[i, 1], cell[i]
     return xy2, cell2
+
+
+@KERNELS.kernel(i8[::1](i8[::1]), inner=True)
+def _offsets(count):
+    """Running sums: where each group starts when group g holds ``count[g + 1]`` (``count[0]`` is 0)."""
+    out = np.empty(len(count), dtype=np.int64)
+    acc = 0
+    for g in range(len(count)):
+        acc += count[g]
+        out[g] = acc
+    return out
 
 
 @KERNELS.kernel(Tuple((f8[:, ::1], i8[::1], boolean))(
@@ -175,9 +184,9 @@ def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, t
     for t in range(len(tri)):
         for k in range(3):
             deg[tri[t, k] + 1] += 2
-    start = np.cumsum(deg)
-    fill = start[:-1].copy()
-    nbr = np.empty(start[-1], dtype=np.int64)
+    start = _offsets(deg)
+    fill = start.copy()
+    nbr = np.empty(start[n], dtype=np.int64)
     for t in range(len(tri)):
         for k in range(3):
             a, b, c = tri[t, k], tri[t, (k + 1) % 3], tri[t, (k + 2) % 3]
@@ -220,7 +229,7 @@ def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, t
                 t = min(max(t, best_t), 1.0)  # (a crossing at the edge's end counts for both cells)
                 steps += 1
                 if steps > n:
-                    return bxy[:0], bcell[:0], False
+                    return np.empty((0, 2), dtype=np.float64), np.empty(0, dtype=np.int64), False
                 if m + 2 > len(bcell):
                     bxy, bcell = _grown(bxy, bcell)
                 x, y = px + t * dx, py + t * dy
@@ -239,9 +248,8 @@ def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, t
         count[bcell[i] + 1] += 1
     for i in range(len(tied_cell)):
         count[tied_cell[i] + 1] += 1
-    csum = np.cumsum(count)
-    pos = csum[:-1].copy()
-    total = csum[-1]
+    pos = _offsets(count)
+    total = pos[n]
     xy = np.empty((total, 2), dtype=np.float64)
     index = np.empty(total, dtype=np.int64)
     for t in range(len(tri)):
@@ -264,6 +272,7 @@ def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, t
 def water_rings(water) -> tuple[np.ndarray, np.ndarray]:
     """The rings of ``water`` (coasts and holes) one after another without their closing vertex,
     and where each ends: what :func:`clipped_cell_vertices` walks along."""
+    import shapely  # here, not at the top: the install compiles this module's kernels with numba and numpy only
     rings = shapely.get_rings(shapely.get_parts(water))
     xy, ring = shapely.get_coordinates(rings, return_index=True)
     last = np.r_[ring[1:] != ring[:-1], True]  # each ring's closing vertex
@@ -278,6 +287,9 @@ def clipped_cell_vertices(points: np.ndarray, water, rings) -> tuple[np.ndarray,
     return_index=True)`` gives, up to their order, repeats and rounding.  ``rings``:
     :func:`water_rings` of the water.  None when that fails (all points on one line, say): then
     only drawing the cells will do."""
+    import shapely  # (see water_rings)
+    from scipy.spatial import Delaunay, QhullError, cKDTree
+
     prepare_kernels((KERNELS,))
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     n = len(pts)
