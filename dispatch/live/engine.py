@@ -20,6 +20,8 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -258,21 +260,32 @@ class FleetOperation:
     def run(self, on_event: Callable[[FleetEvent], None] | None = None):
         """Follows the fleet until the run ends; returns the :class:`~dispatch.live.report.OperationReport`.
         Ctrl-C stops following (the vehicles go on with what they hold)."""
-        self.open()
+        by_user = "stopped by the user; the vehicles go on with the missions they hold"
+        # In the main thread Ctrl-C only asks for the stop: a KeyboardInterrupt can land anywhere, also
+        # in a finaliser that swallows it (the press then lost), and a half-done turn is worse than a late one.
+        previous = None
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous = signal.signal(signal.SIGINT, lambda signum, frame: self.stop(by_user))
         try:
-            while self.ended is None:
-                try:  # Ctrl-C wherever it lands in a turn (while polling or in the caller's on_event)
-                    for e in self.poll(0.05):
-                        if on_event is not None:
-                            on_event(e)
-                except KeyboardInterrupt:
-                    self.stop("stopped by the user; the vehicles go on with the missions they hold")
-                    for e in self.poll(0.0):
-                        if on_event is not None:
-                            on_event(e)
-            return self.report()
+            self.open()
+            try:
+                while self.ended is None:
+                    try:  # without the handler (another thread, the caller's own): Ctrl-C wherever it lands in a turn
+                        for e in self.poll(0.05):
+                            if on_event is not None:
+                                on_event(e)
+                    except KeyboardInterrupt:
+                        self.stop(by_user)
+                        for e in self.poll(0.0):
+                            if on_event is not None:
+                                on_event(e)
+                return self.report()
+            finally:
+                self.close()
         finally:
-            self.close()
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
 
     def stop(self, reason: str = "stopped") -> None:
         """Ends the run at the next turn (safe from any thread)."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -228,13 +229,16 @@ def test_ctrl_c_stops_following_and_leaves_the_vehicles_flying(plan_dir, tmp_pat
             deadline = time.monotonic() + 30.0
             while time.monotonic() < deadline and not all(m.armed and m.reached for m in mocks):
                 time.sleep(0.02)
+            pressed_at.append(time.monotonic())
             interrupted.set()
             _thread.interrupt_main()
 
+        pressed_at: list[float] = []
         presser = threading.Thread(target=press_ctrl_c, daemon=True)
         presser.start()
         code = main(["run", str(plan_dir), "--fleet", str(fleet_file), "--arm", "--log", str(log),
                      "--max-time", "60", "--timeout", "0.3", "--adaptive", "--quiet"])
+        returned_at = time.monotonic()
         presser.join(5.0)
         assert interrupted.is_set()
         reached_at_stop = [len(m.reached) for m in mocks]
@@ -243,7 +247,11 @@ def test_ctrl_c_stops_following_and_leaves_the_vehicles_flying(plan_dir, tmp_pat
         moved = all(m.wait_for(lambda m=m, n=n: len(m.reached) > n, timeout=20.0)
                     for m, n in zip(mocks, reached_at_stop) if m.mission_state != 5)  # 5: MISSION_STATE_COMPLETE
     out = capsys.readouterr()
-    assert code == 130, out.err
+    # what to look at when it fails: when the Ctrl-C came against the run's return, and the run's last events
+    story = (f"pressed {returned_at - pressed_at[0]:.2f} s before the run returned; "
+             f"the log ends {[(e.kind, getattr(e, 'reason', '')) for e in read_log(log)[-4:]]}; stderr {out.err!r}")
+    assert code == 130, story
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the run put Python's own handler back
     assert out.err.strip().splitlines()[-1] == (
         "dispatch: stopped following the fleet; the vehicles go on with the missions they hold "
         f"(carry on with --resume {log})"), out.err
