@@ -97,7 +97,6 @@ def test_the_idle_vehicle_stands_in_for_a_lost_one(any_plan, tmp_path):
         op, events = _run(plan_dir, _fleet(sp, mocks), tmp_path)
         by_name = {v.name: m for v, m in zip(sp.vehicles, mocks)}
         held = {name: _held_points(sp, m) for name, m in by_name.items()}
-        stand_in_items = by_name[idle].mission_items()
         received = by_name[idle].stats["items_received"]
     assert op.ended.complete, op.ended.reason
     lost = [e.vehicle for e in events if isinstance(e, StatusChanged) and e.status == "lost"]
@@ -106,17 +105,19 @@ def test_the_idle_vehicle_stands_in_for_a_lost_one(any_plan, tmp_path):
     first = next(e for e in events if isinstance(e, UploadStarted) and e.vehicle == idle)
     assert first.replan is not None and first.version == 1
     assert [e for e in events if isinstance(e, ReplanStarted)][0].stand_ins == (idle,)
-    # the stand-in's mock holds a mission (its own store), begun where it was fielded, not at the plan's start
-    assert received > 0 and len(stand_in_items) > 2
+    # the stand-in's mock accepted a mission (its own store), begun where it was fielded, not at the plan's
+    # start.  The first one it accepted: under load a later re-plan (points searched while one was being
+    # sent) may hand it a shorter one, so its final holdings need not name the point any more.
+    assert received > 0
     flights = read_flights(rec, sp.frame)
+    _, sent = flights[sysid[idle]].missions[0]
+    assert len(sent) > 2
     seen = visits(sp.points, flights)
     reached_by_victim = {p for p, who in seen.items() if sysid[victim] in who}
     left = set(sp.vehicle(victim).points) - reached_by_victim
     assert left == {point}
-    assert point in held[idle]  # plainly its job: 1 nmi away
-    survivors = set().union(*(held[v.name] for v in sp.vehicles if v.name not in (victim, idle)))
-    assert left <= held[idle] | survivors
-    positions = [(i["x"] / 1e7, i["y"] / 1e7) for i in stand_in_items if i["command"] == 16]
+    assert point in mission_points(sp.points, sent, sp.frame)  # plainly its job: 1 nmi away
+    positions = [(x / 1e7, y / 1e7) for seq, command, x, y in sent if command == 16]
     first_xy = sp.frame.lonlat_to_xy_array(np.array([[positions[0][1], positions[0][0]]]))[0]
     assert math.dist(first_xy, spot) < 0.05
     # every point was reached, the stand-in's by the stand-in's mock
@@ -126,7 +127,6 @@ def test_the_idle_vehicle_stands_in_for_a_lost_one(any_plan, tmp_path):
     report = op.report().to_dict()
     entry, = report["stand_ins"]
     assert entry["vehicle"] == idle and entry["called_in_by_replan"] == first.replan
-    _, sent = flights[sysid[idle]].missions[0]  # the first mission its mock accepted
     assert entry["items"] == sum(1 for seq, *_ in sent if seq >= home)
     assert entry["points"] == len(mission_points(sp.points, sent, sp.frame))
     assert entry["status"] == "complete"
