@@ -263,10 +263,19 @@ class FleetOperation:
         by_user = "stopped by the user; the vehicles go on with the missions they hold"
         # In the main thread Ctrl-C only asks for the stop: a KeyboardInterrupt can land anywhere, also
         # in a finaliser that swallows it (the press then lost), and a half-done turn is worse than a late one.
+        # A second press raises as usual: the way out should closing the links ever hang.
+        presses = []
+
+        def on_sigint(signum, frame):
+            presses.append(signum)
+            if len(presses) > 1:
+                raise KeyboardInterrupt
+            self.stop(by_user)
+
         previous = None
         if threading.current_thread() is threading.main_thread() and \
                 signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-            previous = signal.signal(signal.SIGINT, lambda signum, frame: self.stop(by_user))
+            previous = signal.signal(signal.SIGINT, on_sigint)
         try:
             self.open()
             try:
