@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     stages = ("preflight", "reach", "layout", "costs", "GA", "fence", "missions", "write")
     print("| scenario | land | points | vehicles | " + " | ".join(stages) + " | whole plan (wall) | CPU | peak RSS "
           "| coverage | left out | max items | fence items (islands unfenced) |")
-    print("|" + "---|" * (len(stages) + 12))
+    print("|" + "---|" * (len(stages) + 11))
     for name in args.scenarios:
         r = child(SCENARIOS[name], plots=not args.no_plots)
         s = r["seconds"]
