@@ -269,7 +269,7 @@ class FleetOperation:
         def on_sigint(signum, frame):
             presses.append(signum)
             if len(presses) > 1:
-                raise KeyboardInterrupt
+                signal.default_int_handler(signum, frame)  # Python's own: raises KeyboardInterrupt
             self.stop(by_user)
 
         previous = None
