@@ -16,6 +16,7 @@ from ._kernels import KERNELS as K_KERNELS
 from .jit import KernelSet
 
 DOUBLE_BRIDGE_SPAN = 12
+CHAIN_MOVES = 3  # an ejection chain moves at most this many points (through CHAIN_MOVES + 1 routes)
 
 KERNELS = KernelSet("local search", about_s=10, needs=(K_KERNELS,))
 
@@ -739,14 +740,161 @@ def _perturb_worst(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell
         touched[b] = True
 
 
-@KERNELS.kernel(f8(I1, I1, I1, I1, f8, F2, F2, I2, F1, F1, F1, b1, b1, i8, i8, i8, f8, f8, b1, U1, I1))
+@KERNELS.kernel(f8(I2, I1, i8, i8, i8, F2, F2, F1, F1, F1, b1, I1, I1), inner=True)
+def _best_place(R, cnt, k, j, u, D, Ds, inv, dwell, endur, closed, tmp, place):
+    """Route k with its point at position j taken out (j < 0: none) and point u put where the
+    route is shortest (place[0]: that position in what is left); returns the route's value."""
+    c = 0
+    for t in range(cnt[k]):
+        if t != j:
+            tmp[c] = R[k, t]
+            c += 1
+    best = 1e300
+    for q in range(c + 1):
+        x = tmp[q - 1] if q > 0 else -1
+        y = tmp[q] if q < c else -1
+        delta = link(x, u, k, D, Ds, closed) + link(u, y, k, D, Ds, closed) - link(x, y, k, D, Ds, closed)
+        if delta < best:
+            best = delta
+            place[0] = q
+    L = 0.0
+    if c > 0:
+        L = Ds[k, tmp[0]]
+        for t in range(c - 1):
+            L += D[tmp[t], tmp[t + 1]]
+        if closed:
+            L += Ds[k, tmp[c - 1]]
+    return fval(L + best, c + 1, k, inv, dwell, endur)
+
+
+@KERNELS.kernel(f8(I2, I1, i8, i8, F2, F2, F1, F1, F1, b1), inner=True)
+def _value_without(R, cnt, k, j, D, Ds, inv, dwell, endur, closed):
+    """Route k's value with its point at position j taken out."""
+    x = _at(R, cnt, k, j - 1)
+    y = _at(R, cnt, k, j + 1)
+    u = R[k, j]
+    L = route_length(R, cnt, k, D, Ds, closed)
+    L += link(x, y, k, D, Ds, closed) - link(x, u, k, D, Ds, closed) - link(u, y, k, D, Ds, closed)
+    return fval(L, cnt[k] - 1, k, inv, dwell, endur)
+
+
+@KERNELS.kernel(b1(F1, I1, I1, F1, i8, f8, f8), inner=True)
+def _chain_better(fk, ks, kept, vals, count, old_max, old_sum):
+    """Whether routes ks[:count] at the values vals[:count] make the (largest, sum) of all smaller."""
+    new_max = 0.0
+    new_sum = old_sum
+    for t in range(count):
+        new_sum += vals[t] - fk[ks[t]]
+        new_max = max(new_max, vals[t])
+    for k in range(fk.shape[0]):
+        if kept[k] == 0:
+            new_max = max(new_max, fk[k])
+    return better(new_max, new_sum, old_max, old_sum)
+
+
+@KERNELS.kernel(i8(I2, I1, F1, I1, F2, F2, I2, F1, F1, F1, b1, I1, I1, I1, I1, F1, I2, I1, I1, I1, f8, f8, i8, i8),
+                inner=True)
+def _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals, seen, tick, tmp,
+                place, M, total, d, u):
+    """Depth d of :func:`_try_chain`: point u, given away by route ks[d-1], goes into a route near
+    it (one of its neighbours'), which may give one of its own points to depth d + 1; returns the
+    number of routes of the chain found, else 0."""
+    tick[0] += 1
+    stamp = tick[0]
+    for t_ in range(nbr.shape[1]):
+        b = route_of[nbr[u, t_]]
+        if kept[b] == 1 or seen[d - 1, b] == stamp:
+            continue
+        seen[d - 1, b] = stamp
+        ks[d] = b
+        kept[b] = 1
+        vals[d] = _best_place(R, cnt, b, -1, u, D, Ds, inv, dwell, endur, closed, tmp, place)
+        at[d] = place[0]
+        if vals[d] < M - EPS and _chain_better(fk, ks, kept, vals, d + 1, M, total):
+            return d + 1
+        if d < CHAIN_MOVES:
+            for j in range(cnt[b]):
+                vals[d] = _best_place(R, cnt, b, j, u, D, Ds, inv, dwell, endur, closed, tmp, place)
+                if vals[d] >= M - EPS:
+                    continue
+                at[d] = place[0]
+                pos[d] = j
+                found = _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at,
+                                    vals, seen, tick, tmp, place, M, total, d + 1, R[b, j])
+                if found > 0:
+                    return found
+        kept[b] = 0
+    return 0
+
+
+@KERNELS.kernel(b1(I2, I1, F2, F1, F1, I1, I1, F2, F2, I2, F1, F1, F1, b1, b1, B1, B1, I1), inner=True)
+def _try_chain(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, active,
+               touched, tmp):
+    """An ejection chain out of the worst route w: a point of w moves into route b, one of b's
+    into route c, one of c's into route d (1 to CHAIN_MOVES moves, each route a point goes into
+    going to its shortest order with it), such that every route it changes ends below w's value
+    and the (largest, sum) of all routes falls.  The moves between two routes shift a point only
+    where both routes end better; a chain also reaches the solutions where the route that takes a
+    point must give another away.  Applies the first chain found and returns True, else False."""
+    m = cnt.shape[0]
+    w = 0
+    total = 0.0
+    for k in range(m):
+        total += fk[k]
+        if fk[k] > fk[w]:
+            w = k
+    M = fk[w]
+    if cnt[w] < 1 or (cnt[w] == 1 and not empty_ok):
+        return False
+    ks = np.empty(CHAIN_MOVES + 1, dtype=np.int64)  # the routes of the chain, in order
+    pos = np.empty(CHAIN_MOVES + 1, dtype=np.int64)  # the position each route gives away
+    at = np.empty(CHAIN_MOVES + 1, dtype=np.int64)  # where each route but the first takes its new point
+    vals = np.empty(CHAIN_MOVES + 1, dtype=np.float64)
+    kept = np.zeros(m, dtype=np.int64)  # 1 for the routes in the chain
+    seen = np.zeros((CHAIN_MOVES, m), dtype=np.int64)  # routes tried at each depth, by stamp
+    tick = np.zeros(1, dtype=np.int64)
+    place = np.empty(1, dtype=np.int64)
+    ks[0] = w
+    kept[w] = 1
+    found = 0
+    for i in range(cnt[w]):
+        vals[0] = _value_without(R, cnt, w, i, D, Ds, inv, dwell, endur, closed)
+        if vals[0] >= M - EPS:
+            continue
+        pos[0] = i
+        found = _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals, seen,
+                            tick, tmp, place, M, total, 1, R[w, i])
+        if found > 0:
+            break
+    if found == 0:
+        return False
+    moved = np.empty(CHAIN_MOVES, dtype=np.int64)
+    one = np.empty(1, dtype=np.int64)
+    for d in range(found - 1):
+        moved[d] = R[ks[d], pos[d]]
+    for d in range(found):  # each route gives its point away, then takes the one before it in the chain
+        k = ks[d]
+        if d < found - 1:
+            _remove_segment(R, cnt, k, pos[d], 1)
+        if d > 0:
+            one[0] = moved[d - 1]
+            _insert_segment(R, cnt, k, at[d], one, 1)
+        _refresh(R, cnt, k, pre, Lk, fk, route_of, pos_of, D, Ds, inv, dwell, endur, closed)
+        touched[k] = True
+        for t in range(cnt[k]):
+            active[R[k, t]] = True
+    return True
+
+
+@KERNELS.kernel(f8(I1, I1, I1, I1, f8, F2, F2, I2, F1, F1, F1, b1, b1, i8, i8, i8, f8, f8, b1, b1, U1, I1))
 def walk(cur_seq, cur_splits, best_seq, best_splits, best, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, kicks,
-         patience, ruin_size, deviation, focus, spread, state, counters):
+         patience, ruin_size, deviation, focus, spread, chain, state, counters):
     """Up to ``kicks`` steps of iterated local search from the walk's current solution
     (``cur_seq``/``cur_splits``): a kick (half of them ruin-and-recreate of ``ruin_size`` nearby
     points, half a double bridge with 1-3 moves out of the worst route; ``spread``: half these
     double bridges in a random route instead), local search around the
-    changes, and record-to-record acceptance: the walk moves to the result when it is within
+    changes (``chain``: then ejection chains out of the worst route, :func:`_try_chain`, each
+    followed by the local search again, while one is found), and record-to-record acceptance: the walk moves to the result when it is within
     ``deviation`` (relative) of ``best``, the best value found so far.  A result better than
     ``best`` goes into ``best_seq``/``best_splits``.  ``counters[0]``: kicks since the last new
     best, carried from call to call; the walk stops when it reaches ``patience``.  Writes the
@@ -779,6 +927,10 @@ def walk(cur_seq, cur_splits, best_seq, best_splits, best, D, Ds, nbr, inv, dwel
                            bridge, state, active, empty_ok, touched, tmp, seg)
         _descend(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, seg, tmp, active,
                  empty_ok, touched, 1000)
+        while chain and _try_chain(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, empty_ok,
+                                   active, touched, tmp):
+            _descend(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, endur, closed, seg, tmp, active,
+                     empty_ok, touched, 1000)
         active[:] = False
         val = 0.0
         for k in range(m):

@@ -73,6 +73,9 @@ FEW_POINTS = 500
 FEW_VEHICLES = 4
 GA_FULL_SHARE_FEW = 0.2
 SPEND_WALKS = 1
+# CHAIN_ROUTES: at most SMALL_POINTS points and more than FEW_VEHICLES vehicles, routes hold a few points
+# each, and the timed walk follows each kick's local search with ejection chains out of the worst
+# route (S._try_chain): a point moved to a route that gives another away, through up to four routes.
 # Spending a time limit, the final walk runs in one kernel (S.walk) a chunk of kicks at a time,
 # each chunk about this long at the pace measured, the clock read between chunks.
 WALK_CHUNK_S = 0.02
@@ -320,6 +323,7 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     problem (see SMALL_POINTS) half the double bridges kick a random route.  Where routes are long
     (see WIDE_KICKS) it goes on to the deadline, its threshold falling in the second half of the time."""
     spread = _few(D.shape[0], Ds.shape[0])
+    chain = D.shape[0] <= SMALL_POINTS and Ds.shape[0] > FEW_VEHICLES  # see CHAIN_ROUTES
     cur_seq, cur_spl = seq.copy(), spl.copy()
     best_seq, best_spl = seq.copy(), spl.copy()
     counters = np.zeros(2, dtype=np.int64)
@@ -338,7 +342,7 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
             wide = min(2.0, max(1.0, per_point / WIDE_KICKS))
             deviation = SPEND_DEVIATION * wide * min(1.0, 2.0 * max(0.0, deadline - last) / span)
         best = float(S.walk(cur_seq, cur_spl, best_seq, best_spl, best, D, Ds, nbr, inv, dwell, endur, closed,
-                            empty_ok, chunk, patience, RUIN_SIZE, deviation, focus, spread, state, counters))
+                            empty_ok, chunk, patience, RUIN_SIZE, deviation, focus, spread, chain, state, counters))
         done += int(counters[1])
         if counters[0] >= patience:
             if not to_end:

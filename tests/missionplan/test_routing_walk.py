@@ -62,10 +62,10 @@ class Walk:
         self.state = np.array([seed + 12345], dtype=np.uint64)
         self.counters = np.zeros(2, dtype=np.int64)
 
-    def run(self, kicks, patience=10**9, ruin=5, deviation=0.005, focus=0.5, spread=False):
+    def run(self, kicks, patience=10**9, ruin=5, deviation=0.005, focus=0.5, spread=False, chain=False):
         self.best = S.walk(self.cur, self.cur_spl, self.best_seq, self.best_spl, self.best, self.D, self.Ds, self.nbr,
                            self.inv, self.dwell, self.endur, self.closed, self.empty_ok, kicks, patience, ruin,
-                           deviation, focus, spread, self.state, self.counters)
+                           deviation, focus, spread, chain, self.state, self.counters)
         return self
 
     def longest(self, seq, spl):
