@@ -797,12 +797,18 @@ def _chain_better(fk, ks, kept, vals, count, old_max, old_sum):
 def _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals, seen, tick, tmp,
                 place, M, total, d, u):
     """Depth d of :func:`_try_chain`: point u, given away by route ks[d-1], goes into a route near
-    it (one of its neighbours'), which may give one of its own points to depth d + 1; returns the
+    it (one of its neighbours') or an empty one, which may give one of its own points to depth d + 1; returns the
     number of routes of the chain found, else 0."""
     tick[0] += 1
     stamp = tick[0]
-    for t_ in range(nbr.shape[1]):
-        b = route_of[nbr[u, t_]]
+    K = nbr.shape[1]
+    for t_ in range(K + cnt.shape[0]):
+        if t_ < K:
+            b = route_of[nbr[u, t_]]
+        else:  # then the empty routes (an idle vehicle has no point to be a neighbour)
+            b = t_ - K
+            if cnt[b] > 0:
+                continue
         if kept[b] == 1 or seen[d - 1, b] == stamp:
             continue
         seen[d - 1, b] = stamp

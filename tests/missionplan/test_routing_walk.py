@@ -215,3 +215,67 @@ def test_with_long_routes_the_timed_walk_runs_to_the_deadline_with_a_falling_thr
     else:
         assert len(rounds) > 1
         assert set(calls) == {SV.ILS_DEVIATION}
+
+
+def improving_chain(D, Ds, seq, splits, closed, moves=S.CHAIN_MOVES):
+    """An ejection chain out of the first longest route (numpy, every chain of up to ``moves``
+    points through distinct routes, each route taking its point at its shortest place) that leaves
+    every route it changes below that route's length and lowers the (longest, sum), else None."""
+    m = Ds.shape[0]
+    bounds = [0, *[int(s) for s in splits], len(seq)]
+    routes = [list(seq[bounds[k]:bounds[k + 1]]) for k in range(m)]
+
+    def length(k, r):
+        if not r:
+            return 0.0
+        legs = [Ds[k, r[0]]] + [D[a, b] for a, b in zip(r[:-1], r[1:])] + ([Ds[k, r[-1]]] if closed else [])
+        return float(sum(legs))
+
+    old = [length(k, r) for k, r in enumerate(routes)]
+    w = int(np.argmax(old))
+    top, total = old[w], sum(old)
+
+    def grow(chain, given, new):  # chain: routes so far; given: the point the last one gives away
+        for b in range(m):
+            if b in chain:
+                continue
+            rest = [routes[b]] + [routes[b][:j] + routes[b][j + 1:] for j in range(len(routes[b]))]
+            for j, r in enumerate(rest):
+                val = min(length(b, r[:q] + [given] + r[q:]) for q in range(len(r) + 1))
+                if val >= top - 1e-9:
+                    continue
+                vals = {**new, b: val}
+                if j == 0:
+                    others = [old[k] for k in range(m) if k not in vals]
+                    new_max = max(others + list(vals.values()))
+                    new_sum = total + sum(v - old[k] for k, v in vals.items())
+                    if new_max < top - 1e-9 or (new_max <= top + 1e-9 and new_sum < total - 1e-9):
+                        return chain + [b]
+                elif len(chain) < moves:
+                    found = grow(chain + [b], routes[b][j - 1], vals)
+                    if found:
+                        return found
+        return None
+
+    for i, u in enumerate(routes[w]):
+        rest = routes[w][:i] + routes[w][i + 1:]
+        if length(w, rest) < top - 1e-9:
+            found = grow([w], u, {w: length(w, rest)})
+            if found:
+                return found
+    return None
+
+
+def test_after_ejection_chains_no_chain_out_of_the_longest_route_improves():
+    """12 points (every other point a neighbour, so every route is near) and 6 vehicles: after one
+    kick with chains, no chain a brute force finds shortens the routes; without them, some do."""
+    found_with, found_without = [], []
+    for seed in range(8):
+        for chain, found in ((True, found_with), (False, found_without)):
+            w = Walk(12, 6, seed=seed, own_starts=True)
+            w.run(1, chain=chain)
+            assert_valid(w.best_seq, w.best_spl, w.n, True)
+            assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
+            found.append(improving_chain(w.D, w.Ds, w.best_seq, w.best_spl, w.closed))
+    assert found_with == [None] * 8
+    assert any(f is not None and len(f) > 2 for f in found_without)
