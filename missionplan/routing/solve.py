@@ -320,7 +320,8 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     """The walk of :func:`_iterated_local_search` until ``deadline`` or ``patience`` kicks without
     a new best, in the compiled walk (:func:`S.walk`): chunks of kicks sized to take about
     WALK_CHUNK_S each at the pace measured, with the clock read between chunks.  On a small
-    problem (see SMALL_POINTS) half the double bridges kick a random route.  Where routes are long
+    problem (see SMALL_POINTS) half the double bridges kick a random route, and with many vehicles
+    ejection chains follow each kick's local search (see CHAIN_ROUTES).  Where routes are long
     (see WIDE_KICKS) it goes on to the deadline, its threshold falling in the second half of the time."""
     spread = _few(D.shape[0], Ds.shape[0])
     chain = D.shape[0] <= SMALL_POINTS and Ds.shape[0] > FEW_VEHICLES  # see CHAIN_ROUTES
