@@ -269,6 +269,12 @@ def _few(n: int, m: int) -> bool:
     return n <= SMALL_POINTS or (n <= FEW_POINTS and m <= FEW_VEHICLES)
 
 
+def _chains(n: int, m: int) -> bool:
+    """A small problem with many vehicles, where the timed walk follows each kick's local search
+    with ejection chains (see CHAIN_ROUTES)."""
+    return n <= SMALL_POINTS and m > FEW_VEHICLES
+
+
 def _kick(seq, spl, strength, D, Ds, nbr, inv, dwell, endur, closed, empty_ok, state):
     """One iterated-local-search step on a copy: a kick (ruin-and-recreate or a double bridge with
     moves), then local search around the changes.  (Spending a time limit, the final walk makes
@@ -324,7 +330,7 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     ejection chains follow each kick's local search (see CHAIN_ROUTES).  Where routes are long
     (see WIDE_KICKS) it goes on to the deadline, its threshold falling in the second half of the time."""
     spread = _few(D.shape[0], Ds.shape[0])
-    chain = D.shape[0] <= SMALL_POINTS and Ds.shape[0] > FEW_VEHICLES  # see CHAIN_ROUTES
+    chain = _chains(D.shape[0], Ds.shape[0])
     cur_seq, cur_spl = seq.copy(), spl.copy()
     best_seq, best_spl = seq.copy(), spl.copy()
     counters = np.zeros(2, dtype=np.int64)

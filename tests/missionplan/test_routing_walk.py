@@ -148,10 +148,10 @@ def brute_force_min_max(D, Ds, closed, empty_ok):
 
 @pytest.mark.parametrize("seed,closed,own_starts", [(0, False, False), (1, True, False), (2, False, True),
                                                     (3, True, True)])
-@pytest.mark.parametrize("spread", [False, True])
-def test_the_walk_reaches_the_brute_force_optimum_on_small_instances(seed, closed, own_starts, spread):
+@pytest.mark.parametrize("spread,chain", [(False, False), (True, False), (True, True)])
+def test_the_walk_reaches_the_brute_force_optimum_on_small_instances(seed, closed, own_starts, spread, chain):
     w = Walk(8, 3, seed=seed, closed=closed, own_starts=own_starts, empty_ok=True)
-    w.run(3000, ruin=5, spread=spread)
+    w.run(3000, ruin=5, spread=spread, chain=chain)
     assert w.best == pytest.approx(brute_force_min_max(w.D, w.Ds, closed, True), rel=1e-9)
     assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
 
@@ -217,10 +217,11 @@ def test_with_long_routes_the_timed_walk_runs_to_the_deadline_with_a_falling_thr
         assert set(calls) == {SV.ILS_DEVIATION}
 
 
-def improving_chain(D, Ds, seq, splits, closed, moves=S.CHAIN_MOVES):
+def improving_chain(D, Ds, seq, splits, closed, empty_ok, moves=S.CHAIN_MOVES):
     """An ejection chain out of the first longest route (numpy, every chain of up to ``moves``
     points through distinct routes, each route taking its point at its shortest place) that leaves
-    every route it changes below that route's length and lowers the (longest, sum), else None."""
+    every route it changes below that route's length and lowers the (longest, sum), else None
+    (``empty_ok`` False: a route of one point keeps it)."""
     m = Ds.shape[0]
     bounds = [0, *[int(s) for s in splits], len(seq)]
     routes = [list(seq[bounds[k]:bounds[k + 1]]) for k in range(m)]
@@ -234,6 +235,8 @@ def improving_chain(D, Ds, seq, splits, closed, moves=S.CHAIN_MOVES):
     old = [length(k, r) for k, r in enumerate(routes)]
     w = int(np.argmax(old))
     top, total = old[w], sum(old)
+    if not empty_ok and len(routes[w]) <= 1:
+        return None
 
     def grow(chain, given, new):  # chain: routes so far; given: the point the last one gives away
         for b in range(m):
@@ -266,16 +269,47 @@ def improving_chain(D, Ds, seq, splits, closed, moves=S.CHAIN_MOVES):
     return None
 
 
-def test_after_ejection_chains_no_chain_out_of_the_longest_route_improves():
+@pytest.mark.parametrize("closed,empty_ok", [(False, True), (True, True), (False, False)])
+def test_after_ejection_chains_no_chain_out_of_the_longest_route_improves(closed, empty_ok):
     """12 points (every other point a neighbour, so every route is near) and 6 vehicles: after one
     kick with chains, no chain a brute force finds shortens the routes; without them, some do."""
     found_with, found_without = [], []
     for seed in range(8):
         for chain, found in ((True, found_with), (False, found_without)):
-            w = Walk(12, 6, seed=seed, own_starts=True)
+            w = Walk(12, 6, seed=seed, closed=closed, own_starts=True, empty_ok=empty_ok)
             w.run(1, chain=chain)
-            assert_valid(w.best_seq, w.best_spl, w.n, True)
+            assert_valid(w.best_seq, w.best_spl, w.n, empty_ok)
             assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
-            found.append(improving_chain(w.D, w.Ds, w.best_seq, w.best_spl, w.closed))
+            found.append(improving_chain(w.D, w.Ds, w.best_seq, w.best_spl, closed, empty_ok))
     assert found_with == [None] * 8
     assert any(f is not None and len(f) > 2 for f in found_without)
+
+
+@pytest.mark.parametrize("n,m,chain", [(50, 16, True), (50, 4, False), (120, 16, False)])
+def test_only_small_problems_with_many_vehicles_walk_with_ejection_chains(monkeypatch, n, m, chain):
+    """The timed walk's chains (CHAIN_ROUTES): at most SMALL_POINTS points and more than
+    FEW_VEHICLES vehicles; without a time limit to spend the compiled walk is not used at all."""
+    from dataclasses import replace
+
+    from missionplan.routing import RouteVehicle, RoutingProblem, StopRule, solve_routes
+    from missionplan.scenario import PlannerParams
+
+    flags = []
+    walk = S.walk
+
+    def spy_walk(*a):
+        flags.append(a[19])  # chain
+        return walk(*a)
+
+    monkeypatch.setattr(S, "walk", spy_walk)
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(0, 100, (n, 2))
+    prob = RoutingProblem(pts, tuple(RouteVehicle(f"v{i}", tuple(rng.uniform(0, 100, 2))) for i in range(m)),
+                          objective="distance")
+    params = replace(PlannerParams(), population=10, generations=5, elite=2, decomposition="joint", time_limit_s=1.0)
+    res = solve_routes(prob, params, seed=0, stop=StopRule(_Clock(), use_all_time=True))
+    assert sorted(p for r in res.routes for p in r.order) == list(range(n))
+    assert flags and set(flags) == {chain}
+    flags.clear()
+    res = solve_routes(prob, replace(params, time_limit_s=None), seed=0)
+    assert sorted(p for r in res.routes for p in r.order) == list(range(n)) and flags == []
