@@ -76,6 +76,8 @@ SPEND_WALKS = 1
 # CHAIN_ROUTES: at most SMALL_POINTS points and more than FEW_VEHICLES vehicles, routes hold a few points
 # each, and the timed walk follows each kick's local search with ejection chains out of the worst
 # route (S._try_chain): a point moved to a route that gives another away, through up to four routes.
+# (benchmarks/routing_scale.py at 10 s, 50 x 16 open with own starts: seed 0 38.33 -> 37.68, PyVRP
+# 38.08; seeds 1-7 and every other 50-point cell the same as without; CHAIN_MOVES 4 gave no more.)
 # Spending a time limit, the final walk runs in one kernel (S.walk) a chunk of kicks at a time,
 # each chunk about this long at the pace measured, the clock read between chunks.
 WALK_CHUNK_S = 0.02
