@@ -78,6 +78,14 @@ SPEND_WALKS = 1
 # route (S._try_chain): a point moved to a route that gives another away, through up to four routes.
 # (benchmarks/routing_scale.py at 10 s, 50 x 16 open with own starts: seed 0 38.33 -> 37.68, PyVRP
 # 38.08; seeds 1-7 and every other 50-point cell the same as without; CHAIN_MOVES 4 gave no more.)
+# There (chains, and routes not long: see LONG_ROUTES) the timed walk accepts within CHAIN_DEVIATION of
+# the best instead of ILS_DEVIATION: at 50 x 16 open with own starts, seed 6, walks reach a longest
+# route of 36.706 within a few hundred kicks and seldom leave it within 1% (a walk of 2000 kicks found
+# 36.482, PyVRP's, in about 1 of 6); at 5 s of CPU, solver seeds 1-35, within 5% found it in 22 of 34
+# runs, within 1% in 13 of 40, within 3% in 10 of 16, within 8% in 4 of 8.  At 10 s (routing_scale.py's
+# seed 6, side by side, load 1.1-1.6) 5 of 6 runs against 1 of 6; seeds 0-5 and 7 the same routes, and
+# every 50-point cell of --ours-only --seeds 0 1 the same means.
+CHAIN_DEVIATION = 0.05
 # Spending a time limit, the final walk runs in one kernel (S.walk) a chunk of kicks at a time,
 # each chunk about this long at the pace measured, the clock read between chunks.
 WALK_CHUNK_S = 0.02
@@ -329,7 +337,8 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     a new best, in the compiled walk (:func:`S.walk`): chunks of kicks sized to take about
     WALK_CHUNK_S each at the pace measured, with the clock read between chunks.  On a small
     problem (see SMALL_POINTS) half the double bridges kick a random route, and with many vehicles
-    ejection chains follow each kick's local search (see CHAIN_ROUTES).  Where routes are long
+    ejection chains follow each kick's local search (see CHAIN_ROUTES) and, routes not long, the walk
+    accepts within CHAIN_DEVIATION (see there).  Where routes are long
     (see WIDE_KICKS) it goes on to the deadline, its threshold falling in the second half of the time."""
     spread = _few(D.shape[0], Ds.shape[0])
     chain = _chains(D.shape[0], Ds.shape[0])
@@ -337,7 +346,10 @@ def _walk_until(seq, spl, best, patience, D, Ds, nbr, inv, dwell, endur, closed,
     best_seq, best_spl = seq.copy(), spl.copy()
     counters = np.zeros(2, dtype=np.int64)
     long_routes = D.shape[0] >= LONG_ROUTES * Ds.shape[0]
-    deviation, focus = (SPEND_DEVIATION, RUIN_FOCUS) if long_routes else (ILS_DEVIATION, 0.0)
+    if long_routes:
+        deviation, focus = SPEND_DEVIATION, RUIN_FOCUS
+    else:  # see CHAIN_DEVIATION
+        deviation, focus = (CHAIN_DEVIATION if chain else ILS_DEVIATION), 0.0
     to_end = long_routes and not spread and deadline is not None  # see WIDE_KICKS
     chunk, done = 4, 0
     last = stop.now()

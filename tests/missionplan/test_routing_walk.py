@@ -148,12 +148,17 @@ def brute_force_min_max(D, Ds, closed, empty_ok):
 
 @pytest.mark.parametrize("seed,closed,own_starts", [(0, False, False), (1, True, False), (2, False, True),
                                                     (3, True, True)])
-@pytest.mark.parametrize("spread,chain", [(False, False), (True, False), (True, True)])
-def test_the_walk_reaches_the_brute_force_optimum_on_small_instances(seed, closed, own_starts, spread, chain):
+@pytest.mark.parametrize("spread,chain,deviation", [(False, False, 0.005), (True, False, 0.005), (True, True, 0.005),
+                                                    (True, True, 0.05)])
+def test_the_walk_reaches_the_brute_force_optimum_on_small_instances(seed, closed, own_starts, spread, chain,
+                                                                     deviation):
+    """Also with the wider threshold that small problems with many vehicles walk with (CHAIN_DEVIATION):
+    the best is the optimum, and the current solution one the threshold accepts."""
     w = Walk(8, 3, seed=seed, closed=closed, own_starts=own_starts, empty_ok=True)
-    w.run(3000, ruin=5, spread=spread, chain=chain)
+    w.run(3000, ruin=5, deviation=deviation, spread=spread, chain=chain)
     assert w.best == pytest.approx(brute_force_min_max(w.D, w.Ds, closed, True), rel=1e-9)
     assert w.best == pytest.approx(w.longest(w.best_seq, w.best_spl), rel=1e-9)
+    assert w.longest(w.cur, w.cur_spl) <= w.best * (1 + deviation) + 1e-6
 
 
 class _Clock:
@@ -285,20 +290,26 @@ def test_after_ejection_chains_no_chain_out_of_the_longest_route_improves(closed
     assert any(f is not None and len(f) > 2 for f in found_without)
 
 
-@pytest.mark.parametrize("n,m,chain", [(50, 16, True), (50, 4, False), (120, 16, False)])
-def test_only_small_problems_with_many_vehicles_walk_with_ejection_chains(monkeypatch, n, m, chain):
+@pytest.mark.parametrize("n,m,chain,deviation", [(50, 16, True, "CHAIN_DEVIATION"), (50, 4, False, "ILS_DEVIATION"),
+                                                 (120, 16, False, "ILS_DEVIATION"),
+                                                 (100, 5, True, "SPEND_DEVIATION")])
+def test_only_small_problems_with_many_vehicles_walk_with_ejection_chains(monkeypatch, n, m, chain, deviation):
     """The timed walk's chains (CHAIN_ROUTES): at most SMALL_POINTS points and more than
-    FEW_VEHICLES vehicles; without a time limit to spend the compiled walk is not used at all."""
+    FEW_VEHICLES vehicles; without a time limit to spend the compiled walk is not used at all.
+    Its threshold: CHAIN_DEVIATION with chains, unless routes are long (LONG_ROUTES points a
+    vehicle: 100 x 5), else ILS_DEVIATION."""
     from dataclasses import replace
 
     from missionplan.routing import RouteVehicle, RoutingProblem, StopRule, solve_routes
+    from missionplan.routing import solve as SV
     from missionplan.scenario import PlannerParams
 
-    flags = []
+    flags, deviations = [], []
     walk = S.walk
 
     def spy_walk(*a):
         flags.append(a[19])  # chain
+        deviations.append(a[16])
         return walk(*a)
 
     monkeypatch.setattr(S, "walk", spy_walk)
@@ -310,6 +321,8 @@ def test_only_small_problems_with_many_vehicles_walk_with_ejection_chains(monkey
     res = solve_routes(prob, params, seed=0, stop=StopRule(_Clock(), use_all_time=True))
     assert sorted(p for r in res.routes for p in r.order) == list(range(n))
     assert flags and set(flags) == {chain}
+    assert set(deviations) == {getattr(SV, deviation)}
+    assert SV.CHAIN_DEVIATION != SV.ILS_DEVIATION
     flags.clear()
     res = solve_routes(prob, replace(params, time_limit_s=None), seed=0)
     assert sorted(p for r in res.routes for p in r.order) == list(range(n)) and flags == []
