@@ -276,19 +276,20 @@ class FleetOperation:
         if threading.current_thread() is threading.main_thread() and \
                 signal.getsignal(signal.SIGINT) is signal.default_int_handler:
             previous = signal.signal(signal.SIGINT, on_sigint)
+        def turn(timeout):
+            for e in self.poll(timeout):
+                if on_event is not None:
+                    on_event(e)
+
         try:
             self.open()
             try:
                 while self.ended is None:
                     try:  # without the handler (another thread, the caller's own): Ctrl-C wherever it lands in a turn
-                        for e in self.poll(0.05):
-                            if on_event is not None:
-                                on_event(e)
+                        turn(0.05)
                     except KeyboardInterrupt:
                         self.stop(by_user)
-                        for e in self.poll(0.0):
-                            if on_event is not None:
-                                on_event(e)
+                        turn(0.0)
                 return self.report()
             finally:
                 self.close()

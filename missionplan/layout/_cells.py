@@ -167,32 +167,20 @@ def _offsets(count):
 
 
 @KERNELS.kernel(Tuple((f8[:, ::1], i8[::1], boolean))(
-    f8[:, ::1], i8[:, ::1], f8[:, ::1], boolean[::1], f8[:, ::1], i8[::1], i8[::1], i8[::1], i8[::1]), nogil=True)
-def _clipped_vertices(points, tri, cc, inside, ring_xy, ring_end, vertex_cell, tied_vertex, tied_cell):
+    f8[:, ::1], i8[:, ::1], i8[::1], i8[::1], f8[:, ::1], boolean[::1], f8[:, ::1], i8[::1], i8[::1], i8[::1], i8[::1]),
+    nogil=True)
+def _clipped_vertices(points, tri, start, nbr, cc, inside, ring_xy, ring_end, vertex_cell, tied_vertex, tied_cell):
     """The vertices of every point's Voronoi cell clipped to the water, grouped by point.
 
-    ``tri``, ``cc``: Delaunay triangles and circumcentres (:func:`_circumcentres`); ``inside``: which
-    circumcentres lie in the water; ``ring_xy``: the water's rings one after another, without their
-    closing vertex, ring i ending before ``ring_end[i]``; ``vertex_cell``: each ring vertex's nearest
+    ``tri``, ``cc``: Delaunay triangles and circumcentres (:func:`_circumcentres`); ``start``, ``nbr``:
+    each point's Delaunay neighbours, point i's in ``nbr[start[i]:start[i + 1]]`` (scipy's
+    ``vertex_neighbor_vertices``); ``inside``: which circumcentres lie in the water; ``ring_xy``: the
+    water's rings one after another, without their closing vertex, ring i ending before ``ring_end[i]``; ``vertex_cell``: each ring vertex's nearest
     point; ``tied_vertex``, ``tied_cell``: ring vertices as near to other points too (a coast corner
     whose points were snapped onto the arc around it), and those points.  Returns (xy (K, 2),
     index (K,) in ascending order, True), or False when a walk along the boundary does not end
     (rounding; the caller draws the cells instead)."""
     n = len(points)
-    # Delaunay neighbours, each as often as the triangles it shares with the point (no matter)
-    deg = np.zeros(n + 1, dtype=np.int64)
-    for t in range(len(tri)):
-        for k in range(3):
-            deg[tri[t, k] + 1] += 2
-    start = _offsets(deg)
-    fill = start.copy()
-    nbr = np.empty(start[n], dtype=np.int64)
-    for t in range(len(tri)):
-        for k in range(3):
-            a, b, c = tri[t, k], tri[t, (k + 1) % 3], tri[t, (k + 2) % 3]
-            nbr[fill[a]] = b
-            nbr[fill[a] + 1] = c
-            fill[a] += 2
     # (c) with (b): boundary points and their cells, grown as needed
     bxy = np.empty((4 * len(ring_xy) + 16, 2), dtype=np.float64)
     bcell = np.empty(4 * len(ring_xy) + 16, dtype=np.int64)
@@ -304,6 +292,7 @@ def clipped_cell_vertices(points: np.ndarray, water, rings) -> tuple[np.ndarray,
     simplices = np.ascontiguousarray(tri.simplices, dtype=np.int64)
     if len(tri.coplanar) or np.bincount(simplices.ravel(), minlength=n).min() == 0:
         return None  # a point in no triangle
+    start, nbr = (np.ascontiguousarray(a, dtype=np.int64) for a in tri.vertex_neighbor_vertices)
     cc = _circumcentres(pts, simplices)
     inside = shapely.intersects_xy(water, cc[:, 0], cc[:, 1]) & np.isfinite(cc[:, 0])
     ring_xy, ring_end = rings
@@ -316,7 +305,7 @@ def clipped_cell_vertices(points: np.ndarray, water, rings) -> tuple[np.ndarray,
             if c != near[v, 0]:
                 tied_vertex.append(v)
                 tied_cell.append(c)
-    xy, index, ok = _clipped_vertices(pts, simplices, cc, np.ascontiguousarray(inside), ring_xy, ring_end,
+    xy, index, ok = _clipped_vertices(pts, simplices, start, nbr, cc, np.ascontiguousarray(inside), ring_xy, ring_end,
                                       np.ascontiguousarray(near[:, 0], dtype=np.int64),
                                       np.array(tied_vertex, dtype=np.int64), np.array(tied_cell, dtype=np.int64))
     return (xy, index) if ok else None

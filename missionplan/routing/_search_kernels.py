@@ -740,8 +740,20 @@ def _perturb_worst(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell
         touched[b] = True
 
 
-@KERNELS.kernel(f8(I2, I1, i8, i8, i8, F2, F2, F1, F1, F1, b1, I1, I1), inner=True)
-def _best_place(R, cnt, k, j, u, D, Ds, inv, dwell, endur, closed, tmp, place):
+@KERNELS.kernel(f8(I2, I1, F1, i8, i8, F2, F2, b1), inner=True)
+def _length_without(R, cnt, Lk, k, j, D, Ds, closed):
+    """Route k's length (``Lk[k]``, kept by :func:`_refresh`) with its point at position j taken
+    out (j < 0: none)."""
+    if j < 0:
+        return Lk[k]
+    x = _at(R, cnt, k, j - 1)
+    y = _at(R, cnt, k, j + 1)
+    u = R[k, j]
+    return Lk[k] + link(x, y, k, D, Ds, closed) - link(x, u, k, D, Ds, closed) - link(u, y, k, D, Ds, closed)
+
+
+@KERNELS.kernel(f8(I2, I1, F1, i8, i8, i8, F2, F2, F1, F1, F1, b1, I1, I1), inner=True)
+def _best_place(R, cnt, Lk, k, j, u, D, Ds, inv, dwell, endur, closed, tmp, place):
     """Route k with its point at position j taken out (j < 0: none) and point u put where the
     route is shortest (place[0]: that position in what is left); returns the route's value."""
     c = 0
@@ -757,25 +769,7 @@ def _best_place(R, cnt, k, j, u, D, Ds, inv, dwell, endur, closed, tmp, place):
         if delta < best:
             best = delta
             place[0] = q
-    L = 0.0
-    if c > 0:
-        L = Ds[k, tmp[0]]
-        for t in range(c - 1):
-            L += D[tmp[t], tmp[t + 1]]
-        if closed:
-            L += Ds[k, tmp[c - 1]]
-    return fval(L + best, c + 1, k, inv, dwell, endur)
-
-
-@KERNELS.kernel(f8(I2, I1, i8, i8, F2, F2, F1, F1, F1, b1), inner=True)
-def _value_without(R, cnt, k, j, D, Ds, inv, dwell, endur, closed):
-    """Route k's value with its point at position j taken out."""
-    x = _at(R, cnt, k, j - 1)
-    y = _at(R, cnt, k, j + 1)
-    u = R[k, j]
-    L = route_length(R, cnt, k, D, Ds, closed)
-    L += link(x, y, k, D, Ds, closed) - link(x, u, k, D, Ds, closed) - link(u, y, k, D, Ds, closed)
-    return fval(L, cnt[k] - 1, k, inv, dwell, endur)
+    return fval(_length_without(R, cnt, Lk, k, j, D, Ds, closed) + best, c + 1, k, inv, dwell, endur)
 
 
 @KERNELS.kernel(b1(F1, I1, I1, F1, i8, f8, f8), inner=True)
@@ -792,10 +786,10 @@ def _chain_better(fk, ks, kept, vals, count, old_max, old_sum):
     return better(new_max, new_sum, old_max, old_sum)
 
 
-@KERNELS.kernel(i8(I2, I1, F1, I1, F2, F2, I2, F1, F1, F1, b1, I1, I1, I1, I1, F1, I2, I1, I1, I1, f8, f8, i8, i8),
+@KERNELS.kernel(i8(I2, I1, F1, F1, I1, F2, F2, I2, F1, F1, F1, b1, I1, I1, I1, I1, F1, I2, I1, I1, I1, f8, f8, i8, i8),
                 inner=True)
-def _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals, seen, tick, tmp,
-                place, M, total, d, u):
+def _chain_step(R, cnt, Lk, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals, seen, tick,
+                tmp, place, M, total, d, u):
     """Depth d of :func:`_try_chain`: point u, given away by route ks[d-1], goes into a route near
     it (one of its neighbours') or an empty one, which may give one of its own points to depth d + 1; returns the
     number of routes of the chain found, else 0."""
@@ -814,19 +808,19 @@ def _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks,
         seen[d - 1, b] = stamp
         ks[d] = b
         kept[b] = 1
-        vals[d] = _best_place(R, cnt, b, -1, u, D, Ds, inv, dwell, endur, closed, tmp, place)
+        vals[d] = _best_place(R, cnt, Lk, b, -1, u, D, Ds, inv, dwell, endur, closed, tmp, place)
         at[d] = place[0]
         if vals[d] < M - EPS and _chain_better(fk, ks, kept, vals, d + 1, M, total):
             return d + 1
         if d < CHAIN_MOVES:
             for j in range(cnt[b]):
-                vals[d] = _best_place(R, cnt, b, j, u, D, Ds, inv, dwell, endur, closed, tmp, place)
+                vals[d] = _best_place(R, cnt, Lk, b, j, u, D, Ds, inv, dwell, endur, closed, tmp, place)
                 if vals[d] >= M - EPS:
                     continue
                 at[d] = place[0]
                 pos[d] = j
-                found = _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at,
-                                    vals, seen, tick, tmp, place, M, total, d + 1, R[b, j])
+                found = _chain_step(R, cnt, Lk, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos,
+                                    at, vals, seen, tick, tmp, place, M, total, d + 1, R[b, j])
                 if found > 0:
                     return found
         kept[b] = 0
@@ -864,12 +858,12 @@ def _try_chain(R, cnt, pre, Lk, fk, route_of, pos_of, D, Ds, nbr, inv, dwell, en
     kept[w] = 1
     found = 0
     for i in range(cnt[w]):
-        vals[0] = _value_without(R, cnt, w, i, D, Ds, inv, dwell, endur, closed)
+        vals[0] = fval(_length_without(R, cnt, Lk, w, i, D, Ds, closed), cnt[w] - 1, w, inv, dwell, endur)
         if vals[0] >= M - EPS:
             continue
         pos[0] = i
-        found = _chain_step(R, cnt, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals, seen,
-                            tick, tmp, place, M, total, 1, R[w, i])
+        found = _chain_step(R, cnt, Lk, fk, route_of, D, Ds, nbr, inv, dwell, endur, closed, ks, kept, pos, at, vals,
+                            seen, tick, tmp, place, M, total, 1, R[w, i])
         if found > 0:
             break
     if found == 0:
