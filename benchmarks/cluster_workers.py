@@ -16,6 +16,7 @@ other jobs on the machine take their part of the cores too (the load average is 
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import statistics
 import sys
@@ -83,8 +84,11 @@ def main() -> int:
     first, same = None, True
     for round_ in range(args.repeat):  # the sizes take turns, so that a change of the machine's load hits each
         for n in sizes:
+            # silence_logs: the workers' own "Compute Failed" tracebacks for the cases the planner
+            # refuses (the bench records them, and this prints them once, below)
             with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                          dashboard_address="127.0.0.1:0") as cluster, distributed.Client(cluster) as client:
+                                          dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as cluster, \
+                    distributed.Client(cluster) as client:
                 client.wait_for_workers(n)
                 load_s = warm(client)
                 ex = client.get_executor()
@@ -109,7 +113,7 @@ def main() -> int:
     print(f"| route: {args.points} points, {args.vehicles} vehicles, {args.restarts} starts of {args.generations} "
           f"generations (population {args.population}) | {' | '.join(f'{rows[n][3]:.1f} s' for n in sizes)} | "
           f"{rows[base][3] / rows[sizes[-1]][3]:.2f}× |")
-    print(f"\nbench cases refused by the planner (the same on every cluster): {rows[base][5]}; "
+    print(f"\nbench cases refused by the planner (the same on every cluster): {rows[base][5]:.0f}; "
           f"longest route {rows[base][4]:.3f}; results identical on every cluster: {'yes' if same else 'NO'}; "
           f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0 if same else 1
