@@ -78,6 +78,11 @@ SPEND_WALKS = 1
 # route (S._try_chain): a point moved to a route that gives another away, through up to four routes.
 # (benchmarks/routing_scale.py at 10 s, 50 x 16 open with own starts: seed 0 38.33 -> 37.68, PyVRP
 # 38.08; seeds 1-7 and every other 50-point cell the same as without; CHAIN_MOVES 4 gave no more.)
+# At the regime's edge, 100 points, --ours-only at 10 s, seeds 0-3, chains on / off (load 1.4-2.0):
+# 100 x 8 106.08/105.94, 95.61/96.64, 149.51/150.13, 124.01/124.53 (open common, open own, closed
+# common, closed own: chains shorter in 3 of 4); 100 x 5 (20 points a route, where a chain's search
+# grows with the route's length: a kick 4-6 times slower) 160.92/160.79, 154.00/153.06,
+# 191.69/191.77, 186.35/186.10 (longer in 3 of 4, by at most 0.6%): a candidate for leaving long routes out.
 # There (chains, and routes not long: see LONG_ROUTES) the timed walk accepts within CHAIN_DEVIATION of
 # the best instead of ILS_DEVIATION: at 50 x 16 open with own starts, seed 6, walks reach a longest
 # route of 36.706 within a few hundred kicks and seldom leave it within 1% (a walk of 2000 kicks found
